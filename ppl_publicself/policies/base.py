@@ -1,0 +1,56 @@
+"""The actor-policy interface and the random policy."""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["ActorPolicy", "RandomPolicy", "get_actor_policy", "actor_policy_names", "register_actor_policy"]
+
+
+@runtime_checkable
+class ActorPolicy(Protocol):
+    """What drives the actor in a rollout: sees the first-person image strip and ``info``."""
+
+    name: str
+
+    def reset(self, seed: int | None = None) -> None: ...
+
+    def act(self, observation: np.ndarray, info: dict[str, Any]) -> int: ...
+
+
+class RandomPolicy:
+    """Uniformly random actions from its own seeded generator."""
+
+    name = "random"
+
+    def __init__(self, seed: int | None = None):
+        self.reset(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def act(self, observation, info) -> int:
+        return int(self._rng.integers(0, 5))
+
+
+_REGISTRY: dict[str, Callable[[], ActorPolicy]] = {"random": RandomPolicy}
+
+
+def register_actor_policy(name: str, factory: Callable[[], ActorPolicy]) -> None:
+    """Make ``factory`` available under ``name`` to :func:`get_actor_policy` and the CLI."""
+    _REGISTRY[name] = factory
+
+
+def actor_policy_names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def get_actor_policy(name: str) -> ActorPolicy:
+    """Build a named actor policy (``"random"``, ...)."""
+    if name not in _REGISTRY:
+        raise InputError("policy", name, f"unknown policy; choose one of {', '.join(actor_policy_names())}")
+    return _REGISTRY[name]()

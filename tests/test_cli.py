@@ -1,0 +1,75 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from ppl_publicself.cli import main
+from ppl_publicself.world import Episode
+
+
+def test_simulate_seed_then_replay_counterfactual_then_render(tmp_path, minimal_scenario_dict, capsys):
+    ep_path = tmp_path / "ep.json"
+    assert main(["simulate", "--seed", "4", "--policy", "random", "--out", str(ep_path)]) == 0
+    ep = Episode.load(ep_path)
+    assert ep.seed == 4 and ep.policy == "random"
+    # the same command twice gives the same bytes
+    ep2_path = tmp_path / "ep2.json"
+    main(["simulate", "--seed", "4", "--policy", "random", "--out", str(ep2_path)])
+    assert ep_path.read_bytes() == ep2_path.read_bytes()
+
+    # counterfactual: the recorded actions in an edited scenario
+    sc = ep.scenario.to_dict()
+    sc_path = tmp_path / "edited.json"
+    sc_path.write_text(json.dumps(sc))
+    cf_path = tmp_path / "cf.json"
+    assert main(["simulate", "--scenario", str(sc_path), "--actions", str(ep_path), "--out", str(cf_path)]) == 0
+    cf = Episode.load(cf_path)
+    assert cf.actions == ep.actions and (cf.poses == ep.poses).all()  # unedited: identical
+
+    gif = tmp_path / "ep.gif"
+    assert main(["render", str(ep_path), "--out", str(gif)]) == 0
+    from PIL import Image
+
+    with Image.open(gif) as im:
+        assert im.n_frames == len(ep) + 1
+        assert im.size[0] > 1000
+
+
+def test_simulate_from_scenario_file(tmp_path, minimal_scenario_dict):
+    sc_path = tmp_path / "s.json"
+    sc_path.write_text(json.dumps(minimal_scenario_dict))
+    out = tmp_path / "e.json"
+    assert main(["simulate", "--scenario", str(sc_path), "--seed", "1", "--max-steps", "30", "--out", str(out)]) == 0
+    assert len(Episode.load(out)) <= 30
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: d["fruits"].pop(), ["fruits", "exactly 4"]),
+    (lambda d: d["fruits"][0].update(kind="banana"), ["fruits[0].kind", "banana"]),
+    (lambda d: d["actor"].update(heading_deg="up"), ["actor.heading_deg", "'up'"]),
+])
+def test_cli_bad_scenario_clear_error_no_file(tmp_path, minimal_scenario_dict, capsys, edit, words):
+    edit(minimal_scenario_dict)
+    sc_path = tmp_path / "s.json"
+    sc_path.write_text(json.dumps(minimal_scenario_dict))
+    out = tmp_path / "e.json"
+    assert main(["simulate", "--scenario", str(sc_path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "error" in err
+    for w in words:
+        assert w in err
+    assert not out.exists()
+
+
+def test_cli_unknown_policy_and_bad_render_target(tmp_path, capsys):
+    assert main(["simulate", "--seed", "1", "--policy", "clever", "--out", str(tmp_path / "x.json")]) == 2
+    assert "policy = 'clever'" in capsys.readouterr().err
+    main(["simulate", "--seed", "1", "--out", str(tmp_path / "x.json")])
+    assert main(["render", str(tmp_path / "x.json"), "--out", str(tmp_path / "x.mp4")]) == 2
+    assert "--out" in capsys.readouterr().err and not (tmp_path / "x.mp4").exists()
+
+
+def test_console_script_runs():
+    r = subprocess.run([sys.executable, "-m", "ppl_publicself.cli", "--version"], capture_output=True, text=True)
+    assert r.returncode == 0 and "ppl-publicself" in r.stdout
