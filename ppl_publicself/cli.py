@@ -31,7 +31,6 @@ def _cmd_scenario(args) -> int:
 
 
 def _simulate(args):
-    from .policies import get_actor_policy
     from .world import Episode, Scenario, WorldConfig, random_scenario, replay, rollout
 
     if args.actions is not None:
@@ -49,8 +48,11 @@ def _simulate(args):
         scenario, seed = random_scenario(args.seed, config), args.seed
     else:
         raise InputError("--scenario/--seed", None, "give a scenario file with --scenario FILE or a random one with --seed N")
-    policy = get_actor_policy(args.policy)
-    return rollout(policy, scenario, config, target=args.target or "apple", seed=seed, progress=True)
+    from .policies.actors import default_target, load_actor
+
+    target = args.target or default_target(args.policy)
+    policy = load_actor(args.policy, target=target, config=config)
+    return rollout(policy, scenario, config, target=target, seed=seed, progress=True)
 
 
 def _cmd_simulate(args) -> int:
@@ -112,6 +114,45 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_train(args) -> int:
+    import torch
+
+    from .policies.training import train
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    cmd = "publicself train " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["train"] else None
+    summary = train(args.role, intention=args.intention, steps=args.steps, seed=args.seed, out=args.out,
+                    n_envs=args.envs, command=cmd)
+    print(f"wrote {summary['checkpoint']} and {summary['curve']}: {summary['steps']} steps in "
+          f"{summary['wall_time_s']:.0f} s, success rate over the last 200 training episodes "
+          f"{summary['final_success_rate']:.2f}")
+    return 0
+
+
+def _cmd_evaluate(args) -> int:
+    import json
+
+    from .policies.actors import default_target, load_actor
+    from .policies.evaluate import evaluate
+
+    if args.policy == "pi_meta" or args.policy == "heuristic":
+        target = args.intention or "apple"
+    else:
+        target = args.intention or default_target(args.policy)
+    policy = load_actor(args.policy, target=target)
+    res = evaluate(policy, episodes=args.episodes, seed=args.seed, target=target, progress=not args.json)
+    if args.json:
+        print(json.dumps({k: res[k] for k in ("success_rate", "wrong_rate", "timeout_rate", "median_steps")}))
+    else:
+        print(f"{args.policy} (target {target}), {res['episodes']} random scenarios from seed {args.seed}")
+        print(f"  success rate   {res['success_rate']:.3f}   ({target} touched first)")
+        print(f"  wrong rate     {res['wrong_rate']:.3f}   (the other kind touched first)")
+        print(f"  timeout rate   {res['timeout_rate']:.3f}   (no fruit within the step limit)")
+        print(f"  median steps   {res['median_steps']:.1f}   (to the target, successful episodes)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="publicself", description="Bayesian theory of mind for RL agents: the PublicSelf model.")
     from ._version import __version__
@@ -127,8 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="roll out a policy, or replay recorded actions, and write an episode")
     s.add_argument("--scenario", help="scenario JSON file (default: a random one from --seed)")
     s.add_argument("--seed", type=int, help="seed of the random scenario and of the policy")
-    s.add_argument("--policy", default="random", help="actor policy (default: random)")
-    s.add_argument("--target", choices=["apple", "pear"], help="the actor's target kind (default: apple)")
+    s.add_argument("--policy", default="random", help="pi_a, pi_p, pi_meta, heuristic, random (default) or a .pt checkpoint")
+    s.add_argument("--target", choices=["apple", "pear"], help="the actor's target kind (default: the policy's, else apple)")
     s.add_argument("--actions", help="episode file whose actions to replay in --scenario (a counterfactual)")
     s.add_argument("--max-steps", type=int, help="step limit (default: the world's, 200)")
     s.add_argument("--out", required=True, help="episode JSON to write")
@@ -140,6 +181,24 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fps", type=float, default=6.0)
     s.add_argument("--step", type=int, help="for a .png: the step to draw (default: the last)")
     s.set_defaults(func=_cmd_render)
+
+    s = sub.add_parser("train", help="train pi_meta (meta) or an actor policy (actor) with PPO")
+    s.add_argument("role", choices=["meta", "actor"])
+    s.add_argument("--intention", choices=["apple", "pear"], default="apple", help="the actor's target (actor only)")
+    s.add_argument("--steps", type=int, default=1_000_000)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--envs", type=int, default=8, help="parallel environments (default 8)")
+    s.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    s.add_argument("--out", required=True, help="checkpoint .pt to write (a .curve.png goes next to it)")
+    s.set_defaults(func=_cmd_train)
+
+    s = sub.add_parser("evaluate", help="success, wrong-fruit and timeout rates of a policy on random scenarios")
+    s.add_argument("policy", help="pi_meta, pi_a, pi_p, heuristic, random, or a checkpoint path")
+    s.add_argument("--intention", choices=["apple", "pear"], help="target (default: the policy's own, apple for pi_meta)")
+    s.add_argument("--episodes", type=int, default=500)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--json", action="store_true", help="print only one JSON object")
+    s.set_defaults(func=_cmd_evaluate)
 
     s = sub.add_parser("demo", help="the main job on shipped defaults")
     s.add_argument("--out", default="demo_out")

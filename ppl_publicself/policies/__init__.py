@@ -1,9 +1,27 @@
 """How agents act: the actor's own policies and the action likelihoods the models use.
 
-An actor policy is any object with ``reset(seed)`` and ``act(observation, info) -> int``;
-:func:`get_actor_policy` builds the shipped ones by name.
+* :func:`phi` turns beliefs (pose, velocity, known fruits, intention) into feature vectors;
+* an *action likelihood* maps a batch of features to log-probabilities of the 5 actions
+  (:class:`MetaLikelihood` is the trained ``pi_meta``, :class:`HeuristicLikelihood` a Boltzmann
+  heuristic; any callable with the signature ``(features, rationality) -> log_probs`` works);
+* an *actor policy* drives rollouts: any object with ``reset(seed)`` and
+  ``act(observation, info) -> int``; :func:`load_actor` builds the shipped ones by name
+  (``pi_a`` and ``pi_p`` on first-person images, ``pi_meta``, ``heuristic``, ``random``).
 """
 
-from .base import ActorPolicy, RandomPolicy, actor_policy_names, get_actor_policy
+from .actors import BeliefActor, ImageActor, default_target, load_actor
+from .base import ActorPolicy, RandomPolicy, actor_policy_names, get_actor_policy, register_actor_policy
+from .evaluate import evaluate
+from .features import KnownFruits, feature_dim, feature_names, phi
+from .likelihood import (ActionLikelihood, HeuristicLikelihood, MetaLikelihood, check_likelihood, get_likelihood,
+                         shipped_checkpoint)
+from .networks import CheckpointError, PolicyNet, load_checkpoint, save_checkpoint
 
-__all__ = ["ActorPolicy", "RandomPolicy", "get_actor_policy", "actor_policy_names"]
+__all__ = [
+    "phi", "KnownFruits", "feature_dim", "feature_names",
+    "ActionLikelihood", "MetaLikelihood", "HeuristicLikelihood", "get_likelihood", "check_likelihood",
+    "shipped_checkpoint",
+    "ActorPolicy", "RandomPolicy", "ImageActor", "BeliefActor", "load_actor", "default_target",
+    "get_actor_policy", "actor_policy_names", "register_actor_policy",
+    "evaluate", "PolicyNet", "load_checkpoint", "save_checkpoint", "CheckpointError",
+]

@@ -1,0 +1,117 @@
+"""Actor policies that drive rollouts: the shipped ``pi_a``/``pi_p`` (first-person images) and
+``pi_meta``/``heuristic`` acting on the actor's own memory.
+
+Each samples its action from its own seeded generator, so a rollout is fixed by its seed.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..errors import InputError
+from ..world.config import FRUIT_KINDS, WorldConfig
+from .base import RandomPolicy, register_actor_policy
+from .likelihood import HeuristicLikelihood, MetaLikelihood, shipped_checkpoint
+from .networks import load_checkpoint
+from .training import meta_features_from_info
+
+__all__ = ["ImageActor", "BeliefActor", "load_actor"]
+
+
+def _sample(logp: torch.Tensor, rng: np.random.Generator, greedy: bool) -> int:
+    p = torch.exp(logp.double()).numpy()
+    if greedy:
+        return int(np.argmax(p))
+    return int(rng.choice(len(p), p=p / p.sum()))
+
+
+class ImageActor:
+    """A policy on the first-person image strip with the last ``frame_stack`` frames stacked
+    (oldest first, zeros before the episode starts, as in stable-baselines3's ``VecFrameStack``)."""
+
+    def __init__(self, path: str | os.PathLike, name: str | None = None, greedy: bool = False):
+        self.path = Path(path)
+        self.net = load_checkpoint(self.path, role="actor")
+        self.frame_stack = int(self.net.meta.get("frame_stack", 1))
+        self.intention = self.net.meta.get("intention")
+        self.name = name or self.path.stem
+        self.greedy = greedy
+        self.reset(None)
+
+    def reset(self, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
+        self._stack: np.ndarray | None = None
+
+    def act(self, observation, info) -> int:
+        obs = np.asarray(observation, dtype=np.float32).ravel()
+        frame = obs.size
+        if frame * self.frame_stack != self.net.obs_dim:
+            raise InputError("observation", obs.shape, f"{self.name} expects {self.net.obs_dim // self.frame_stack} "
+                             "values per frame; the world settings differ from those it was trained in")
+        if self._stack is None or info.get("t", 1) == 0:
+            self._stack = np.zeros(self.net.obs_dim, dtype=np.float32)
+        self._stack = np.roll(self._stack, -frame)
+        self._stack[-frame:] = obs
+        logp = self.net.log_probs(torch.from_numpy(self._stack))
+        return _sample(logp, self._rng, self.greedy)
+
+
+class BeliefActor:
+    """Acts by sampling an action likelihood (``pi_meta`` or the heuristic) on ``phi`` of its own memory."""
+
+    def __init__(self, likelihood, intention: str = "apple", config: WorldConfig | None = None,
+                 name: str | None = None, rationality: float = 1.0, greedy: bool = False):
+        if intention not in FRUIT_KINDS:
+            raise InputError("intention", intention, "use 'apple' or 'pear'")
+        self.likelihood = likelihood
+        self.intention = intention
+        self.config = config or WorldConfig()
+        self.name = name or getattr(likelihood, "name", "belief_actor")
+        self.rationality = rationality
+        self.greedy = greedy
+        self.reset(None)
+
+    def reset(self, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def act(self, observation, info) -> int:
+        f = meta_features_from_info(info, FRUIT_KINDS.index(self.intention), self.config)
+        logp = self.likelihood(torch.from_numpy(f), self.rationality)
+        return _sample(logp, self._rng, self.greedy)
+
+
+def load_actor(spec: str, *, target: str | None = None, config: WorldConfig | None = None):
+    """An actor policy by name (``pi_a``, ``pi_p``, ``pi_meta``, ``heuristic``, ``random``) or
+    checkpoint path. ``target`` sets the intention of ``pi_meta``/``heuristic`` (default apple)."""
+    if spec in ("pi_a", "pi_p"):
+        return ImageActor(shipped_checkpoint(spec), name=spec)
+    if spec == "pi_meta":
+        return BeliefActor(MetaLikelihood(), target or "apple", config, name="pi_meta")
+    if spec == "heuristic":
+        return BeliefActor(HeuristicLikelihood(), target or "apple", config, name="heuristic")
+    if spec == "random":
+        return RandomPolicy()
+    if str(spec).endswith(".pt"):
+        net = load_checkpoint(spec)
+        if net.meta.get("role") == "meta":
+            return BeliefActor(MetaLikelihood(spec), target or "apple", config, name=Path(spec).stem)
+        return ImageActor(spec)
+    raise InputError("policy", spec, "use pi_a, pi_p, pi_meta, heuristic, random, or a .pt checkpoint path")
+
+
+def default_target(spec: str) -> str:
+    """The target a policy is for: pear for ``pi_p`` (or a pear actor checkpoint), apple otherwise."""
+    if spec == "pi_p":
+        return "pear"
+    if str(spec).endswith(".pt") and Path(spec).is_file():
+        intention = load_checkpoint(spec).meta.get("intention")
+        return intention or "apple"
+    return "apple"
+
+
+for _name in ("pi_a", "pi_p", "pi_meta", "heuristic"):
+    register_actor_policy(_name, lambda _n=_name: load_actor(_n))
