@@ -1,0 +1,143 @@
+"""Step-by-step posteriors of a theory-of-mind model on one episode."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["Posterior", "read_posterior_csv"]
+
+SIDES = ("left", "right")
+
+
+@dataclass
+class Posterior:
+    """What a model infers at each step ``t`` (after seeing action ``t``, if it sees it).
+
+    Arrays have one row per step. ``p_intention[:, 0]`` is P(apple), ``[:, 1]`` P(pear).
+    ``p_known[t, f]`` is the probability that the actor knows fruit ``f`` (scenario order) in the
+    belief the model attributes. ``p_kind_side[t, k, s]`` is the probability that some fruit of
+    kind ``k`` lies on side ``s`` (0 left, 1 right) outside the observer's area, in the subject's
+    model of the layout. ``ess`` is the effective sample size before any resampling at that step
+    (NaN for exact enumeration); ``log_evidence`` the log marginal likelihood of the actions seen so far.
+    """
+
+    perspective: str
+    belief: str
+    engine: str
+    p_intention: np.ndarray
+    p_known: np.ndarray
+    p_kind_side: np.ndarray
+    ess: np.ndarray
+    log_evidence: np.ndarray
+    action_observed: np.ndarray
+    witnessed: np.ndarray
+    fruit_kinds: tuple[str, ...]
+    draws: dict[str, np.ndarray] = field(default_factory=dict)
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_records(cls, model, engine, rec, draws) -> "Posterior":
+        import torch
+
+        ev = model.evidence
+        kinds = tuple(("apple", "pear")[int(k)] for k in ev.kinds)
+        d = {}
+        if draws["intention"]:
+            d = {"intention": torch.stack(draws["intention"], 1).numpy(),
+                 "known": torch.stack(draws["known"], 1).numpy()}
+        meta = {"engine": getattr(engine, "name", type(engine).__name__),
+                "settings": {k: v for k, v in vars(engine).items() if not k.startswith("_")},
+                "likelihood": repr(model.settings.likelihood), "rationality": model.settings.rationality,
+                "p_detect": model.settings.p_detect, "q_away": model.settings.q_away,
+                "resampled": rec["resampled"]}
+        return cls(model.settings.perspective, model.settings.belief, meta["engine"],
+                   torch.stack(rec["p_intention"]).numpy(), torch.stack(rec["p_known"]).numpy(),
+                   torch.stack(rec["p_kind_side"]).numpy(), np.array(rec["ess"]), np.array(rec["log_evidence"]),
+                   ev.action_observed.numpy(), ev.witnessed.numpy(), kinds, d, meta)
+
+    # ------------------------------------------------------------------ views
+    @property
+    def t(self) -> np.ndarray:
+        return np.arange(len(self.p_intention))
+
+    @property
+    def p_apple(self) -> np.ndarray:
+        return self.p_intention[:, 0]
+
+    @property
+    def p_pear(self) -> np.ndarray:
+        return self.p_intention[:, 1]
+
+    def __len__(self) -> int:
+        return len(self.p_intention)
+
+    def to_dataframe(self):
+        """One row per step: ``t, p_apple, p_pear, ess, log_evidence, observed``, the attributed
+        knowledge ``p_known_<f>_<kind>`` and ``p_<kind>_<side>``."""
+        import pandas as pd
+
+        cols: dict[str, Any] = {"t": self.t, "p_apple": self.p_apple, "p_pear": self.p_pear, "ess": self.ess,
+                                "log_evidence": self.log_evidence, "observed": self.action_observed.astype(int)}
+        for f, k in enumerate(self.fruit_kinds):
+            cols[f"p_known_{f}_{k}"] = self.p_known[:, f]
+        for k, kind in enumerate(("apple", "pear")):
+            for s, side in enumerate(SIDES):
+                cols[f"p_{kind}_{side}"] = self.p_kind_side[:, k, s]
+        return pd.DataFrame(cols)
+
+    def to_csv(self, path: str | os.PathLike) -> None:
+        """Write :meth:`to_dataframe` as CSV (atomically)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        self.to_dataframe().to_csv(tmp, index=False, float_format="%.9g")
+        os.replace(tmp, path)
+
+    def to_inference_data(self):
+        """ArviZ ``InferenceData``: equal-weight draws of the intention (0 apple, 1 pear) and of the
+        attributed knowledge at every step, in the ``posterior`` group (one chain)."""
+        import arviz as az
+
+        if not self.draws:
+            raise ValueError("this posterior kept no draws (run the engine with draws > 0)")
+        post = {"intention": self.draws["intention"][None], "known": self.draws["known"][None].astype(np.int8)}
+        return az.from_dict(posterior=post, dims={"intention": ["step"], "known": ["step", "fruit"]},
+                            coords={"step": self.t, "fruit": [f"{f}_{k}" for f, k in enumerate(self.fruit_kinds)]},
+                            attrs={"perspective": self.perspective, "belief": self.belief, "engine": self.engine})
+
+    def plot(self, ax=None, label: str | None = None, **kw):
+        """Draw P(apple) and P(pear) against the step (shading steps the subject did not see)."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 3))
+        lab = label or f"{self.perspective} ({self.belief})"
+        ax.plot(self.t, self.p_apple, color=kw.pop("color", "tab:red"), label=f"{lab}: P(apple)", **kw)
+        ax.plot(self.t, self.p_pear, color="tab:olive", ls="--", label=f"{lab}: P(pear)")
+        for t in np.flatnonzero(~self.action_observed.astype(bool)):
+            ax.axvspan(t - 0.5, t + 0.5, color="0.9", lw=0)
+        ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))
+        ax.legend(fontsize=7, loc="best")
+        return ax
+
+
+def read_posterior_csv(path: str | os.PathLike):
+    """Read a posterior CSV written by :meth:`Posterior.to_csv` (a pandas DataFrame)."""
+    import pandas as pd
+
+    from ..errors import InputError
+
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("posterior", str(p), "no such file; write one with `publicself infer ... --out FILE.csv`")
+    df = pd.read_csv(p)
+    missing = [c for c in ("t", "p_apple", "p_pear") if c not in df.columns]
+    if missing:
+        raise InputError("columns", list(df.columns), f"a posterior CSV needs columns t, p_apple, p_pear (missing {missing})",
+                         source=str(p))
+    return df

@@ -1,0 +1,102 @@
+"""What each mind believes: PrivateSelf, BToM and PublicSelf as one Pyro generative program.
+
+>>> from ppl_publicself import models
+>>> spec = models.make("publicself", belief="probabilistic", likelihood="heuristic")
+>>> model = spec.condition(episode)            # the program conditioned on what the subject observes
+
+Swapping the perspective, the belief mode or the likelihood is one argument of :func:`make`.
+Models never import inference; engines in :mod:`ppl_publicself.inference` run them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from ..errors import InputError
+from ..policies.likelihood import MetaLikelihood, get_likelihood
+from ..world.config import WorldConfig
+from .evidence import PERSPECTIVES, Evidence, build_evidence
+from .tom import BELIEF_MODES, INTENTIONS, ModelSettings, TheoryOfMindModel
+
+__all__ = ["make", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
+           "PERSPECTIVES", "BELIEF_MODES", "INTENTIONS"]
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """A model before it sees an episode: settings plus optional world settings to check against."""
+
+    settings: ModelSettings
+    config: WorldConfig | None = None
+
+    @property
+    def perspective(self) -> str:
+        return self.settings.perspective
+
+    @property
+    def belief(self) -> str:
+        return self.settings.belief
+
+    def condition(self, episode) -> TheoryOfMindModel:
+        """The program conditioned on what this perspective observes of ``episode``."""
+        lik = self.settings.likelihood
+        if isinstance(lik, MetaLikelihood):
+            world = lik.net.meta.get("world") or {}
+            cfg = episode.config
+            bad = {k: cfg.to_dict()[k] for k in ("rows", "cols", "view_range", "speed")
+                   if k in world and world[k] != cfg.to_dict()[k]}
+            if bad:
+                raise InputError("world", bad, f"{lik.path.name} was trained on a {world['cols']}x{world['rows']} field "
+                                 f"(view range {world['view_range']}); use likelihood='heuristic' for other world settings "
+                                 "or train pi_meta on them (`publicself train meta`)")
+        return TheoryOfMindModel(self.settings, build_evidence(episode, self.settings.perspective, self.config))
+
+    def replace(self, **changes) -> "ModelSpec":
+        return ModelSpec(replace(self.settings, **changes), self.config)
+
+
+def make(perspective: str, *, belief: str = "deterministic", likelihood="pi_meta", rationality: float = 1.0,
+         prior=(0.5, 0.5), p_detect: float = 0.8, q_away: float = 0.5,
+         config: WorldConfig | None = None) -> ModelSpec:
+    """Build a theory-of-mind model.
+
+    Parameters
+    ----------
+    perspective : ``"privateself"``, ``"btom"`` or ``"publicself"``
+        Whose inference: the actor introspecting (``iota0``), the observer (``iota1``), or the
+        actor inferring what the observer attributes to it (``iota2``).
+    belief : ``"deterministic"`` or ``"probabilistic"``
+        The paper's rejection update of attributed knowledge, or perception latents with feedback.
+    likelihood : ``"pi_meta"``, ``"heuristic"``, a checkpoint path, or a callable
+        The action likelihood ``(features, rationality) -> log-probs``.
+    rationality : float
+        Scales the likelihood's logits.
+    prior : (float, float)
+        Prior over (apple, pear).
+    p_detect, q_away : float
+        Probabilistic mode: chance of noticing a fruit in the cone at a step; chance of having
+        noticed a fruit on the side where the actor was out of the observer's sight.
+    config : WorldConfig, optional
+        If given, episodes from other world settings are refused.
+    """
+    if perspective not in PERSPECTIVES:
+        raise InputError("perspective", perspective, f"use one of {', '.join(PERSPECTIVES)}")
+    if belief not in BELIEF_MODES:
+        raise InputError("belief", belief, f"use one of {', '.join(BELIEF_MODES)}")
+    for name, v in (("rationality", rationality), ("p_detect", p_detect), ("q_away", q_away)):
+        if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise InputError(name, v, "a finite number >= 0")
+    for name, v in (("p_detect", p_detect), ("q_away", q_away)):
+        if v > 1:
+            raise InputError(name, v, "a probability in [0, 1]")
+    try:
+        pr = tuple(float(x) for x in prior)
+    except (TypeError, ValueError):
+        raise InputError("prior", prior, "two non-negative numbers (apple, pear)") from None
+    if len(pr) != 2 or min(pr) < 0 or sum(pr) <= 0:
+        raise InputError("prior", prior, "two non-negative numbers (apple, pear) with a positive sum")
+    lik = get_likelihood(likelihood)
+    settings = ModelSettings(perspective, belief, lik, float(rationality), pr, float(p_detect), float(q_away),
+                             name=f"{perspective}/{belief}")
+    return ModelSpec(settings, config)
