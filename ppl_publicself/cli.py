@@ -153,6 +153,53 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _cmd_infer(args) -> int:
+    from . import inference, models
+    from .world import Episode
+
+    ep = Episode.load(args.episode)
+    spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
+    if args.engine == "enumerate":
+        engine = inference.Enumeration(seed=args.seed)
+    else:
+        if args.particles is None or args.particles < 1:
+            raise InputError("--particles", args.particles, "SIS needs a whole number of particles >= 1 (e.g. --particles 1000)")
+        engine = inference.SIS(particles=args.particles, seed=args.seed)
+    post = inference.infer(ep, spec, engine, progress=True)
+    post.to_csv(args.out)
+    print(f"wrote {args.out}: {len(post)} steps, final P(apple) = {post.p_apple[-1]:.3f}, "
+          f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine})")
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .inference import read_posterior_csv
+
+    fig, ax = plt.subplots(figsize=(6.5, 3.2))
+    for path in args.posterior:
+        df = read_posterior_csv(path)
+        name = Path(path).stem
+        ax.plot(df["t"], df["p_apple"], label=f"{name}: P(apple)")
+        ax.plot(df["t"], df["p_pear"], ls="--", label=f"{name}: P(pear)")
+    ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    out = args.out or str(Path(args.posterior[0]).with_suffix(".png"))
+    tmp = out + ".tmp.png"
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    import os
+
+    os.replace(tmp, out)
+    print(f"wrote {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="publicself", description="Bayesian theory of mind for RL agents: the PublicSelf model.")
     from ._version import __version__
@@ -200,6 +247,24 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="print only one JSON object")
     s.set_defaults(func=_cmd_evaluate)
 
+    s = sub.add_parser("infer", help="posterior over the intention, step by step, for an episode")
+    s.add_argument("episode")
+    s.add_argument("--model", choices=["privateself", "btom", "publicself"], default="publicself")
+    s.add_argument("--belief", choices=["deterministic", "probabilistic"], default="deterministic")
+    s.add_argument("--engine", choices=["enumerate", "sis"], default=None,
+                   help="default: enumerate for deterministic beliefs, sis for probabilistic")
+    s.add_argument("--particles", type=int, default=None, help="SIS particles (default 1000)")
+    s.add_argument("--likelihood", default="pi_meta", help="pi_meta (default), heuristic, or a pi_meta checkpoint")
+    s.add_argument("--rationality", type=float, default=1.0)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", required=True, help="posterior CSV to write")
+    s.set_defaults(func=_cmd_infer)
+
+    s = sub.add_parser("plot", help="plot posterior CSVs (probability curves) to a PNG")
+    s.add_argument("posterior", nargs="+")
+    s.add_argument("--out", help="PNG to write (default: next to the first CSV)")
+    s.set_defaults(func=_cmd_plot)
+
     s = sub.add_parser("demo", help="the main job on shipped defaults")
     s.add_argument("--out", default="demo_out")
     s.add_argument("--seed", type=int, default=0)
@@ -210,6 +275,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "command", None) == "infer":
+        if args.engine is None:
+            args.engine = "enumerate" if args.belief == "deterministic" else "sis"
+        if args.engine == "sis" and args.particles is None:
+            args.particles = 1000
     try:
         return args.func(args)
     except InputError as e:

@@ -1,11 +1,15 @@
 """Shared fixtures. Every test starts from fixed seeds."""
 
+import os
 import random
+import sys
 
 import numpy as np
 import pytest
 
 import ppl_publicself  # noqa: F401  (registers the environment)
+
+sys.path.insert(0, os.path.dirname(__file__))  # shared test helpers (_episodes.py)
 
 
 @pytest.fixture(autouse=True)

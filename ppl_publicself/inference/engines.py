@@ -22,9 +22,11 @@ import math
 from dataclasses import dataclass
 
 import pyro
+import pyro.distributions as dist
 import torch
 from pyro import poutine
 from pyro.infer import config_enumerate
+from pyro.poutine.messenger import Messenger
 
 from ..errors import InputError
 from .results import Posterior
@@ -36,9 +38,49 @@ class InferenceError(InputError):
     """The data cannot be explained by the model (every weight vanished), or the engine cannot run."""
 
 
-def _trace(fn, enumerate_all: bool, first_dim: int):
+class _Stratified(Messenger):
+    """Draws the latent sites of a particle plate by stratified inverse-CDF sampling.
+
+    Each particle's value still has the site's prior distribution (so importance weights are
+    unchanged), but the particles cover the prior evenly: the uniforms are ``(perm(n) + u_n) / N``
+    with a random permutation ``perm``. Used by SIS for Categorical and Bernoulli sites.
+    """
+
+    def __init__(self, generator: torch.Generator):
+        super().__init__()
+        self.gen = generator
+
+    def _pyro_sample(self, msg):
+        if msg["is_observed"] or msg["value"] is not None or msg["infer"].get("enumerate") == "parallel":
+            return
+        fn = msg["fn"]
+        if not isinstance(fn, (dist.Categorical, dist.Bernoulli)):
+            return
+        shape = fn.batch_shape
+        if len(shape) == 0:
+            return
+        N = shape[-1]
+        n_tot = int(torch.Size(shape).numel())
+        perm = torch.randperm(n_tot, generator=self.gen).reshape(shape).double()
+        u = (perm + torch.rand(shape, generator=self.gen, dtype=torch.float64)) / n_tot
+        _ = N
+        if isinstance(fn, dist.Categorical):
+            cdf = torch.cumsum(fn.probs.double(), -1)
+            cdf = cdf / cdf[..., -1:]
+            value = torch.searchsorted(cdf, u[..., None]).squeeze(-1).clamp(max=cdf.shape[-1] - 1)
+        elif isinstance(fn, dist.Bernoulli):
+            value = (u < fn.probs.double()).to(fn.probs.dtype)
+        else:
+            return
+        msg["value"] = value
+        msg["done"] = True
+
+
+def _trace(fn, enumerate_all: bool, first_dim: int, generator: torch.Generator | None = None):
     if enumerate_all:
         fn = config_enumerate(fn, default="parallel")
+    elif generator is not None:
+        fn = _Stratified(generator)(fn)
     return poutine.trace(poutine.enum(fn, first_available_dim=first_dim)).get_trace()
 
 
@@ -193,7 +235,8 @@ class SIS:
         gen = torch.Generator().manual_seed(self.seed + 1)
         N = self.particles
         state: dict = {}
-        tr = _trace(lambda: model.init(state, N), False, -2)
+        self._gen = gen
+        tr = _trace(lambda: model.init(state, N), False, -2, gen)
         prior = tr.nodes["iota"]["fn"].log_prob(tr.nodes["iota"]["value"]).reshape(-1).double()
         total = _site_logs(tr, include_latent=False)
         state, inc, parent = _flatten(model, state, torch.as_tensor(total).reshape(1, 1).expand(1, N)
@@ -224,7 +267,7 @@ def _forward(engine, model, state, W, gen, progress, exact):
     n_draws = int(engine.draws)
     for t in tqdm(range(T), desc=f"{model.settings.perspective} ({engine.name})", unit="step",
                   disable=not progress, leave=False):
-        tr = _trace(lambda: model.step(state, t), exact, -3)
+        tr = _trace(lambda: model.step(state, t), exact, -3, None if exact else engine._gen)
         total = _site_logs(tr, include_latent=exact)
         N = W.shape[0]
         total = torch.as_tensor(total)

@@ -101,7 +101,11 @@ class Posterior:
     def to_inference_data(self):
         """ArviZ ``InferenceData``: equal-weight draws of the intention (0 apple, 1 pear) and of the
         attributed knowledge at every step, in the ``posterior`` group (one chain)."""
-        import arviz as az
+        import warnings
+
+        with warnings.catch_warnings():  # ArviZ 0.23 announces its 1.0 refactor on import
+            warnings.simplefilter("ignore", FutureWarning)
+            import arviz as az
 
         if not self.draws:
             raise ValueError("this posterior kept no draws (run the engine with draws > 0)")

@@ -118,6 +118,7 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
         observed = np.ones(T, bool)
         revealed = np.ones(F, bool)  # the actor's own world: only what enters its true cone matters
         prior = np.zeros((F, C))
+        taken = np.zeros(C, bool)
         fov, rng_ = cfg.true_fov, cfg.view_range
         obs_cell = np.ones(C, bool)
     else:
@@ -155,7 +156,13 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
                     p_in = (unlooked & inside).sum() / max(n_un, 1)
                     if (unlooked & inside).any():
                         prior[f, unlooked & inside] = p_in / (unlooked & inside).sum()
-                    prior[f, outside_free] += (1.0 - p_in) / outside_free.sum()
+                    if outside_free.any():
+                        prior[f, outside_free] += (1.0 - p_in) / outside_free.sum()
+    for f in np.flatnonzero(~revealed):
+        if not prior[f].sum() > 0:  # nowhere left to hide: any free cell
+            free = ~taken
+            prior[f, free] = 1.0 / max(free.sum(), 1)
+        prior[f] /= prior[f].sum()
     reentry = np.full(T, -1)
     last_side = None
     for t in range(T):

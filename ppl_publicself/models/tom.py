@@ -101,6 +101,8 @@ class TheoryOfMindModel:
             probs = torch.where(keep, probs, torch.zeros_like(probs))
             probs[:, self.bucket] = rest[:, 0]
         self.cell_probs = probs
+        with torch.no_grad():
+            self.cell_logits = torch.log(probs)  # exact zeros stay impossible (-inf), not clamped
         lp = torch.tensor(settings.prior, dtype=torch.float64)
         self.intention_probs = lp / lp.sum()
 
@@ -131,7 +133,7 @@ class TheoryOfMindModel:
         with pyro.plate("particles", num_particles, dim=-1):
             for f in range(F):
                 if f in self.latent:
-                    c = pyro.sample(f"cell_{f}", dist.Categorical(self.cell_probs[f]))
+                    c = pyro.sample(f"cell_{f}", dist.Categorical(logits=self.cell_logits[f]))
                 else:
                     c = ev.cell[f].expand(num_particles)
                 cols.append(c)
@@ -165,7 +167,10 @@ class TheoryOfMindModel:
                 cols = list(known.unbind(-1))
                 for f in range(ev.n_fruits):
                     if bool((p[..., f] > 0).any()):
-                        n = pyro.sample(f"notice_{t}_{f}", dist.Bernoulli(probs=p[..., f], validate_args=False))
+                        pf = p[..., f]
+                        # a two-way Categorical rather than a Bernoulli: probability 0 stays exactly 0
+                        logits = torch.log(torch.stack([1.0 - pf, pf], -1))
+                        n = pyro.sample(f"notice_{t}_{f}", dist.Categorical(logits=logits, validate_args=False))
                         cols[f] = cols[f] | n.bool()
                 known = torch.stack(torch.broadcast_tensors(*cols), -1)
             state["known"] = known

@@ -1,0 +1,66 @@
+"""Episodes for the model and inference tests, found by stated criteria from seeds."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from ppl_publicself import WorldConfig, random_scenario, rollout
+from ppl_publicself.policies import BeliefActor, HeuristicLikelihood
+
+LIK = HeuristicLikelihood(beta=2.0)
+
+
+@functools.lru_cache(maxsize=None)
+def observed_episodes(config_name: str = "full", n: int = 3, min_observed: int = 4, need_attributed: bool = True):
+    """The first ``n`` heuristic-actor rollouts (scenario seeds 0, 1, ...) in which the observer
+    sees at least ``min_observed`` actions and (optionally) sees the actor see some fruit."""
+    cfg = WorldConfig() if config_name == "full" else WorldConfig.small()
+    found = []
+    for seed in range(500):
+        target = ("apple", "pear")[seed % 2]
+        ep = rollout(BeliefActor(LIK, target, cfg), random_scenario(seed, cfg), cfg, target=target, seed=seed)
+        inside = ep.flags("observer_sees_actor")
+        observed = int((inside[:-1] & inside[1:]).sum())
+        attributed = bool(ep.flags("attributed_sees").any())
+        if observed >= min_observed and (attributed or not need_attributed):
+            found.append(ep)
+            if len(found) == n:
+                break
+    assert len(found) == n, "not enough episodes meet the criteria"
+    return tuple(found)
+
+
+def hand_forward(ep, perspective: str, likelihood, prior=(0.5, 0.5)):
+    """An independent forward algorithm over the two intentions for deterministic beliefs,
+    written from the episode's recorded flags (not from the model's code)."""
+    import torch
+
+    from ppl_publicself.policies.features import phi
+
+    cfg = ep.config
+    T = len(ep.actions)
+    poses, vel = ep.poses, ep.velocities
+    xy = ep.scenario.fruit_xy()
+    kinds = np.array([f.kind_index for f in ep.scenario.fruits])
+    if perspective == "privateself":
+        known = ep.flags("memory")
+        observed = np.ones(T, bool)
+    else:
+        att = ep.flags("attributed_sees")
+        known = np.logical_or.accumulate(att, axis=0)
+        inside = ep.flags("observer_sees_actor")
+        observed = inside[:T] & inside[1:T + 1]
+    logw = np.log(np.asarray(prior, float) / np.sum(prior))
+    out = []
+    for t in range(T):
+        if observed[t]:
+            for i in range(2):
+                f = phi(torch.tensor(poses[t]), torch.tensor(vel[t]),
+                        (torch.tensor(xy), torch.tensor(kinds), torch.tensor(known[t])), i,
+                        field=(cfg.cols, cfg.rows), speed=cfg.speed, view_range=cfg.view_range)
+                logw[i] += float(likelihood(f[None], 1.0)[0, ep.actions[t]])
+        p = np.exp(logw - np.logaddexp(logw[0], logw[1]))
+        out.append(p)
+    return np.array(out)

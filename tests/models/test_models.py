@@ -1,0 +1,120 @@
+"""The generative program: evidence per perspective, exactness in deterministic mode, symmetry,
+no information leak, the degenerate whole-field case, belief feedback."""
+
+import numpy as np
+import pytest
+
+from ppl_publicself import InputError, ObserverArea, WorldConfig, inference, models, replay
+from ppl_publicself.models import build_evidence
+
+from _episodes import LIK, hand_forward, observed_episodes
+
+PERSPECTIVES = ("privateself", "btom", "publicself")
+
+
+@pytest.mark.parametrize("perspective", PERSPECTIVES)
+def test_deterministic_full_world_matches_hand_forward(perspective):
+    for ep in observed_episodes("full"):
+        post = inference.infer(ep, models.make(perspective, likelihood=LIK), inference.Enumeration())
+        ref = hand_forward(ep, perspective, LIK)
+        np.testing.assert_allclose(post.p_intention, ref, atol=1e-6, rtol=0)
+
+
+def test_deterministic_runs_change_something():
+    # guard against a vacuous exactness test: the observer's posterior moves off even odds
+    ep = observed_episodes("full")[0]
+    post = inference.infer(ep, models.make("btom", likelihood=LIK), inference.Enumeration())
+    assert np.abs(post.p_apple - 0.5).max() > 0.05
+
+
+@pytest.mark.parametrize("perspective", PERSPECTIVES)
+def test_swap_apples_and_pears_swaps_posterior(perspective):
+    ep = observed_episodes("full")[1]
+    sw = replay(ep.scenario.swapped(), ep.actions, ep.config, target=ep.target)
+    np.testing.assert_array_equal(sw.poses, ep.poses)
+    det = models.make(perspective, likelihood=LIK)
+    a = inference.infer(ep, det, inference.Enumeration())
+    b = inference.infer(sw, det, inference.Enumeration())
+    np.testing.assert_allclose(a.p_apple, b.p_pear, atol=1e-12)
+    prob = models.make(perspective, belief="probabilistic", likelihood=LIK)
+    a = inference.infer(ep, prob, inference.SIS(particles=500, seed=3))
+    b = inference.infer(sw, prob, inference.SIS(particles=500, seed=3))
+    np.testing.assert_allclose(a.p_apple, b.p_pear, atol=0.03)
+
+
+def _unseen_fruit_moves(ep):
+    """Edits of the scenario that move a fruit the observer never sees to another cell it never
+    sees, keeping the replayed poses identical."""
+    cfg = ep.config
+    bx0, bx1, _, _ = cfg.area_bounds()
+    inside = ep.flags("observer_sees_fruit")[0]
+    for f, fr in enumerate(ep.scenario.fruits):
+        if inside[f]:
+            continue
+        for col in (0, cfg.cols - 1, 1, cfg.cols - 2):
+            for row in range(cfg.rows):
+                cell = (row, col)
+                if cell == tuple(fr.cell) or any(tuple(g.cell) == cell for g in ep.scenario.fruits) \
+                        or cell == tuple(ep.scenario.actor_cell):
+                    continue
+                try:
+                    sc = ep.scenario.with_fruit(f, cell=cell, config=cfg)
+                except InputError:
+                    continue
+                new = replay(sc, ep.actions, cfg, target=ep.target)
+                if len(new.actions) == len(ep.actions) and np.array_equal(new.poses, ep.poses):
+                    yield f, new
+
+
+def test_moving_fruits_the_observer_never_sees_does_not_leak():
+    ep = observed_episodes("full")[0]
+    f, moved = next(_unseen_fruit_moves(ep))
+    assert moved.scenario.fruits[f].cell != ep.scenario.fruits[f].cell
+    for belief, engine in (("deterministic", inference.Enumeration()),
+                           ("probabilistic", inference.SIS(particles=300, seed=1))):
+        spec = models.make("btom", belief=belief, likelihood=LIK)
+        np.testing.assert_array_equal(inference.infer(ep, spec, engine).p_intention,
+                                      inference.infer(moved, spec, engine).p_intention)
+    spec = models.make("publicself", likelihood=LIK)
+    np.testing.assert_array_equal(inference.infer(ep, spec, inference.Enumeration()).p_intention,
+                                  inference.infer(moved, spec, inference.Enumeration()).p_intention)
+
+
+def test_whole_field_area_makes_the_perspectives_agree():
+    cfg = WorldConfig(observer_area=ObserverArea(cols=(0, 24)))
+    ep0 = observed_episodes("full")[0]
+    ep = replay(ep0.scenario, ep0.actions, cfg, target=ep0.target)
+    posts = [inference.infer(ep, models.make(p, likelihood=LIK), inference.Enumeration()).p_intention
+             for p in PERSPECTIVES]
+    np.testing.assert_allclose(posts[0], posts[1], atol=1e-9)
+    np.testing.assert_allclose(posts[0], posts[2], atol=1e-9)
+
+
+def test_evidence_of_btom_reads_only_what_the_observer_sees():
+    ep = observed_episodes("full")[0]
+    ev = build_evidence(ep, "btom")
+    inside = ep.flags("observer_sees_actor")
+    assert ev.witnessed.numpy().tolist() == inside[:-1].tolist()
+    assert ev.revealed.numpy().tolist() == ep.flags("observer_sees_fruit")[0].tolist()
+    # latent fruits have a uniform prior over free cells outside the area
+    for f in np.flatnonzero(~ev.revealed.numpy()):
+        row = ev.cell_prior[f].numpy()
+        assert np.isclose(row.sum(), 1.0) and (row[ev.observer_visible_cell.numpy()] == 0).all()
+
+
+def test_make_rejects_bad_settings():
+    with pytest.raises(InputError, match="perspective = 'observer'"):
+        models.make("observer")
+    with pytest.raises(InputError, match="belief = 'fuzzy'"):
+        models.make("btom", belief="fuzzy")
+    with pytest.raises(InputError, match="p_detect = 1.5"):
+        models.make("btom", p_detect=1.5)
+    with pytest.raises(InputError, match="prior"):
+        models.make("btom", prior=(0, 0))
+
+
+def test_episode_from_other_world_settings_is_refused():
+    ep = observed_episodes("full")[0]
+    spec = models.make("btom", likelihood=LIK, config=WorldConfig.small())
+    with pytest.raises(InputError, match="other world settings"):
+        spec.condition(ep)
