@@ -26,7 +26,7 @@ def test_glimpsed_target_and_turning_away_is_less_extreme_when_perception_is_unc
     assert np.abs(_logit(det.p_apple)).max() > 3 * np.abs(_logit(prob.p_apple)).max()
     # the probabilistic model doubts that the apple was noticed: turning away pulls the chance
     # that it was noticed below the prior chance p_detect (feedback from the action likelihood)
-    p_detect = models.make(perspective).settings.p_detect
+    p_detect = models.make(perspective, likelihood=LIK).settings.p_detect
     assert det.p_known[-1, 0] == 1.0 and prob.p_known[-1, 0] < p_detect - 0.05
 
 
