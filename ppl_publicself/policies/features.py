@@ -133,34 +133,39 @@ def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float 
     cb, sb = fwd / safe, left / safe
     cb = xp.where(dist > 0, cb, xp.ones_like(cb))
     per_fruit = xp.stack([xp.ones_like(dist), fwd / view_range, left / view_range, dist / view_range, cb, sb], -1)
-    shape_f = tuple(batch) + (F,)
+    # slot blocks per kind, computed once without the intention's dimensions; the intention
+    # only decides which block comes first (so swapping kinds and intention is exact)
+    batch0 = _broadcast_shape(xp, pose.shape[:-1], velocity.shape[:-1], xy.shape[:-2], kind.shape[:-1],
+                              known.shape[:-1])
+    shape_f = tuple(batch0) + (F,)
     per_fruit = _expand(xp, per_fruit, shape_f + (len(SLOT_FEATURES),))
     known_b = _expand(xp, known, shape_f)
-    is_target = _expand(xp, kind == intention[..., None], shape_f)
+    kind_b = _expand(xp, kind, shape_f)
     dist_b = _expand(xp, dist, shape_f)
-
     big = 1e6
-    groups = []
-    for want_target in (True, False):
-        member = is_target if want_target else ~is_target
-        key = xp.where(member, xp.where(known_b, dist_b, dist_b + 1e3), xp.full_like(dist_b, big))
+    blocks = []
+    for k in (0, 1):
+        key = xp.where(kind_b == k, xp.where(known_b, dist_b, dist_b + 1e3), xp.full_like(dist_b, big))
         if F < n_slots:  # pad with empty fruits
-            pad = tuple(batch) + (n_slots - F,)
+            pad = tuple(batch0) + (n_slots - F,)
             key = _cat(xp, [key, xp.full(pad, big, dtype=key.dtype) if xp is np else
                             torch.full(pad, big, dtype=key.dtype, device=key.device)], -1)
         order = _argsort(xp, key)[..., :n_slots]
         slot_key = _take(xp, key, order)
-        idx = xp.clip(order, 0, F - 1) if xp is np else order.clamp(0, max(F - 1, 0))
-        feats = _take_rows(xp, per_fruit, idx) if F else None
-        k = _take(xp, known_b, idx) if F else None
-        ok = (slot_key < 1e3)  # member, known (unknown members carry +1e3)
+        ok = slot_key < 1e3  # of kind k and known (unknown members carry +1e3, others 1e6)
         if F:
-            ok = ok & k
-            feats = feats * _cast(xp, ok, feats.dtype)[..., None]
+            idx = xp.clip(order, 0, F - 1) if xp is np else order.clamp(0, F - 1)
+            feats = _take_rows(xp, per_fruit, idx) * _cast(xp, ok, per_fruit.dtype)[..., None]
         else:
-            feats = xp.zeros(tuple(batch) + (n_slots, len(SLOT_FEATURES)), dtype=dtype)
-        groups.append(feats.reshape(tuple(batch) + (n_slots * len(SLOT_FEATURES),)))
-    return _cat(xp, [xp.stack(self_feats, -1)] + groups, -1)
+            feats = xp.zeros(tuple(batch0) + (n_slots, len(SLOT_FEATURES)), dtype=dtype)
+        blocks.append(feats.reshape(tuple(batch0) + (n_slots * len(SLOT_FEATURES),)))
+    first = (intention == 0)[..., None]
+    target = xp.where(first, blocks[0], blocks[1])
+    other = xp.where(first, blocks[1], blocks[0])
+    width = target.shape[-1]
+    target = _expand(xp, target, tuple(batch) + (width,))
+    other = _expand(xp, other, tuple(batch) + (width,))
+    return _cat(xp, [xp.stack(self_feats, -1), target, other], -1)
 
 
 # --------------------------------------------------------------------------- array helpers
