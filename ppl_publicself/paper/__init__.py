@@ -1,0 +1,1 @@
+"""The paper's reproduction: episode criteria and search, figures, claims report, simulated-observer study."""

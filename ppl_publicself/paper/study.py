@@ -1,0 +1,120 @@
+"""A simulated-observer study (the paper's human judgments are not public).
+
+The paper compared PublicSelf's estimate ``iota2`` with people's frame-by-frame judgments
+(figure 8). Here the "people" are an ideal Bayesian observer, BToM (``iota1``), which sees
+exactly what the observer sees. Random episodes of ``pi_a`` and ``pi_p`` on seeded scenarios are
+classified by the criteria of :mod:`ppl_publicself.paper.episodes`; for each type and belief mode
+we pool every (episode, step) pair of P(apple) under PublicSelf and under BToM and report the
+Pearson correlation and the mean absolute difference.
+
+    publicself study --per-type 200 --out study/
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import inference, models
+from .episodes import EPISODE_TYPES, classify, rollout_seed
+
+__all__ = ["collect_episodes", "run_study", "study_table_md"]
+
+
+def collect_episodes(per_type: int, *, start: int = 10_000, limit: int = 20_000, progress: bool = True):
+    """Seeded random episodes (``pi_a`` on odd seeds, ``pi_p`` on even ones, from ``start``),
+    classified, until every type has ``per_type`` of them."""
+    from tqdm.auto import tqdm
+
+    found = {k: [] for k in EPISODE_TYPES}
+    bar = tqdm(total=per_type * len(EPISODE_TYPES), desc="collect episodes", disable=not progress)
+    for seed in range(start, start + limit):
+        ep = rollout_seed("pi_a" if seed % 2 else "pi_p", seed)
+        kind = classify(ep)
+        if kind is not None and len(found[kind]) < per_type:
+            found[kind].append(ep)
+            bar.update(1)
+        if all(len(v) >= per_type for v in found.values()):
+            break
+    bar.close()
+    return found
+
+
+def run_study(per_type: int = 200, *, particles: int = 300, seed: int = 0, likelihood="pi_meta",
+              out: str | os.PathLike | None = None, progress: bool = True) -> dict[str, Any]:
+    """Run the study; returns the table rows and, if ``out`` is given, writes ``study.csv``,
+    ``study_pairs.csv`` and ``study.png`` there."""
+    from tqdm.auto import tqdm
+
+    from ..policies.likelihood import get_likelihood
+
+    lik = get_likelihood(likelihood)
+    eps = collect_episodes(per_type, progress=progress)
+    rows, pairs = [], []
+    for belief in ("deterministic", "probabilistic"):
+        for kind in EPISODE_TYPES:
+            xs, ys = [], []
+            for i, ep in enumerate(tqdm(eps[kind], desc=f"{kind} ({belief})", disable=not progress, leave=False)):
+                engine = inference.Enumeration(draws=0) if belief == "deterministic" else \
+                    inference.SIS(particles=particles, seed=seed + i, draws=0)
+                pub = inference.infer(ep, models.make("publicself", belief=belief, likelihood=lik), engine).p_apple
+                bt = inference.infer(ep, models.make("btom", belief=belief, likelihood=lik), engine).p_apple
+                xs.append(pub)
+                ys.append(bt)
+                pairs += [(belief, kind, ep.seed, t, float(a), float(b)) for t, (a, b) in enumerate(zip(pub, bt))]
+            x, y = np.concatenate(xs), np.concatenate(ys)
+            r = float(np.corrcoef(x, y)[0, 1]) if x.std() > 0 and y.std() > 0 else float("nan")
+            rows.append({"belief": belief, "type": kind, "episodes": len(eps[kind]), "steps": int(len(x)),
+                         "pearson_r": r, "mean_abs_diff": float(np.abs(x - y).mean())})
+    result = {"rows": rows, "pairs": pairs, "particles": particles, "per_type": per_type}
+    if out is not None:
+        import pandas as pd
+
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        pd.DataFrame(rows).to_csv(out / "study.csv", index=False, float_format="%.4f")
+        pd.DataFrame(pairs, columns=["belief", "type", "seed", "t", "publicself_p_apple", "btom_p_apple"]).to_csv(
+            out / "study_pairs.csv", index=False, float_format="%.5f")
+        scatter(pairs, out / "study.png")
+    return result
+
+
+def scatter(pairs, path: Path) -> None:
+    """PublicSelf against BToM, one panel per (belief mode, episode type), like the paper's figure 8."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(10, 6.4), sharex=True, sharey=True)
+    for i, belief in enumerate(("deterministic", "probabilistic")):
+        for j, kind in enumerate(EPISODE_TYPES):
+            ax = axes[i, j]
+            pts = np.array([(p[4], p[5]) for p in pairs if p[0] == belief and p[1] == kind])
+            if len(pts):
+                ax.scatter(pts[:, 1], pts[:, 0], s=3, alpha=0.25, color="tab:red")
+            ax.plot([0, 1], [0, 1], color="0.5", lw=0.6)
+            ax.set_title(f"{kind}, {belief}", fontsize=9)
+            if i == 1:
+                ax.set_xlabel("BToM: P(apple) (simulated observer)")
+            if j == 0:
+                ax.set_ylabel("PublicSelf: P(apple)")
+    fig.suptitle("Simulated-observer study (not human data)", fontsize=10)
+    fig.tight_layout()
+    tmp = path.with_name(path.name + ".tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def study_table_md(rows) -> str:
+    """The study's table in Markdown."""
+    lines = ["| belief | type | episodes | steps | Pearson r (PublicSelf vs BToM) | mean abs. difference |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['belief']} | {r['type']} | {r['episodes']} | {r['steps']} | {float(r['pearson_r']):.3f} | "
+                     f"{float(r['mean_abs_diff']):.4f} |")
+    return "\n".join(lines)
