@@ -98,20 +98,71 @@ def _cmd_render(args) -> int:
     return 0
 
 
+def _cmd_episodes(args) -> int:
+    from .paper.episodes import SHIPPED, episodes_dir, meets, rollout_seed, search_all, shipped_episode
+
+    if args.search:
+        out = Path(args.out or episodes_dir())
+        found = search_all(progress=True)
+        out.mkdir(parents=True, exist_ok=True)
+        for name, ep in found.items():
+            ep.save(out / f"{name}.json")
+            print(f"{name}: seed {ep.seed}, {len(ep.actions)} steps -> {out / (name + '.json')}")
+        return 0
+    bad = 0
+    for name, (kind, policy) in SHIPPED.items():
+        ep = shipped_episode(name)
+        again = rollout_seed(policy, ep.seed)
+        same = again.actions == ep.actions and (again.poses == ep.poses).all()
+        ok = same and meets(ep, kind)
+        bad += not ok
+        print(f"{name:16s} seed {ep.seed:5d}  {len(ep.actions):3d} steps  reproduced from its seed: "
+              f"{'yes' if same else 'NO'}  meets the {kind} criterion: {'yes' if meets(ep, kind) else 'NO'}")
+    return 1 if bad else 0
+
+
+def _cmd_reproduce(args) -> int:
+    from .paper.reproduce import reproduce
+
+    study = None
+    study_csv = Path(__file__).parent / "paper" / "study.csv"
+    if study_csv.is_file():
+        import pandas as pd
+
+        from .paper.study import study_table_md
+
+        study = (study_table_md(pd.read_csv(study_csv).to_dict("records")) +
+                 "\n\n(Shipped results of `publicself study --per-type 200`; see the README for the machine and time.)")
+    res = reproduce(args.out, likelihood=args.likelihood, particles=args.particles, seed=args.seed, study_table=study)
+    held = sum(c["holds"] for c in res["claims"])
+    print(f"wrote {args.out}/report.md, report.html, claims.json and figures/ in {res['wall_time_s']:.0f} s: "
+          f"{held} of {len(res['claims'])} claims hold")
+    for c in res["claims"]:
+        print(f"  [{'holds' if c['holds'] else 'FAILS'}] {c['claim']} ({c['episode']}): {c['measured']}")
+    return 0
+
+
+def _cmd_study(args) -> int:
+    from .paper.study import run_study, study_table_md
+
+    res = run_study(args.per_type, particles=args.particles, seed=args.seed, out=args.out)
+    print(study_table_md(res["rows"]))
+    print(f"wrote {args.out}/study.csv, study_pairs.csv, study.png")
+    return 0
+
+
 def _cmd_demo(args) -> int:
-    from .policies import RandomPolicy
-    from .world import WorldConfig, random_scenario, render, rollout
+    """The main job: the paper's reproduction on shipped defaults, plus a picture of the world."""
+    from .paper.episodes import shipped_episode
+    from .world import render
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    config = WorldConfig()
-    sc = random_scenario(args.seed, config)
-    render.save_png(render.birds_eye(config, sc, (*sc.actor_xy, sc.heading)), out / "world.png")
-    ep = rollout(RandomPolicy(), sc, config, seed=args.seed, progress=True)
-    ep.save(out / "episode.json")
-    render_episode(ep, out / "episode.gif")
-    print(f"wrote {out}/world.png, {out}/episode.json ({len(ep)} steps) and {out}/episode.gif")
-    return 0
+    ep = shipped_episode("blind_pi_a")
+    render.save_png(render.birds_eye(ep.config, ep.scenario, ep.poses[0]), out / "world.png")
+    render_episode(ep, out / "blind_pi_a.gif")
+    args.likelihood, args.particles = "pi_meta", 1000
+    return _cmd_reproduce(args)
 
 
 def _cmd_train(args) -> int:
@@ -265,9 +316,28 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="PNG to write (default: next to the first CSV)")
     s.set_defaults(func=_cmd_plot)
 
-    s = sub.add_parser("demo", help="the main job on shipped defaults")
-    s.add_argument("--out", default="demo_out")
+    s = sub.add_parser("episodes", help="check that the shipped episodes reproduce from their seeds, or --search anew")
+    s.add_argument("--search", action="store_true", help="run the seed search and write the six episodes")
+    s.add_argument("--out", help="with --search: folder to write to (default: the package's episodes/)")
+    s.set_defaults(func=_cmd_episodes)
+
+    s = sub.add_parser("reproduce", help="the paper's six episodes under every model: figures and a claims report")
+    s.add_argument("--out", default="reproduction")
+    s.add_argument("--likelihood", default="pi_meta")
+    s.add_argument("--particles", type=int, default=1000)
     s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(func=_cmd_reproduce)
+
+    s = sub.add_parser("study", help="simulated-observer study: PublicSelf against BToM on random episodes")
+    s.add_argument("--per-type", type=int, default=200)
+    s.add_argument("--particles", type=int, default=300)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--out", default="study")
+    s.set_defaults(func=_cmd_study)
+
+    s = sub.add_parser("demo", help="the main job on shipped defaults (the paper's reproduction)")
+    s.add_argument("--out", default="demo_out")
+    s.add_argument("--seed", type=int, default=0, help="seed of the SIS runs")
     s.set_defaults(func=_cmd_demo)
     return p
 

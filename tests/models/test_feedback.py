@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from _constructed import excursion_right, sweep_past_target
+from ppl_publicself.paper.constructed import excursion_right, sweep_past_target
 from _episodes import LIK
 from ppl_publicself import inference, models
 

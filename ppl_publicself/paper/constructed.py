@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ppl_publicself import Scenario, WorldConfig, replay
+from ..world import Scenario, WorldConfig, replay
 
 FWD, BACK, CW, CCW, NOOP = 0, 1, 2, 3, 4
 
