@@ -20,13 +20,15 @@ demo: $(STAMP)
 	$(BIN)/publicself demo --out demo_out
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	CI=1 $(BIN)/python -m pytest -q
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m ''
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_world.py
+	$(BIN)/python benchmarks/bench_policies.py
+	$(BIN)/python benchmarks/bench_inference.py
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache
