@@ -141,7 +141,7 @@ def _summarise(model, state, W, t, rec, draws, gen, n_draws):
     lz = torch.logsumexp(wp, 0)
     p_n = torch.exp(wp - lz)
     p_iota = torch.exp(torch.logsumexp(W, 0) - lz)
-    sums = model.summaries(state)
+    sums = model.summaries(state, t)
     rec["p_intention"].append(p_iota)
     rec["p_known"].append((p_n[:, None] * sums["known"].double()).sum(0))
     rec["p_kind_side"].append((p_n[:, None, None] * sums["kind_side"].double()).sum(0))
@@ -182,6 +182,10 @@ class Enumeration:
     def run(self, model, progress: bool = False) -> Posterior:
         if not isinstance(self.max_states, int) or self.max_states < 1:
             raise InputError("max_states", self.max_states, "a positive integer")
+        size = model.enumeration_size() if hasattr(model, "enumeration_size") else 1
+        if size > self.max_states:
+            raise InferenceError("max_states", self.max_states,
+                                 f"exact enumeration needs {size} initial states here; use the SIS engine or a smaller world")
         gen = torch.Generator().manual_seed(self.seed)
         state: dict = {}
         tr = _trace(lambda: model.init(state, 1), True, -2)
@@ -215,14 +219,18 @@ class Enumeration:
 class SIS:
     """Sequential importance sampling with the intention enumerated inside each particle.
 
-    ``particles`` particles drawn from the prior; systematic resampling when the effective
-    sample size drops below ``ess_threshold * particles``; ``seed`` fixes every random draw.
+    ``particles`` particles drawn from the prior (stratified); systematic resampling when the
+    effective sample size drops below ``ess_threshold * particles``, followed by ``rejuvenate``
+    Metropolis-Hastings moves of the model (``model.rejuvenate``, if it has one); ``seed`` fixes
+    every random draw.
     """
 
     particles: int = 1000
     ess_threshold: float = 0.5
     seed: int = 0
     draws: int = 200
+    rejuvenate: int = 2
+    """Metropolis-Hastings moves on the latent cells after each resampling (0: none)."""
 
     name = "sis"
 
@@ -285,6 +293,9 @@ def _forward(engine, model, state, W, gen, progress, exact):
             if rec["ess"][-1] < engine.ess_threshold * W.shape[0]:
                 state, W = engine.resample(state, W, model)
                 resampled = True
+                for _ in range(int(engine.rejuvenate)):
+                    if hasattr(model, "rejuvenate"):
+                        state, W = model.rejuvenate(state, W, t, engine._gen)
         rec["resampled"].append(resampled)
         if exact:
             rec["ess"][-1] = float("nan")

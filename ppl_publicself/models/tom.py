@@ -4,21 +4,30 @@ The story, for a subject (actor or observer) reasoning about the actor's mind:
 
 1. ``iota ~ Categorical(prior)``: the intention (apple or pear), fixed by the desire
    (``P(iota_a | r_a) = P(iota_p | r_p) = 1``), static over the episode.
-2. ``cell_f ~ Categorical(cell_prior_f)`` for each fruit whose cell the subject does not observe,
-   with a factor that forbids two fruits in one cell: the part of the layout ``L`` the subject
-   has not seen (for PublicSelf, what the actor has not seen, mapped to what the observer would
-   see: ``o1`` is the part of ``L`` inside the observer's area).
+2. The layout ``L``: each fruit's cell has a prior ``cell_prior_f`` (a point mass where the
+   subject sees the fruit; for PublicSelf, what the actor has not seen, mapped to what the
+   observer would see: ``o1`` is the part of ``L`` inside the observer's area). Fruits are placed
+   independently.
 3. For each step ``t``, the attributed belief ``b_t`` (which fruits the actor knows) evolves
-   from ``b_{t-1}``:
+   from ``b_{t-1}``. A fruit at cell ``c`` that the actor does not know yet is noticed with
+   probability ``q_t(c)``:
 
-   * ``deterministic`` (the paper): while the subject sees the actor, a fruit becomes known when
-     it lies in the (assumed) view cone and the subject can see it too: the rejection update over
-     shared observations;
-   * ``probabilistic``: ``notice_{t,f} ~ Bernoulli(p)``, with ``p = p_detect`` for an unknown fruit
-     in the assumed cone at its hypothesised cell, and, on the step the actor comes back into
-     view after being unseen, ``q_away`` for unknown fruits on the side it was away on.
+   * ``deterministic`` (the paper): ``q_t(c) = 1`` if ``c`` is in the (assumed) view cone while
+     the subject sees the actor and the subject can see ``c`` too (the rejection update over
+     shared observations), else 0;
+   * ``probabilistic``: ``q_t(c) = 1 - (1 - p_detect [c in cone]) (1 - q_away [c on the side
+     the actor comes back from])``: the actor may miss a fruit in its cone, and may have found
+     one while it was out of the observer's sight.
 4. Each action the subject sees is ``a_t ~ Categorical(likelihood(phi(pose_t, b_t), iota))``,
    observed.
+
+A fruit's cell matters to the actions only once the fruit is known, so the program draws it
+*when the fruit is first noticed*, from its exact conditional: ``notice_{t,f} ~ Bernoulli(pi_{t,f})``
+with ``pi_{t,f} = sum_c w_{t,f}(c) q_t(c)``, where ``w_{t,f}`` is the prior of the cell given that
+the fruit went unnoticed so far (``w_{t+1,f}`` proportional to ``w_{t,f} (1 - q_t)``), then
+``cell_{t,f} ~ Categorical(w_{t,f} q_t)``. This is the same joint distribution as drawing every
+cell at the start, written so that samplers never waste particles on cells that no observation
+touches.
 
 The program is written as ``init(state, num_particles)`` and ``step(state, t)`` (the protocol
 of Pyro's ``SMCFilter``), with the particles in a plate at dim -1 and the intention kept
@@ -76,7 +85,7 @@ class TheoryOfMindModel:
     for ``t = 0 .. n_steps - 1``."""
 
     #: event dims of the state tensors the engines carry per particle
-    state_event_dims = {"cell": 1, "known": 1}
+    state_event_dims = {"cell": 1, "known": 1, "noticed_at": 1}
 
     def __init__(self, settings: ModelSettings, evidence: Evidence):
         self.settings = settings
@@ -89,62 +98,82 @@ class TheoryOfMindModel:
         self.bucket = C  # index of "elsewhere"
         self.visible_cell = torch.cat([ev.observer_visible_cell, torch.zeros(1, dtype=torch.bool)])
         self.side_of_cell = torch.cat([ev.side_of_cell, torch.full((1,), -2, dtype=torch.long)])
-        prior = ev.cell_prior.clone()
-        latent = ~ev.revealed
-        self.latent = [int(f) for f in torch.nonzero(latent).flatten()]
-        probs = torch.cat([prior, torch.zeros(prior.shape[0], 1, dtype=prior.dtype)], 1)
-        if settings.belief == "deterministic" and self.latent:
-            # only cells where a fruit could ever become attributed matter; the rest is one bucket
-            att = self._attributable_cells()
-            keep = torch.cat([att, torch.zeros(1, dtype=torch.bool)])
-            rest = (probs * (~keep)).sum(1, keepdim=True)
-            probs = torch.where(keep, probs, torch.zeros_like(probs))
-            probs[:, self.bucket] = rest[:, 0]
-        self.cell_probs = probs
-        with torch.no_grad():
-            self.cell_logits = torch.log(probs)  # exact zeros stay impossible (-inf), not clamped
+        F = ev.n_fruits
+        prior = torch.cat([ev.cell_prior.clone(), torch.zeros(F, 1, dtype=ev.cell_prior.dtype)], 1)
+        for f in range(F):
+            if bool(ev.revealed[f]):
+                prior[f] = 0.0
+                prior[f, int(ev.cell[f])] = 1.0
+        self.latent = [int(f) for f in torch.nonzero(~ev.revealed).flatten()]
         lp = torch.tensor(settings.prior, dtype=torch.float64)
         self.intention_probs = lp / lp.sum()
+        # per witnessed step: q_t(c), the chance an unknown fruit at c is noticed, and per fruit the
+        # prior of its cell given it went unnoticed so far (w), the chance to notice it now (pi)
+        T = ev.n_steps
+        self.q = torch.zeros(T, C + 1, dtype=torch.float64)
+        self.w = torch.zeros(T + 1, F, C + 1, dtype=torch.float64)
+        self.pi = torch.zeros(T, F, dtype=torch.float64)
+        w = prior.clone()
+        cone = self._cone_cells()
+        for t in range(T):
+            self.w[t] = w
+            if not bool(ev.witnessed[t]):
+                continue
+            if settings.belief == "deterministic":
+                q = (cone[t] & self.visible_cell).to(torch.float64)
+            else:
+                q = cone[t].to(torch.float64) * settings.p_detect
+                side = int(ev.reentry_side[t])
+                if side >= 0:
+                    away = (self.side_of_cell == side).to(torch.float64) * settings.q_away
+                    q = 1.0 - (1.0 - q) * (1.0 - away)
+            self.q[t] = q
+            self.pi[t] = (w * q).sum(-1).clamp(0.0, 1.0)
+            rest = w * (1.0 - q)
+            tot = rest.sum(-1, keepdim=True)
+            w = torch.where(tot > 0, rest / torch.where(tot > 0, tot, torch.ones_like(tot)), w)
+        self.w[T] = w
 
-    # ------------------------------------------------------------------ helpers
-    def _attributable_cells(self) -> torch.Tensor:
-        ev = self.evidence
-        w = ev.witnessed
-        if not bool(w.any()):
-            return torch.zeros(ev.cells_xy.shape[0], dtype=torch.bool)
-        poses = ev.poses[w]
-        v = geometry.visible(poses[:, None, :2], poses[:, None, 2], ev.cells_xy[None], ev.cone_fov, ev.cone_range,
-                             ev.walls)
-        return v.any(0) & ev.observer_visible_cell
+    def _notice_table(self, t: int, f: int):
+        """Support cells of fruit ``f`` being noticed at step ``t`` and the probabilities of
+        (not noticed, noticed at each support cell) for a fruit not yet known."""
+        key = (t, f)
+        cache = self.__dict__.setdefault("_tables", {})
+        if key not in cache:
+            wq = self.w[t, f] * self.q[t]
+            support = torch.nonzero(wq > 0).flatten()
+            pi = self.pi[t, f]
+            probs = torch.cat([(1.0 - pi).reshape(1), pi * wq[support] / wq[support].sum()])
+            cache[key] = (support, probs)
+        return cache[key]
 
-    def _in_cone(self, t: int, xy: torch.Tensor) -> torch.Tensor:
+    def enumeration_size(self) -> int:
+        """Number of initial latent states (cells are drawn when fruits are noticed): 1."""
+        return 1
+
+    def _cone_cells(self) -> torch.Tensor:
+        """(T, C + 1) bool: cells in the (assumed) cone at each witnessed step (bucket: never)."""
         ev = self.evidence
-        pose = ev.poses[t]
-        return geometry.visible(pose[:2], pose[2], xy, ev.cone_fov, ev.cone_range, ev.walls)
+        T = ev.n_steps
+        out = torch.zeros(T, self.cells_xy.shape[0], dtype=torch.bool)
+        w = torch.nonzero(ev.witnessed).flatten()
+        if len(w):
+            poses = ev.poses[w]
+            v = geometry.visible(poses[:, None, :2], poses[:, None, 2], ev.cells_xy[None], ev.cone_fov,
+                                 ev.cone_range, ev.walls)
+            out[w, :-1] = v
+        return out
 
     # ------------------------------------------------------------------ the program
     def init(self, state: dict, num_particles: int) -> None:
-        """Sample the intention (enumerated) and the unobserved part of the layout."""
+        """Sample the intention (enumerated); no fruit is known and none placed yet."""
         ev = self.evidence
         state["iota"] = pyro.sample("iota", dist.Categorical(self.intention_probs),
                                     infer={"enumerate": "parallel"})
-        F = ev.n_fruits
-        cols = []
-        with pyro.plate("particles", num_particles, dim=-1):
-            for f in range(F):
-                if f in self.latent:
-                    c = pyro.sample(f"cell_{f}", dist.Categorical(logits=self.cell_logits[f]))
-                else:
-                    c = ev.cell[f].expand(num_particles)
-                cols.append(c)
-            cols = torch.broadcast_tensors(*cols)
-            cell = torch.stack(cols, -1)
-            if len(self.latent) > 1:
-                same = (cell[..., :, None] == cell[..., None, :]) & (cell[..., :, None] != self.bucket)
-                same = same & ~torch.eye(F, dtype=torch.bool)
-                pyro.factor("distinct_cells", torch.where(same.any(-1).any(-1), -math.inf, 0.0).double())
-        state["cell"] = cell
-        state["known"] = torch.zeros(cell.shape, dtype=torch.bool)
+        shape = (num_particles, ev.n_fruits)
+        state["cell"] = torch.full(shape, self.bucket, dtype=torch.long)
+        state["known"] = torch.zeros(shape, dtype=torch.bool)
+        state["noticed_at"] = torch.full(shape, ev.n_steps, dtype=torch.long)
 
     def step(self, state: dict, t: int) -> None:
         """Update the attributed belief at step ``t`` and observe action ``t`` if the subject sees it."""
@@ -152,29 +181,33 @@ class TheoryOfMindModel:
         if not bool(ev.witnessed[t]):
             return
         cell, known = state["cell"], state["known"]
-        xy = self.cells_xy[cell]
-        in_cone = self._in_cone(t, xy)
-        with pyro.plate("particles", known.shape[-2], dim=-1):
-            if s.belief == "deterministic":
-                known = known | (in_cone & self.visible_cell[cell])
-            else:
-                p = in_cone.to(torch.float64) * s.p_detect
-                side = int(ev.reentry_side[t])
-                if side >= 0:
-                    away = (self.side_of_cell[cell] == side).to(torch.float64) * s.q_away
-                    p = 1.0 - (1.0 - p) * (1.0 - away)
-                p = torch.where(known, torch.zeros_like(p), p)
-                cols = list(known.unbind(-1))
-                for f in range(ev.n_fruits):
-                    if bool((p[..., f] > 0).any()):
-                        pf = p[..., f]
-                        # a two-way Categorical rather than a Bernoulli: probability 0 stays exactly 0
-                        logits = torch.log(torch.stack([1.0 - pf, pf], -1))
-                        n = pyro.sample(f"notice_{t}_{f}", dist.Categorical(logits=logits, validate_args=False))
-                        cols[f] = cols[f] | n.bool()
-                known = torch.stack(torch.broadcast_tensors(*cols), -1)
-            state["known"] = known
+        N = known.shape[-2]
+        cells, knowns = list(cell.unbind(-1)), list(known.unbind(-1))
+        times = list(state["noticed_at"].unbind(-1))
+        with pyro.plate("particles", N, dim=-1):
+            for f in range(ev.n_fruits):
+                pi = float(self.pi[t, f])
+                if pi <= 0.0:
+                    continue
+                # one site per fruit and step: 0 = not noticed (or already known), i > 0 = noticed now
+                # at cell support[i - 1], drawn from the prior given unnoticed so far times q_t
+                support, probs_if_unknown = self._notice_table(t, f)
+                logits_unknown = torch.log(probs_if_unknown)
+                logits_known = torch.full_like(logits_unknown, -math.inf)
+                logits_known[0] = 0.0
+                logits = torch.where(knowns[f][..., None], logits_known, logits_unknown)
+                v = pyro.sample(f"notice_{t}_{f}", dist.Categorical(logits=logits, validate_args=False))
+                noticed = v > 0
+                c = support[(v - 1).clamp(min=0)]
+                cells[f] = torch.where(noticed, c, cells[f])
+                times[f] = torch.where(noticed, torch.tensor(t), times[f])
+                knowns[f] = knowns[f] | noticed
+            cell = torch.stack(torch.broadcast_tensors(*cells), -1)
+            known = torch.stack(torch.broadcast_tensors(*knowns), -1)
+            state["cell"], state["known"] = cell, known
+            state["noticed_at"] = torch.stack(torch.broadcast_tensors(*times), -1)
             if bool(ev.action_observed[t]):
+                xy = self.cells_xy[cell]
                 feats = phi(ev.poses[t], ev.velocities[t], (xy, ev.kinds, known), state["iota"],
                             field=self.field, speed=self.speed, view_range=self.view_range)
                 logp = s.likelihood(feats, s.rationality)
@@ -182,15 +215,76 @@ class TheoryOfMindModel:
                     raise InputError("likelihood", tuple(logp.shape), "must return log-probabilities of the 5 actions")
                 pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=ev.actions[t])
 
+    # ------------------------------------------------------------------ rejuvenation
+    def history_loglik(self, cell: torch.Tensor, noticed_at: torch.Tensor, t: int) -> torch.Tensor:
+        """Sum over the observed actions up to ``t`` of their log-likelihood, per particle and
+        intention ``(N, 2)``, for placed cells ``cell`` (N, F) noticed at ``noticed_at`` (N, F)."""
+        ev, s = self.evidence, self.settings
+        steps = torch.nonzero(ev.action_observed[: t + 1] & ev.witnessed[: t + 1]).flatten()
+        N = cell.shape[0]
+        if len(steps) == 0:
+            return torch.zeros(N, 2, dtype=torch.float64)
+        known = noticed_at[None] <= steps[:, None, None]  # (S, N, F)
+        xy = self.cells_xy[torch.where(known, cell[None], torch.full_like(cell[None], self.bucket))]
+        iota = torch.arange(2).reshape(2, 1, 1)
+        feats = phi(ev.poses[steps][:, None], ev.velocities[steps][:, None], (xy, ev.kinds, known), iota,
+                    field=self.field, speed=self.speed, view_range=self.view_range)  # (2, S, N, D)
+        logp = s.likelihood(feats, s.rationality)
+        a = ev.actions[steps].reshape(1, -1, 1, 1).expand(2, len(steps), N, 1)
+        return logp.gather(-1, a)[..., 0].to(torch.float64).sum(1).T  # (N, 2)
+
+    def rejuvenate(self, state: dict, W: torch.Tensor, t: int, generator: torch.Generator):
+        """One Metropolis-Hastings move per particle on the cell of one noticed latent fruit.
+
+        The proposal draws the cell afresh from its conditional at the step it was noticed
+        (``w q``), which is its prior given the notice events, so the acceptance ratio is the
+        ratio of the action likelihoods (marginal over the intention). The particle keeps its
+        total weight; its split over the intentions becomes that of the new cell.
+        """
+        if not self.latent:
+            return state, W
+        cell, times = state["cell"], state["noticed_at"]
+        N = cell.shape[0]
+        lat = torch.tensor(self.latent)
+        movable = times[:, lat] <= t  # (N, L)
+        if not bool(movable.any()):
+            return state, W
+        # pick one movable latent fruit per particle (uniformly among the movable ones)
+        u = torch.rand(N, len(self.latent), generator=generator, dtype=torch.float64)
+        score = torch.where(movable, u, torch.full_like(u, -1.0))
+        pick = lat[score.argmax(1)]
+        has = movable.any(1)
+        rows = torch.arange(N)
+        tau = times[rows, pick].clamp(max=self.evidence.n_steps - 1)
+        wq = self.w[tau, pick] * self.q[tau]  # (N, C + 1)
+        wq = torch.where(has[:, None], wq, torch.ones_like(wq))
+        new_c = torch.multinomial(wq.float(), 1, generator=generator)[:, 0]
+        proposal = cell.clone()
+        proposal[rows, pick] = torch.where(has, new_c, cell[rows, pick])
+        prior = torch.log(self.intention_probs)[None]
+        cur = torch.logsumexp(self.history_loglik(cell, times, t) + prior, 1)
+        prop_lv = self.history_loglik(proposal, times, t) + prior
+        prop = torch.logsumexp(prop_lv, 1)
+        accept = has & (torch.log(torch.rand(N, generator=generator, dtype=torch.float64)) < prop - cur)
+        total = torch.logsumexp(W, 1)
+        W_new = torch.where(accept[:, None], total[:, None] + prop_lv - prop[:, None], W)
+        state = dict(state)
+        state["cell"] = torch.where(accept[:, None], proposal, cell)
+        return state, W_new
+
     # ------------------------------------------------------------------ summaries
-    def summaries(self, state: dict) -> dict[str, torch.Tensor]:
-        """Per-particle quantities the results report: ``known`` (N, F) and, for each kind and
-        side outside the observer's area (left, right), whether such a fruit lies there (N, 2, 2)."""
+    def summaries(self, state: dict, t: int) -> dict[str, torch.Tensor]:
+        """Per-particle quantities the results report after step ``t``: ``known`` (N, F) and, for
+        each kind and side outside the observer's area (left, right), the probability that some
+        fruit of that kind lies there (N, 2, 2), unplaced fruits by their cell prior given unnoticed."""
         ev = self.evidence
-        side = self.side_of_cell[state["cell"]]
-        kinds = ev.kinds
-        out = torch.zeros(side.shape[:-1] + (2, 2), dtype=torch.bool)
+        cell, known = state["cell"], state["known"]
+        w = self.w[t + 1]  # (F, C + 1)
+        p_side = torch.stack([(w * (self.side_of_cell == sd)).sum(-1) for sd in (0, 1)], -1)  # (F, 2)
+        placed_side = torch.stack([(self.side_of_cell[cell] == sd) for sd in (0, 1)], -1).to(torch.float64)
+        pf = torch.where(known[..., None], placed_side, p_side)  # (N, F, 2)
+        out = torch.zeros(known.shape[:-1] + (2, 2), dtype=torch.float64)
         for k in range(2):
-            for sd in range(2):
-                out[..., k, sd] = ((side == sd) & (kinds == k)).any(-1)
-        return {"known": state["known"], "kind_side": out}
+            mask = (ev.kinds == k)
+            out[..., k, :] = 1.0 - torch.prod(torch.where(mask[:, None], 1.0 - pf, torch.ones_like(pf)), dim=-2)
+        return {"known": known, "kind_side": out}

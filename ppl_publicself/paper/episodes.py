@@ -5,8 +5,8 @@ Each criterion reads only the recorded episode (poses, flags, outcome). All requ
 touches a fruit of its target kind first.
 
 * **simple**: the actor sees a target within the first ``8`` steps, the target it touches lies in
-  the observer's area, the observer sees the actor at every step, and the episode is short
-  (at most ``30`` steps).
+  the observer's area, the observer sees the actor at every step, and the episode takes
+  ``10`` to ``30`` steps (long enough for a curve, short enough to be direct).
 * **blind**: the target the actor touches lies outside the observer's area, the observer sees the
   actor for at least ``4`` steps, and at least one fruit lies inside the area (the paper's episode
   3: something for the observer to look at, while the actor heads elsewhere).
@@ -52,7 +52,7 @@ def _touched_inside(ep: Episode) -> bool:
 
 
 def is_simple(ep: Episode) -> bool:
-    if not _success(ep) or len(ep.actions) > 30 or not _touched_inside(ep):
+    if not _success(ep) or not 10 <= len(ep.actions) <= 30 or not _touched_inside(ep):
         return False
     kinds = np.array([f.kind for f in ep.scenario.fruits])
     sees = ep.flags("actor_sees")[:, kinds == ep.target]

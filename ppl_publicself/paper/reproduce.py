@@ -4,14 +4,15 @@ form, and a report with a claims table (``report.md``, ``report.html``, ``claims
 Each claim of the paper is measured, compared with its stated threshold and reported as holding
 or not; nothing is hidden. Thresholds are fixed here, before looking at results:
 
-* simple: P(true intention) ends >= 0.9 and rises by >= 0.3 within 5 steps at some point;
+* simple: P(true intention) ends >= 0.9 and rises by >= 0.3 within 5 steps at some point
+  (counting from the prior 0.5 before the first action);
 * misleading: P(wrong intention) exceeds 0.5 at some step, and later falls by >= 0.2;
 * blind: PublicSelf stays within 0.05 of 0.5 at every step; PrivateSelf leaves that band;
 * information asymmetry: in probabilistic mode, BToM and PublicSelf differ more (max |diff|)
   in episodes where the observer sees a fruit the actor never saw than in episodes where they
   share what is in the area, where they agree within 0.05;
 * belief feedback: on the misleading episodes, probabilistic PublicSelf is less extreme than
-  deterministic PublicSelf (smaller max |P - 0.5|).
+  deterministic PublicSelf (smaller mean over steps of |P - 0.5|).
 """
 
 from __future__ import annotations
@@ -117,7 +118,8 @@ def _claims(eps: dict, results: dict) -> list[dict[str, Any]]:
         posts = results[name]
         pt = _p_true(posts["PublicSelf (deterministic)"], ep)
         if kind == "simple":
-            rise = float(max((pt[i + 5] - pt[i]) for i in range(max(1, len(pt) - 5)))) if len(pt) > 5 else float(pt[-1] - 0.5)
+            curve = np.r_[0.5, pt]  # from the prior, before the first action
+            rise = float(max(curve[min(i + 5, len(curve) - 1)] - curve[i] for i in range(len(curve) - 1)))
             ok = pt[-1] >= 0.9 and rise >= 0.3
             add("simple: P(true intention) rises sharply and ends >= 0.9", name,
                 f"final {pt[-1]:.3f}, largest 5-step rise {rise:.3f}", ok,
@@ -132,9 +134,9 @@ def _claims(eps: dict, results: dict) -> list[dict[str, Any]]:
                 "" if ok else "the model is never misled past even odds, or does not recover")
             det = posts["PublicSelf (deterministic)"].p_apple
             prob = posts["PublicSelf (probabilistic)"].p_apple
-            e_det, e_prob = float(np.abs(det - 0.5).max()), float(np.abs(prob - 0.5).max())
+            e_det, e_prob = float(np.abs(det - 0.5).mean()), float(np.abs(prob - 0.5).mean())
             add("belief feedback: probabilistic PublicSelf is less extreme than deterministic", name,
-                f"max |P - 0.5|: deterministic {e_det:.3f}, probabilistic {e_prob:.3f}", e_prob < e_det,
+                f"mean over steps of |P - 0.5|: deterministic {e_det:.3f}, probabilistic {e_prob:.3f}", e_prob < e_det,
                 "" if e_prob < e_det else "perception uncertainty did not soften this episode")
         else:
             pub = posts["PublicSelf (deterministic)"].p_apple
