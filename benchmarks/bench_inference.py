@@ -54,6 +54,13 @@ def main() -> None:
         t_bare = median_time(lambda: lik(x), args.repeats, number=20)
         rows.append([f"probabilistic, SIS, {n:,} particles", f"{t_inf * 1e3:.2f}", f"{t_bare * 1e3:.3f}",
                      f"{t_inf / t_bare:.1f}x"])
+    n = 1000
+    t_norej = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=n, seed=0, draws=0, rejuvenate=0)),
+                          args.repeats) / n_obs
+    x = torch.randn(2 * n, feature_dim())
+    t_bare = median_time(lambda: lik(x), args.repeats, number=20)
+    rows.append([f"probabilistic, SIS, {n:,} particles, no rejuvenation", f"{t_norej * 1e3:.2f}", f"{t_bare * 1e3:.3f}",
+                 f"{t_norej / t_bare:.1f}x"])
     det = models.make("publicself", belief="deterministic", likelihood=lik)
     t_det = median_time(lambda: inference.infer(ep, det, inference.Enumeration(draws=0)), args.repeats) / n_obs
     x = torch.randn(2, feature_dim())

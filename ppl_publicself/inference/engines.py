@@ -220,17 +220,19 @@ class SIS:
     """Sequential importance sampling with the intention enumerated inside each particle.
 
     ``particles`` particles drawn from the prior (stratified); systematic resampling when the
-    effective sample size drops below ``ess_threshold * particles``, followed by ``rejuvenate``
-    Metropolis-Hastings moves of the model (``model.rejuvenate``, if it has one); ``seed`` fixes
-    every random draw.
+    effective sample size drops below ``ess_threshold * particles``; when it had dropped below
+    ``rejuvenate_below * particles``, ``rejuvenate`` Metropolis-Hastings moves of the model follow
+    (``model.rejuvenate``, if it has one); ``seed`` fixes every random draw.
     """
 
     particles: int = 1000
     ess_threshold: float = 0.5
     seed: int = 0
     draws: int = 200
-    rejuvenate: int = 2
-    """Metropolis-Hastings moves on the latent cells after each resampling (0: none)."""
+    rejuvenate: int = 1
+    """Metropolis-Hastings moves on the latent cells after a resampling (0: none) ..."""
+    rejuvenate_below: float = 0.25
+    """... made when the effective sample size had fallen below this fraction of the particles."""
 
     name = "sis"
 
@@ -290,11 +292,12 @@ def _forward(engine, model, state, W, gen, progress, exact):
         lz = _summarise(model, state, W, t, rec, draws, gen, n_draws)
         rec["log_evidence"].append(float(lz))
         if not exact:
-            if rec["ess"][-1] < engine.ess_threshold * W.shape[0]:
+            ess = rec["ess"][-1]
+            if ess < engine.ess_threshold * W.shape[0]:
                 state, W = engine.resample(state, W, model)
                 resampled = True
-                for _ in range(int(engine.rejuvenate)):
-                    if hasattr(model, "rejuvenate"):
+                if ess < engine.rejuvenate_below * W.shape[0] and hasattr(model, "rejuvenate"):
+                    for _ in range(int(engine.rejuvenate)):
                         state, W = model.rejuvenate(state, W, t, engine._gen)
         rec["resampled"].append(resampled)
         if exact:

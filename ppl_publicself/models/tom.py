@@ -85,7 +85,7 @@ class TheoryOfMindModel:
     for ``t = 0 .. n_steps - 1``."""
 
     #: event dims of the state tensors the engines carry per particle
-    state_event_dims = {"cell": 1, "known": 1, "noticed_at": 1}
+    state_event_dims = {"cell": 1, "known": 1, "noticed_at": 1, "loglik": 1}
 
     def __init__(self, settings: ModelSettings, evidence: Evidence):
         self.settings = settings
@@ -174,6 +174,7 @@ class TheoryOfMindModel:
         state["cell"] = torch.full(shape, self.bucket, dtype=torch.long)
         state["known"] = torch.zeros(shape, dtype=torch.bool)
         state["noticed_at"] = torch.full(shape, ev.n_steps, dtype=torch.long)
+        state["loglik"] = torch.zeros(num_particles, 2, dtype=torch.float64)  # per intention, for rejuvenation
 
     def step(self, state: dict, t: int) -> None:
         """Update the attributed belief at step ``t`` and observe action ``t`` if the subject sees it."""
@@ -213,14 +214,19 @@ class TheoryOfMindModel:
                 logp = s.likelihood(feats, s.rationality)
                 if logp.shape[-1] != 5:
                     raise InputError("likelihood", tuple(logp.shape), "must return log-probabilities of the 5 actions")
-                pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=ev.actions[t])
+                act = pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=ev.actions[t])
+                la = logp.gather(-1, act.reshape(1).expand(logp.shape[:-1] + (1,)))[..., 0].to(torch.float64)
+                # (*E, 2, N) -> (*E, 1, N, 2): the per-intention running log-likelihood of each particle
+                state["loglik"] = state["loglik"] + la.movedim(-2, -1).unsqueeze(-3)
 
     # ------------------------------------------------------------------ rejuvenation
-    def history_loglik(self, cell: torch.Tensor, noticed_at: torch.Tensor, t: int) -> torch.Tensor:
-        """Sum over the observed actions up to ``t`` of their log-likelihood, per particle and
+    def history_loglik(self, cell: torch.Tensor, noticed_at: torch.Tensor, t: int, start: int = 0) -> torch.Tensor:
+        """Sum over the observed actions ``start .. t`` of their log-likelihood, per particle and
         intention ``(N, 2)``, for placed cells ``cell`` (N, F) noticed at ``noticed_at`` (N, F)."""
         ev, s = self.evidence, self.settings
-        steps = torch.nonzero(ev.action_observed[: t + 1] & ev.witnessed[: t + 1]).flatten()
+        obs = ev.action_observed[: t + 1] & ev.witnessed[: t + 1]
+        obs[:start] = False
+        steps = torch.nonzero(obs).flatten()
         N = cell.shape[0]
         if len(steps) == 0:
             return torch.zeros(N, 2, dtype=torch.float64)
@@ -258,18 +264,27 @@ class TheoryOfMindModel:
         tau = times[rows, pick].clamp(max=self.evidence.n_steps - 1)
         wq = self.w[tau, pick] * self.q[tau]  # (N, C + 1)
         wq = torch.where(has[:, None], wq, torch.ones_like(wq))
-        new_c = torch.multinomial(wq.float(), 1, generator=generator)[:, 0]
+        cdf = torch.cumsum(wq, 1)
+        u = torch.rand(N, 1, generator=generator, dtype=torch.float64) * cdf[:, -1:]
+        new_c = torch.searchsorted(cdf, u)[:, 0].clamp(max=wq.shape[1] - 1)
         proposal = cell.clone()
         proposal[rows, pick] = torch.where(has, new_c, cell[rows, pick])
+        # steps before the picked fruit was noticed do not depend on its cell: the proposal's
+        # history is the current one up to there, recomputed from the first notice on
+        start = int(tau[has].min())
         prior = torch.log(self.intention_probs)[None]
-        cur = torch.logsumexp(self.history_loglik(cell, times, t) + prior, 1)
-        prop_lv = self.history_loglik(proposal, times, t) + prior
+        cur_lv = state["loglik"]
+        both = self.history_loglik(torch.cat([cell, proposal]), torch.cat([times, times]), t, start)
+        prop_hist = cur_lv - both[:N] + both[N:]
+        cur = torch.logsumexp(cur_lv + prior, 1)
+        prop_lv = prop_hist + prior
         prop = torch.logsumexp(prop_lv, 1)
         accept = has & (torch.log(torch.rand(N, generator=generator, dtype=torch.float64)) < prop - cur)
         total = torch.logsumexp(W, 1)
         W_new = torch.where(accept[:, None], total[:, None] + prop_lv - prop[:, None], W)
         state = dict(state)
         state["cell"] = torch.where(accept[:, None], proposal, cell)
+        state["loglik"] = torch.where(accept[:, None], prop_hist, cur_lv)
         return state, W_new
 
     # ------------------------------------------------------------------ summaries

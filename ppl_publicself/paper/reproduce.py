@@ -136,7 +136,7 @@ def _claims(eps: dict, results: dict) -> list[dict[str, Any]]:
             prob = posts["PublicSelf (probabilistic)"].p_apple
             e_det, e_prob = float(np.abs(det - 0.5).mean()), float(np.abs(prob - 0.5).mean())
             add("belief feedback: probabilistic PublicSelf is less extreme than deterministic", name,
-                f"mean over steps of |P - 0.5|: deterministic {e_det:.3f}, probabilistic {e_prob:.3f}", e_prob < e_det,
+                f"mean over steps of abs(P - 0.5): deterministic {e_det:.3f}, probabilistic {e_prob:.3f}", e_prob < e_det,
                 "" if e_prob < e_det else "perception uncertainty did not soften this episode")
         else:
             pub = posts["PublicSelf (deterministic)"].p_apple
@@ -144,7 +144,7 @@ def _claims(eps: dict, results: dict) -> list[dict[str, Any]]:
             dp, dv = float(np.abs(pub - 0.5).max()), float(np.abs(priv - 0.5).max())
             ok = dp <= 0.05 and dv > 0.05
             add("blind: PublicSelf stays within 0.05 of even odds, PrivateSelf does not", name,
-                f"max |P - 0.5|: PublicSelf {dp:.3f}, PrivateSelf {dv:.3f}", ok,
+                f"max abs(P - 0.5): PublicSelf {dp:.3f}, PrivateSelf {dv:.3f}", ok,
                 "" if ok else "the observer sees enough of the actor's behaviour to read its intention" if dp > 0.05
                 else "the actor's own introspection is not confident either")
     # information asymmetry, over all six episodes
@@ -161,7 +161,7 @@ def _claims(eps: dict, results: dict) -> list[dict[str, Any]]:
         ok = g_d > g_s and g_s <= 0.05
         add("information asymmetry: BToM and PublicSelf differ where the observer sees a fruit the actor never saw, "
             "agree where they share the area", "all",
-            f"max |BToM - PublicSelf| (probabilistic): differing information {g_d:.3f} "
+            f"max abs(BToM - PublicSelf) (probabilistic): differing information {g_d:.3f} "
             f"({', '.join(n for n, _ in diff_info)}); shared {g_s:.3f}", ok,
             "" if ok else "the gap is not larger where the information differs")
     else:
@@ -172,7 +172,7 @@ def _claims(eps: dict, results: dict) -> list[dict[str, Any]]:
     det_same = max(float(np.abs(results[n]["BToM (deterministic)"].p_apple
                                 - results[n]["PublicSelf (deterministic)"].p_apple).max()) for n in eps)
     add("deterministic mode: BToM and PublicSelf agree when the observer's assumed cone is the true cone", "all",
-        f"max |BToM - PublicSelf| (deterministic) {det_same:.2e}", det_same < 1e-9,
+        f"max abs(BToM - PublicSelf) (deterministic) {det_same:.2e}", det_same < 1e-9,
         "with equal cones the attributed knowledge is the same function of what both can see")
     return claims
 
