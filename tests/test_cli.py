@@ -73,3 +73,33 @@ def test_cli_unknown_policy_and_bad_render_target(tmp_path, capsys):
 def test_console_script_runs():
     r = subprocess.run([sys.executable, "-m", "ppl_publicself.cli", "--version"], capture_output=True, text=True)
     assert r.returncode == 0 and "ppl-publicself" in r.stdout
+
+
+def test_infer_and_plot_cli(tmp_path):
+    import pandas as pd
+
+    from ppl_publicself.cli import main
+    from ppl_publicself.paper.episodes import episodes_dir
+
+    ep = str(episodes_dir() / "misleading_pi_a.json")
+    out = tmp_path / "post.csv"
+    assert main(["infer", ep, "--model", "btom", "--belief", "probabilistic", "--engine", "sis",
+                 "--particles", "200", "--seed", "3", "--out", str(out)]) == 0
+    df = pd.read_csv(out)
+    assert list(df.columns[:5]) == ["t", "p_apple", "p_pear", "ess", "log_evidence"]
+    assert ((df.p_apple + df.p_pear - 1).abs() < 1e-6).all()
+    assert main(["infer", ep, "--model", "publicself", "--out", str(tmp_path / "det.csv")]) == 0
+    assert main(["plot", str(out), str(tmp_path / "det.csv"), "--out", str(tmp_path / "p.png")]) == 0
+    assert (tmp_path / "p.png").stat().st_size > 1000
+    assert main(["infer", ep, "--engine", "sis", "--particles", "0", "--out", str(tmp_path / "x.csv")]) == 2
+    assert not (tmp_path / "x.csv").exists()
+
+
+def test_simulate_with_a_shipped_policy(tmp_path):
+    from ppl_publicself import Episode
+    from ppl_publicself.cli import main
+
+    out = tmp_path / "ep.json"
+    assert main(["simulate", "--seed", "7", "--policy", "pi_p", "--out", str(out)]) == 0
+    ep = Episode.load(out)
+    assert ep.policy == "pi_p" and ep.target == "pear"

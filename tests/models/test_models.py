@@ -118,3 +118,15 @@ def test_episode_from_other_world_settings_is_refused():
     spec = models.make("btom", likelihood=LIK, config=WorldConfig.small())
     with pytest.raises(InputError, match="other world settings"):
         spec.condition(ep)
+
+
+@pytest.mark.parametrize("perspective", PERSPECTIVES)
+def test_deterministic_matches_hand_forward_with_the_shipped_pi_meta(perspective):
+    from ppl_publicself.paper.episodes import shipped_episode
+    from ppl_publicself.policies import MetaLikelihood
+
+    lik = MetaLikelihood()
+    for name in ("misleading_pi_p", "simple_pi_a"):
+        ep = shipped_episode(name)
+        post = inference.infer(ep, models.make(perspective, likelihood=lik), inference.Enumeration())
+        np.testing.assert_allclose(post.p_intention, hand_forward(ep, perspective, lik), atol=1e-6, rtol=0)
