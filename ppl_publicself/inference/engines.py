@@ -65,9 +65,16 @@ class _Stratified(Messenger):
         u = (perm + torch.rand(shape, generator=self.gen, dtype=torch.float64)) / n_tot
         _ = N
         if isinstance(fn, dist.Categorical):
-            cdf = torch.cumsum(fn.probs.double(), -1)
-            cdf = cdf / cdf[..., -1:]
-            value = torch.searchsorted(cdf, u[..., None]).squeeze(-1).clamp(max=cdf.shape[-1] - 1)
+            probs = fn.probs
+            if probs.dim() > 1 and all(st == 0 for st in probs.stride()[:-1]):
+                # one distribution broadcast over the particles: one CDF
+                cdf = torch.cumsum(probs.reshape(-1, probs.shape[-1])[0].double(), -1)
+                cdf = cdf / cdf[-1]
+                value = torch.searchsorted(cdf, u).clamp(max=cdf.shape[-1] - 1)
+            else:
+                cdf = torch.cumsum(probs.double(), -1)
+                cdf = cdf / cdf[..., -1:]
+                value = torch.searchsorted(cdf, u[..., None]).squeeze(-1).clamp(max=cdf.shape[-1] - 1)
         elif isinstance(fn, dist.Bernoulli):
             value = (u < fn.probs.double()).to(fn.probs.dtype)
         else:
@@ -231,7 +238,7 @@ class SIS:
     draws: int = 200
     rejuvenate: int = 1
     """Metropolis-Hastings moves on the latent cells after a resampling (0: none) ..."""
-    rejuvenate_below: float = 0.25
+    rejuvenate_below: float = 0.1
     """... made when the effective sample size had fallen below this fraction of the particles."""
 
     name = "sis"

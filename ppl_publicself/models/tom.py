@@ -25,7 +25,7 @@ A fruit's cell matters to the actions only once the fruit is known, so the progr
 *when the fruit is first noticed*, from its exact conditional: ``notice_{t,f} ~ Bernoulli(pi_{t,f})``
 with ``pi_{t,f} = sum_c w_{t,f}(c) q_t(c)``, where ``w_{t,f}`` is the prior of the cell given that
 the fruit went unnoticed so far (``w_{t+1,f}`` proportional to ``w_{t,f} (1 - q_t)``), then
-``cell_{t,f} ~ Categorical(w_{t,f} q_t)``. This is the same joint distribution as drawing every
+``where_{t,f} ~ Categorical(w_{t,f} q_t)`` gives its cell. This is the same joint distribution as drawing every
 cell at the start, written so that samplers never waste particles on cells that no observation
 touches.
 
@@ -135,16 +135,14 @@ class TheoryOfMindModel:
         self.w[T] = w
 
     def _notice_table(self, t: int, f: int):
-        """Support cells of fruit ``f`` being noticed at step ``t`` and the probabilities of
-        (not noticed, noticed at each support cell) for a fruit not yet known."""
+        """Cells where fruit ``f`` may be noticed at step ``t`` and their probabilities, given
+        that it is noticed then and went unnoticed before."""
         key = (t, f)
         cache = self.__dict__.setdefault("_tables", {})
         if key not in cache:
             wq = self.w[t, f] * self.q[t]
             support = torch.nonzero(wq > 0).flatten()
-            pi = self.pi[t, f]
-            probs = torch.cat([(1.0 - pi).reshape(1), pi * wq[support] / wq[support].sum()])
-            cache[key] = (support, probs)
+            cache[key] = (support, wq[support] / wq[support].sum())
         return cache[key]
 
     def enumeration_size(self) -> int:
@@ -188,18 +186,23 @@ class TheoryOfMindModel:
         with pyro.plate("particles", N, dim=-1):
             for f in range(ev.n_fruits):
                 pi = float(self.pi[t, f])
-                if pi <= 0.0:
-                    continue
+                if pi <= 0.0 or bool(knowns[f].all()):
+                    continue  # nothing to notice: no site
                 # one site per fruit and step: 0 = not noticed (or already known), i > 0 = noticed now
                 # at cell support[i - 1], drawn from the prior given unnoticed so far times q_t
-                support, probs_if_unknown = self._notice_table(t, f)
-                logits_unknown = torch.log(probs_if_unknown)
-                logits_known = torch.full_like(logits_unknown, -math.inf)
-                logits_known[0] = 0.0
-                logits = torch.where(knowns[f][..., None], logits_known, logits_unknown)
-                v = pyro.sample(f"notice_{t}_{f}", dist.Categorical(logits=logits, validate_args=False))
-                noticed = v > 0
-                c = support[(v - 1).clamp(min=0)]
+                support, pick = self._notice_table(t, f)
+                p = torch.where(knowns[f], torch.zeros((), dtype=torch.float64), self.pi[t, f])
+                # a two-way Categorical rather than a Bernoulli: probability 0 stays exactly 0
+                n = pyro.sample(f"notice_{t}_{f}", dist.Categorical(logits=torch.log(torch.stack([1.0 - p, p], -1)),
+                                                                    validate_args=False))
+                noticed = n == 1
+                if len(support) > 1:
+                    # where it is, if noticed now: the prior given unnoticed so far, times q_t (the
+                    # same for every particle; drawn for all, used where noticed)
+                    k = pyro.sample(f"where_{t}_{f}", dist.Categorical(probs=pick, validate_args=False))
+                    c = support[k]
+                else:
+                    c = support[0]
                 cells[f] = torch.where(noticed, c, cells[f])
                 times[f] = torch.where(noticed, torch.tensor(t), times[f])
                 knowns[f] = knowns[f] | noticed
