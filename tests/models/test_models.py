@@ -130,3 +130,9 @@ def test_deterministic_matches_hand_forward_with_the_shipped_pi_meta(perspective
         ep = shipped_episode(name)
         post = inference.infer(ep, models.make(perspective, likelihood=lik), inference.Enumeration())
         np.testing.assert_allclose(post.p_intention, hand_forward(ep, perspective, lik), atol=1e-6, rtol=0)
+
+
+def test_pi_meta_refuses_episodes_of_other_world_settings():
+    ep = observed_episodes("small", n=1, min_observed=1, need_attributed=False)[0]
+    with pytest.raises(InputError, match="pi_meta.pt was trained on a 25x7 field"):
+        models.make("btom").condition(ep)
