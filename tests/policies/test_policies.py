@@ -126,15 +126,25 @@ def test_image_actor_stacks_frames_like_stable_baselines3():
             break
 
 
-def test_tiny_training_run(tmp_path):
+def test_tiny_training_run_is_reproducible(tmp_path):
     from ppl_publicself.policies.training import train
 
-    out = tmp_path / "tiny.pt"
-    s = train("meta", steps=256, seed=0, out=out, n_envs=2, progress=False, n_steps=128, batch_size=64)
-    net = load_checkpoint(out, role="meta", obs_dim=feature_dim())
-    assert net.meta["training"]["steps"] >= 256 and (tmp_path / "tiny.curve.png").exists() or s["curve"]
-    lik = MetaLikelihood(out)
+    nets = []
+    for name in ("a", "b"):
+        out = tmp_path / f"{name}.pt"
+        train("meta", steps=256, seed=0, out=out, n_envs=2, progress=False, n_steps=128, batch_size=64)
+        nets.append(load_checkpoint(out, role="meta", obs_dim=feature_dim()))
+        assert (tmp_path / f"{name}.curve.png").exists()  # the learning curve next to the checkpoint
+    assert nets[0].meta["training"]["steps"] >= 256
+    for k, v in nets[0].state_dict().items():
+        assert torch.equal(v, nets[1].state_dict()[k]), k
+    lik = MetaLikelihood(tmp_path / "a.pt")
     assert lik(torch.zeros(3, feature_dim())).shape == (3, 5)
+    actor = tmp_path / "actor.pt"
+    train("actor", intention="pear", steps=128, seed=1, out=actor, n_envs=2, progress=False, n_steps=64,
+          batch_size=64, frame_stack=2)
+    img = load_actor(str(actor))
+    assert img.frame_stack == 2 and img.intention == "pear"
 
 
 def test_evaluate_cli_json(capsys):
