@@ -59,10 +59,14 @@ def _p_true(post, ep) -> np.ndarray:
 
 
 def _frames_steps(ep, p_true: np.ndarray) -> list[int]:
+    """Frames to show: the start, the middle, the end, and the step of the largest change in
+    P(true intention) when that is not the first step."""
     T = len(ep.actions)
+    steps = {0, T // 2, T}
     jump = int(np.argmax(np.abs(np.diff(np.r_[0.5, p_true])))) if T else 0
-    steps = sorted({0, min(max(jump, 1), T), T})
-    return steps
+    if jump >= 2:
+        steps.add(jump)
+    return sorted(steps)
 
 
 def episode_figure(name: str, ep, posts: dict, path: Path) -> None:
