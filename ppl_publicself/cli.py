@@ -161,7 +161,7 @@ def _cmd_demo(args) -> int:
     ep = shipped_episode("blind_pi_a")
     render.save_png(render.birds_eye(ep.config, ep.scenario, ep.poses[0]), out / "world.png")
     render_episode(ep, out / "blind_pi_a.gif")
-    args.likelihood, args.particles = "pi_meta", 1000
+    args.likelihood, args.particles = "pi_meta", 10000
     return _cmd_reproduce(args)
 
 
@@ -324,13 +324,13 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("reproduce", help="the paper's six episodes under every model: figures and a claims report")
     s.add_argument("--out", default="reproduction")
     s.add_argument("--likelihood", default="pi_meta")
-    s.add_argument("--particles", type=int, default=1000)
+    s.add_argument("--particles", type=int, default=10000)
     s.add_argument("--seed", type=int, default=0)
     s.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("study", help="simulated-observer study: PublicSelf against BToM on random episodes")
     s.add_argument("--per-type", type=int, default=200)
-    s.add_argument("--particles", type=int, default=300)
+    s.add_argument("--particles", type=int, default=2000)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", default="study")
     s.set_defaults(func=_cmd_study)

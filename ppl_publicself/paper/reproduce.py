@@ -43,7 +43,7 @@ MODEL_RUNS = (
 _COLORS = ("tab:red", "tab:orange", "tab:blue", "tab:cyan", "tab:gray")
 
 
-def run_models(ep, likelihood, *, particles: int = 1000, seed: int = 0) -> dict[str, Any]:
+def run_models(ep, likelihood, *, particles: int = 10000, seed: int = 0) -> dict[str, Any]:
     """Posteriors of every model in :data:`MODEL_RUNS` on ``ep`` (exact for deterministic, SIS otherwise)."""
     out = {}
     for label, persp, belief in MODEL_RUNS:
@@ -188,7 +188,7 @@ def _table_md(claims) -> str:
     return "\n".join(lines)
 
 
-def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", particles: int = 1000,
+def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", particles: int = 10000,
               seed: int = 0, progress: bool = True, study_table: str | None = None) -> dict[str, Any]:
     """Run every model on the six shipped episodes; write figures, CSVs and the report to ``out``."""
     from tqdm.auto import tqdm

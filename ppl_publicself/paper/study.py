@@ -43,7 +43,7 @@ def collect_episodes(per_type: int, *, start: int = 10_000, limit: int = 20_000,
     return found
 
 
-def run_study(per_type: int = 200, *, particles: int = 300, seed: int = 0, likelihood="pi_meta",
+def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, likelihood="pi_meta",
               out: str | os.PathLike | None = None, progress: bool = True) -> dict[str, Any]:
     """Run the study; returns the table rows and, if ``out`` is given, writes ``study.csv``,
     ``study_pairs.csv`` and ``study.png`` there."""

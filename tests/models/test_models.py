@@ -136,3 +136,16 @@ def test_pi_meta_refuses_episodes_of_other_world_settings():
     ep = observed_episodes("small", n=1, min_observed=1, need_attributed=False)[0]
     with pytest.raises(InputError, match="pi_meta.pt was trained on a 25x7 field"):
         models.make("btom").condition(ep)
+
+
+def test_models_never_import_inference():
+    import ast
+    from pathlib import Path
+
+    import ppl_publicself.models as m
+
+    for path in Path(m.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [node.module or ""] if isinstance(node, ast.ImportFrom) else [a.name for a in node.names]
+                assert not any("inference" in n for n in names), (path.name, names)
