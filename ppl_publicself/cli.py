@@ -230,6 +230,7 @@ def _cmd_plot(args) -> int:
     import matplotlib.pyplot as plt
 
     from .inference import read_posterior_csv
+    from .world.render import save_figure
 
     fig, ax = plt.subplots(figsize=(6.5, 3.2))
     for path in args.posterior:
@@ -241,12 +242,7 @@ def _cmd_plot(args) -> int:
     ax.legend(fontsize=7)
     fig.tight_layout()
     out = args.out or str(Path(args.posterior[0]).with_suffix(".png"))
-    tmp = out + ".tmp.png"
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    import os
-
-    os.replace(tmp, out)
+    save_figure(fig, out, dpi=120)
     print(f"wrote {out}")
     return 0
 

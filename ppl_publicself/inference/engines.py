@@ -59,11 +59,9 @@ class _Stratified(Messenger):
         shape = fn.batch_shape
         if len(shape) == 0:
             return
-        N = shape[-1]
         n_tot = int(torch.Size(shape).numel())
         perm = torch.randperm(n_tot, generator=self.gen).reshape(shape).double()
         u = (perm + torch.rand(shape, generator=self.gen, dtype=torch.float64)) / n_tot
-        _ = N
         if isinstance(fn, dist.Categorical):
             probs = fn.probs
             if probs.dim() > 1 and all(st == 0 for st in probs.stride()[:-1]):
@@ -75,10 +73,8 @@ class _Stratified(Messenger):
                 cdf = torch.cumsum(probs.double(), -1)
                 cdf = cdf / cdf[..., -1:]
                 value = torch.searchsorted(cdf, u[..., None]).squeeze(-1).clamp(max=cdf.shape[-1] - 1)
-        elif isinstance(fn, dist.Bernoulli):
+        else:  # Bernoulli
             value = (u < fn.probs.double()).to(fn.probs.dtype)
-        else:
-            return
         msg["value"] = value
         msg["done"] = True
 
@@ -139,12 +135,8 @@ def _flatten(model, state: dict, total: torch.Tensor, n_parent: int):
     return new, inc, parent
 
 
-def _logsumexp_rows(w: torch.Tensor) -> torch.Tensor:
-    return torch.logsumexp(w, dim=-1)
-
-
 def _summarise(model, state, W, t, rec, draws, gen, n_draws):
-    wp = _logsumexp_rows(W)  # (N,)
+    wp = torch.logsumexp(W, -1)  # (N,)
     lz = torch.logsumexp(wp, 0)
     p_n = torch.exp(wp - lz)
     p_iota = torch.exp(torch.logsumexp(W, 0) - lz)
@@ -189,16 +181,11 @@ class Enumeration:
     def run(self, model, progress: bool = False) -> Posterior:
         if not isinstance(self.max_states, int) or self.max_states < 1:
             raise InputError("max_states", self.max_states, "a positive integer")
-        size = model.enumeration_size() if hasattr(model, "enumeration_size") else 1
-        if size > self.max_states:
-            raise InferenceError("max_states", self.max_states,
-                                 f"exact enumeration needs {size} initial states here; use the SIS engine or a smaller world")
         gen = torch.Generator().manual_seed(self.seed)
         state: dict = {}
         tr = _trace(lambda: model.init(state, 1), True, -2)
         prior = tr.nodes["iota"]["fn"].log_prob(tr.nodes["iota"]["value"]).reshape(-1).double()
-        total = _site_logs(tr, include_latent=True)
-        state, inc, parent = _flatten(model, state, torch.as_tensor(total).reshape(-1, 1) if torch.as_tensor(total).dim() < 2 else total, 1)
+        state, inc, _ = _flatten(model, state, _site_logs(tr, include_latent=True), 1)
         W = prior[None, :] + inc
         state, W = self._merge(model, state, W)
         return _forward(self, model, state, W, gen, progress, exact=True)
@@ -252,22 +239,18 @@ class SIS:
         gen = torch.Generator().manual_seed(self.seed + 1)
         N = self.particles
         state: dict = {}
-        self._gen = gen
         tr = _trace(lambda: model.init(state, N), False, -2, gen)
         prior = tr.nodes["iota"]["fn"].log_prob(tr.nodes["iota"]["value"]).reshape(-1).double()
-        total = _site_logs(tr, include_latent=False)
-        state, inc, parent = _flatten(model, state, torch.as_tensor(total).reshape(1, 1).expand(1, N)
-                                      if torch.as_tensor(total).dim() == 0 else total, N)
+        state, inc, _ = _flatten(model, state, _site_logs(tr, include_latent=False), N)
         W = prior[None, :] + inc - math.log(N)
-        self._gen = gen
         return _forward(self, model, state, W, gen, progress, exact=False)
 
-    def resample(self, state, W, model):
+    def resample(self, state, W, model, gen: torch.Generator):
         N = W.shape[0]
         wp = torch.logsumexp(W, 1)
         lz = torch.logsumexp(wp, 0)
         p = torch.exp(wp - lz)
-        u = (torch.rand((), generator=self._gen, dtype=torch.float64) + torch.arange(N, dtype=torch.float64)) / N
+        u = (torch.rand((), generator=gen, dtype=torch.float64) + torch.arange(N, dtype=torch.float64)) / N
         idx = torch.searchsorted(torch.cumsum(p, 0), u).clamp(max=N - 1)
         state = {k: (v[idx] if k in model.state_event_dims else v) for k, v in state.items()}
         W = W[idx] - wp[idx, None] + (lz - math.log(N))
@@ -284,13 +267,8 @@ def _forward(engine, model, state, W, gen, progress, exact):
     n_draws = int(engine.draws)
     for t in tqdm(range(T), desc=f"{model.settings.perspective} ({engine.name})", unit="step",
                   disable=not progress, leave=False):
-        tr = _trace(lambda: model.step(state, t), exact, -3, None if exact else engine._gen)
-        total = _site_logs(tr, include_latent=exact)
-        N = W.shape[0]
-        total = torch.as_tensor(total)
-        if total.dim() < 2:
-            total = total.reshape(1, -1) if total.dim() == 1 else total.reshape(1, 1)
-        state, inc, parent = _flatten(model, state, total, N)
+        tr = _trace(lambda: model.step(state, t), exact, -3, None if exact else gen)
+        state, inc, parent = _flatten(model, state, _site_logs(tr, include_latent=exact), W.shape[0])
         W = W[parent] + inc
         _check_alive(W, model, t)
         resampled = False
@@ -301,11 +279,11 @@ def _forward(engine, model, state, W, gen, progress, exact):
         if not exact:
             ess = rec["ess"][-1]
             if ess < engine.ess_threshold * W.shape[0]:
-                state, W = engine.resample(state, W, model)
+                state, W = engine.resample(state, W, model, gen)
                 resampled = True
                 if ess < engine.rejuvenate_below * W.shape[0] and hasattr(model, "rejuvenate"):
                     for _ in range(int(engine.rejuvenate)):
-                        state, W = model.rejuvenate(state, W, t, engine._gen)
+                        state, W = model.rejuvenate(state, W, t, gen)
         rec["resampled"].append(resampled)
         if exact:
             rec["ess"][-1] = float("nan")

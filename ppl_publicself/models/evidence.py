@@ -22,15 +22,12 @@ import torch
 
 from ..errors import InputError
 from ..world import geometry
-from ..world.config import FRUIT_KINDS, WorldConfig
+from ..world.config import WorldConfig
 from ..world.episode import Episode
 
 __all__ = ["Evidence", "PERSPECTIVES", "build_evidence"]
 
 PERSPECTIVES = ("privateself", "btom", "publicself")
-
-#: A fruit's position is *revealed* (fixed), *latent* (a sample site over cells) or *irrelevant*.
-REVEALED, LATENT = 0, 1
 
 
 @dataclass(frozen=True)
@@ -197,5 +194,3 @@ def _looked_cells(cfg: WorldConfig, poses: np.ndarray, cells_xy: np.ndarray) -> 
                          cfg.wall_array())
     return np.asarray(v, bool).any(0)
 
-
-_ = FRUIT_KINDS

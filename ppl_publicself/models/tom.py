@@ -38,7 +38,6 @@ enumerate them (exact). This module imports no inference.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import pyro
@@ -133,21 +132,17 @@ class TheoryOfMindModel:
             tot = rest.sum(-1, keepdim=True)
             w = torch.where(tot > 0, rest / torch.where(tot > 0, tot, torch.ones_like(tot)), w)
         self.w[T] = w
+        self._tables: dict = {}  # (t, f) -> where a fruit noticed at t may be, see _notice_table
 
     def _notice_table(self, t: int, f: int):
         """Cells where fruit ``f`` may be noticed at step ``t`` and their probabilities, given
         that it is noticed then and went unnoticed before."""
         key = (t, f)
-        cache = self.__dict__.setdefault("_tables", {})
-        if key not in cache:
+        if key not in self._tables:
             wq = self.w[t, f] * self.q[t]
             support = torch.nonzero(wq > 0).flatten()
-            cache[key] = (support, wq[support] / wq[support].sum())
-        return cache[key]
-
-    def enumeration_size(self) -> int:
-        """Number of initial latent states (cells are drawn when fruits are noticed): 1."""
-        return 1
+            self._tables[key] = (support, wq[support] / wq[support].sum())
+        return self._tables[key]
 
     def _cone_cells(self) -> torch.Tensor:
         """(T, C + 1) bool: cells in the (assumed) cone at each witnessed step (bucket: never)."""
@@ -227,7 +222,7 @@ class TheoryOfMindModel:
         """Sum over the observed actions ``start .. t`` of their log-likelihood, per particle and
         intention ``(N, 2)``, for placed cells ``cell`` (N, F) noticed at ``noticed_at`` (N, F)."""
         ev, s = self.evidence, self.settings
-        obs = ev.action_observed[: t + 1] & ev.witnessed[: t + 1]
+        obs = ev.action_observed[: t + 1].clone()  # observed implies witnessed
         obs[:start] = False
         steps = torch.nonzero(obs).flatten()
         N = cell.shape[0]

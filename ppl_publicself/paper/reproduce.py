@@ -18,7 +18,6 @@ or not; nothing is hidden. Thresholds are fixed here, before looking at results:
 from __future__ import annotations
 
 import html
-import json
 import os
 import time
 from pathlib import Path
@@ -28,6 +27,7 @@ import numpy as np
 
 from .. import inference, models
 from ..world import render
+from ..world.scenario import write_json_atomic
 from .episodes import SHIPPED, shipped_episode
 
 __all__ = ["run_models", "reproduce", "MODEL_RUNS"]
@@ -104,11 +104,7 @@ def episode_figure(name: str, ep, posts: dict, path: Path) -> None:
     ax.legend(fontsize=7, ncol=3, loc="lower right")
     fig.suptitle(f"{name}: {ep.meta.get('episode_type', '')} episode, actor {ep.policy}, target {ep.target}", fontsize=10)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    render.save_figure(fig, path, dpi=110)
 
 
 def _claims(eps: dict, results: dict) -> list[dict[str, Any]]:
@@ -210,9 +206,9 @@ def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", 
         episode_figure(name, ep, posts, out / "figures" / f"{name}.png")
     claims = _claims(eps, results)
     wall = time.perf_counter() - t0
-    (out / "claims.json").write_text(json.dumps(claims, indent=2))
+    write_json_atomic(out / "claims.json", claims)
     held = sum(c["holds"] for c in claims)
-    md = [f"# Reproduction of Fukuchi et al. (HAI 2018) with ppl-publicself",
+    md = ["# Reproduction of Fukuchi et al. (HAI 2018) with ppl-publicself",
           "",
           f"Six shipped episodes (found by `publicself episodes --search`, criteria in "
           f"`ppl_publicself/paper/episodes.py`), each under PublicSelf, BToM and PrivateSelf with the shipped "

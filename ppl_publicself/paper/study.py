@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .. import inference, models
+from ..world.render import save_figure
 from .episodes import EPISODE_TYPES, classify, rollout_seed
 
 __all__ = ["collect_episodes", "run_study", "study_table_md"]
@@ -104,10 +105,7 @@ def scatter(pairs, path: Path) -> None:
                 ax.set_ylabel("PublicSelf: P(apple)")
     fig.suptitle("Simulated-observer study (not human data)", fontsize=10)
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, path)
+    save_figure(fig, path, dpi=100)
 
 
 def study_table_md(rows) -> str:

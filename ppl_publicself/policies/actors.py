@@ -14,7 +14,7 @@ import torch
 
 from ..errors import InputError
 from ..world.config import FRUIT_KINDS, WorldConfig
-from .base import RandomPolicy, register_actor_policy
+from .base import get_actor_policy, register_actor_policy
 from .likelihood import HeuristicLikelihood, MetaLikelihood, shipped_checkpoint
 from .networks import load_checkpoint
 from .training import meta_features_from_info
@@ -87,20 +87,12 @@ class BeliefActor:
 def load_actor(spec: str, *, target: str | None = None, config: WorldConfig | None = None):
     """An actor policy by name (``pi_a``, ``pi_p``, ``pi_meta``, ``heuristic``, ``random``) or
     checkpoint path. ``target`` sets the intention of ``pi_meta``/``heuristic`` (default apple)."""
-    if spec in ("pi_a", "pi_p"):
-        return ImageActor(shipped_checkpoint(spec), name=spec)
-    if spec == "pi_meta":
-        return BeliefActor(MetaLikelihood(), target or "apple", config, name="pi_meta")
-    if spec == "heuristic":
-        return BeliefActor(HeuristicLikelihood(), target or "apple", config, name="heuristic")
-    if spec == "random":
-        return RandomPolicy()
     if str(spec).endswith(".pt"):
         net = load_checkpoint(spec)
         if net.meta.get("role") == "meta":
             return BeliefActor(MetaLikelihood(spec), target or "apple", config, name=Path(spec).stem)
         return ImageActor(spec)
-    raise InputError("policy", spec, "use pi_a, pi_p, pi_meta, heuristic, random, or a .pt checkpoint path")
+    return get_actor_policy(spec, target=target, config=config)
 
 
 def default_target(spec: str) -> str:
@@ -113,5 +105,9 @@ def default_target(spec: str) -> str:
     return "apple"
 
 
-for _name in ("pi_a", "pi_p", "pi_meta", "heuristic"):
-    register_actor_policy(_name, lambda _n=_name: load_actor(_n))
+for _name in ("pi_a", "pi_p"):
+    register_actor_policy(_name, lambda target=None, config=None, _n=_name: ImageActor(shipped_checkpoint(_n), name=_n))
+register_actor_policy("pi_meta", lambda target=None, config=None: BeliefActor(MetaLikelihood(), target or "apple", config,
+                                                                              name="pi_meta"))
+register_actor_policy("heuristic", lambda target=None, config=None: BeliefActor(HeuristicLikelihood(), target or "apple",
+                                                                                config, name="heuristic"))

@@ -37,11 +37,13 @@ class RandomPolicy:
         return int(self._rng.integers(0, 5))
 
 
-_REGISTRY: dict[str, Callable[[], ActorPolicy]] = {"random": RandomPolicy}
+#: name -> factory(target=..., config=...); the shipped policies register in ``actors.py``
+_REGISTRY: dict[str, Callable[..., ActorPolicy]] = {"random": lambda target=None, config=None: RandomPolicy()}
 
 
-def register_actor_policy(name: str, factory: Callable[[], ActorPolicy]) -> None:
-    """Make ``factory`` available under ``name`` to :func:`get_actor_policy` and the CLI."""
+def register_actor_policy(name: str, factory: Callable[..., ActorPolicy]) -> None:
+    """Make ``factory(target=..., config=...)`` available under ``name`` to
+    :func:`get_actor_policy`, :func:`~ppl_publicself.policies.load_actor` and the CLI."""
     _REGISTRY[name] = factory
 
 
@@ -49,8 +51,9 @@ def actor_policy_names() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def get_actor_policy(name: str) -> ActorPolicy:
-    """Build a named actor policy (``"random"``, ...)."""
+def get_actor_policy(name: str, *, target: str | None = None, config=None) -> ActorPolicy:
+    """Build a named actor policy (``"random"``, ``"pi_a"``, ...) for ``target`` in ``config``."""
     if name not in _REGISTRY:
-        raise InputError("policy", name, f"unknown policy; choose one of {', '.join(actor_policy_names())}")
-    return _REGISTRY[name]()
+        raise InputError("policy", name, f"unknown policy; choose one of {', '.join(actor_policy_names())} "
+                         "or give a .pt checkpoint path")
+    return _REGISTRY[name](target=target, config=config)

@@ -15,7 +15,6 @@ Full training is a documented command (see the README)::
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from pathlib import Path
@@ -227,7 +226,7 @@ def _plot_curve(history, path: Path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..world.render import save_png
+    from ..world.render import save_figure
 
     h = np.array(history, dtype=float)
     w = max(1, min(200, len(h) // 10))
@@ -240,10 +239,4 @@ def _plot_curve(history, path: Path, title: str) -> None:
     ax[1].plot(x, smooth(h[:, 3]), color="tab:blue")
     ax[1].set(xlabel="environment steps", ylabel="episode length", title="steps per episode")
     fig.tight_layout()
-    fig.canvas.draw()
-    img = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
-    save_png(img, path)
-
-
-_ = math
+    save_figure(fig, path, dpi=100)

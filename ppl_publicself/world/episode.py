@@ -21,7 +21,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from ..errors import ConfigError, EpisodeError, InputError, ScenarioError
+from ..errors import ConfigError, EpisodeError, ScenarioError
 from .config import FRUIT_KINDS, WorldConfig
 from .env import FruitFieldEnv
 from .scenario import Scenario, write_json_atomic

@@ -191,6 +191,20 @@ def save_png(img: np.ndarray, path: str | os.PathLike) -> None:
         tmp.unlink(missing_ok=True)
 
 
+def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> None:
+    """Write a matplotlib figure as a PNG (atomically) and close it."""
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    tmp = _atomic_target(path)
+    try:
+        fig.savefig(tmp, dpi=dpi, format="png")
+        os.replace(tmp, path)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
+
+
 def save_gif(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: float = 6.0) -> None:
     """Write RGB frames as a looping GIF (atomically)."""
     from PIL import Image
