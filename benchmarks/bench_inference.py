@@ -1,10 +1,12 @@
-"""Inference benchmark: milliseconds per step of probabilistic PublicSelf under SIS, against a
-bare batched pi_meta forward over the same rows, and of deterministic PublicSelf (exact).
+"""Inference benchmark: milliseconds per step of probabilistic PublicSelf and BToM under SIS,
+against a bare batched pi_meta forward over the same number of rows, and of exact inference.
 
     python benchmarks/bench_inference.py [--repeats 5] [--likelihood pi_meta|heuristic|PATH]
 
 The episode is the first seeded heuristic-actor rollout of at least 15 steps that stays inside
 the observer's area throughout, so every step is a full model step (criterion, not hand-picked).
+Per-step cost is measured on the whole episode and on its first half: a filter's cost per step
+does not grow with the episode's length.
 """
 
 from __future__ import annotations
@@ -43,30 +45,43 @@ def main() -> None:
     lik = get_likelihood(args.likelihood)
     ep = bench_episode()
     T = len(ep.actions)
-    inside = ep.flags("observer_sees_actor")
-    n_obs = int((inside[:-1] & inside[1:]).sum())
     rows = []
+    bare = {}
+
+    def bare_ms(n_rows):
+        if n_rows not in bare:
+            x = torch.randn(n_rows, feature_dim())
+            bare[n_rows] = median_time(lambda: lik(x), args.repeats, number=20)
+        return bare[n_rows]
+
+    for persp in ("publicself", "btom"):
+        spec = models.make(persp, belief="probabilistic", likelihood=lik)
+        for n in args.particles:
+            t_inf = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=n, seed=0, draws=0)),
+                                args.repeats) / T
+            t_b = bare_ms(2 * n)
+            rows.append([f"{persp}, probabilistic, SIS, {n:,} particles (4 islands)", f"{t_inf * 1e3:.2f}",
+                         f"{t_b * 1e3:.3f}", f"{t_inf / t_b:.1f}x"])
     spec = models.make("publicself", belief="probabilistic", likelihood=lik)
-    for n in args.particles:
-        t_inf = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=n, seed=0, draws=0)),
-                            args.repeats) / n_obs
-        x = torch.randn(2 * n, feature_dim())
-        t_bare = median_time(lambda: lik(x), args.repeats, number=20)
-        rows.append([f"probabilistic, SIS, {n:,} particles", f"{t_inf * 1e3:.2f}", f"{t_bare * 1e3:.3f}",
-                     f"{t_inf / t_bare:.1f}x"])
-    n = 1000
-    t_norej = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=n, seed=0, draws=0, rejuvenate=0)),
-                          args.repeats) / n_obs
-    x = torch.randn(2 * n, feature_dim())
-    t_bare = median_time(lambda: lik(x), args.repeats, number=20)
-    rows.append([f"probabilistic, SIS, {n:,} particles, no rejuvenation", f"{t_norej * 1e3:.2f}", f"{t_bare * 1e3:.3f}",
-                 f"{t_norej / t_bare:.1f}x"])
+    half = ep.prefix(T // 2)
+    t_half = median_time(lambda: inference.infer(half, spec, inference.SIS(particles=1000, seed=0, draws=0)),
+                         args.repeats) / (T // 2)
+    rows.append([f"publicself, probabilistic, SIS, 1,000 particles, first {T // 2} steps only", f"{t_half * 1e3:.2f}",
+                 f"{bare_ms(2000) * 1e3:.3f}", f"{t_half / bare_ms(2000):.1f}x"])
+    t_one = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=1000, islands=1, seed=0, draws=0)),
+                        args.repeats) / T
+    rows.append(["publicself, probabilistic, SIS, 1,000 particles, 1 island (no s.e.)", f"{t_one * 1e3:.2f}",
+                 f"{bare_ms(2000) * 1e3:.3f}", f"{t_one / bare_ms(2000):.1f}x"])
     det = models.make("publicself", belief="deterministic", likelihood=lik)
-    t_det = median_time(lambda: inference.infer(ep, det, inference.Enumeration(draws=0)), args.repeats) / n_obs
-    x = torch.randn(2, feature_dim())
-    t_bare = median_time(lambda: lik(x), args.repeats, number=200)
-    rows.append(["deterministic, exact", f"{t_det * 1e3:.2f}", f"{t_bare * 1e3:.3f}", f"{t_det / t_bare:.1f}x"])
-    print(f"PublicSelf inference on a {T}-step episode, every step seen by the observer, median of {args.repeats} runs, likelihood {lik!r}; {machine()}")
+    t_det = median_time(lambda: inference.infer(ep, det, inference.Enumeration(draws=0)), args.repeats) / T
+    rows.append(["publicself, deterministic, exact", f"{t_det * 1e3:.2f}", f"{bare_ms(2) * 1e3:.3f}",
+                 f"{t_det / bare_ms(2):.1f}x"])
+    t_ex = median_time(lambda: inference.infer(ep, spec, inference.Enumeration(draws=0)), 1) / T
+    post = inference.infer(ep, spec, inference.Enumeration(draws=0))
+    rows.append([f"publicself, probabilistic, exact ({int(post.n_states.max()):,} states at most)", f"{t_ex * 1e3:.2f}",
+                 "", ""])
+    print(f"Inference on a {T}-step episode, every step seen by the observer, median of {args.repeats} runs, "
+          f"likelihood {lik!r}; {machine()}")
     print(table(rows, ["model / engine", "ms per step", "bare forward, ms (2 x particles rows)", "ratio"]))
 
 

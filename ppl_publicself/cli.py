@@ -205,6 +205,8 @@ def _cmd_evaluate(args) -> int:
 
 
 def _cmd_infer(args) -> int:
+    import numpy as np
+
     from . import inference, models
     from .world import Episode
 
@@ -215,11 +217,19 @@ def _cmd_infer(args) -> int:
     else:
         if args.particles is None or args.particles < 1:
             raise InputError("--particles", args.particles, "SIS needs a whole number of particles >= 1 (e.g. --particles 1000)")
-        engine = inference.SIS(particles=args.particles, seed=args.seed)
+        engine = inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed)
     post = inference.infer(ep, spec, engine, progress=True)
     post.to_csv(args.out)
+    se = post.mc_se
+    extra = "" if args.engine == "enumerate" else f", Monte Carlo s.e. at most {np.nanmax(se):.3f}"
     print(f"wrote {args.out}: {len(post)} steps, final P(apple) = {post.p_apple[-1]:.3f}, "
-          f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine})")
+          f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine}{extra})")
+    if args.engine != "enumerate":
+        bad = np.flatnonzero(~(se <= args.warn_se))
+        if len(bad):
+            print(f"warning: the Monte Carlo standard error exceeds {args.warn_se} at {len(bad)} of {len(post)} steps "
+                  f"(largest {np.nanmax(se):.3f} at t = {int(np.nanargmax(se))}); rerun with more --particles "
+                  "(or --engine enumerate where the state space is small) before trusting those steps", file=sys.stderr)
     return 0
 
 
@@ -236,7 +246,11 @@ def _cmd_plot(args) -> int:
     for path in args.posterior:
         df = read_posterior_csv(path)
         name = Path(path).stem
-        ax.plot(df["t"], df["p_apple"], label=f"{name}: P(apple)")
+        line, = ax.plot(df["t"], df["p_apple"], label=f"{name}: P(apple)")
+        if "se" in df.columns and (df["se"].fillna(0) > 0).any():
+            se = df["se"].fillna(0).to_numpy()
+            ax.fill_between(df["t"], (df["p_apple"] - 3 * se).clip(0, 1), (df["p_apple"] + 3 * se).clip(0, 1),
+                            color=line.get_color(), alpha=0.25, lw=0, label=f"{name}: +/- 3 MC s.e.")
         ax.plot(df["t"], df["p_pear"], ls="--", label=f"{name}: P(pear)")
     ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))
     ax.legend(fontsize=7)
@@ -301,6 +315,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--engine", choices=["enumerate", "sis"], default=None,
                    help="default: enumerate for deterministic beliefs, sis for probabilistic")
     s.add_argument("--particles", type=int, default=None, help="SIS particles (default 1000)")
+    s.add_argument("--islands", type=int, default=10,
+                   help="SIS: independent filters the particles are split into; their spread gives the standard error (default 10)")
+    s.add_argument("--warn-se", type=float, default=0.02,
+                   help="SIS: warn when the Monte Carlo standard error of P(apple) exceeds this at some step (default 0.02)")
     s.add_argument("--likelihood", default="pi_meta", help="pi_meta (default), heuristic, or a pi_meta checkpoint")
     s.add_argument("--rationality", type=float, default=1.0)
     s.add_argument("--seed", type=int, default=0)

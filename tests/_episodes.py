@@ -64,3 +64,23 @@ def hand_forward(ep, perspective: str, likelihood, prior=(0.5, 0.5)):
         p = np.exp(logw - np.logaddexp(logw[0], logw[1]))
         out.append(p)
     return np.array(out)
+
+
+@functools.lru_cache(maxsize=None)
+def seeded_episodes(config_name: str, n: int, start: int = 0, beta: float = 2.0):
+    """Episodes of the heuristic actor on scenario seeds ``start, start + 1, ...`` (target apple
+    on even seeds, pear on odd ones), every one kept unless the observer never sees an action:
+    not picked by hand, so property tests range over whatever the seeds give."""
+    cfg = {"full": WorldConfig(), "medium": WorldConfig.medium(), "small": WorldConfig.small()}[config_name]
+    lik = HeuristicLikelihood(beta=beta)
+    found = []
+    for seed in range(start, start + 50 * n):
+        target = ("apple", "pear")[seed % 2]
+        ep = rollout(BeliefActor(lik, target, cfg), random_scenario(seed, cfg), cfg, target=target, seed=seed)
+        inside = ep.flags("observer_sees_actor")
+        if (inside[:-1] & inside[1:]).any():
+            found.append(ep)
+            if len(found) == n:
+                break
+    assert len(found) == n, "not enough episodes in which the observer sees an action"
+    return tuple(found)

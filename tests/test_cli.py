@@ -86,7 +86,7 @@ def test_infer_and_plot_cli(tmp_path):
     assert main(["infer", ep, "--model", "btom", "--belief", "probabilistic", "--engine", "sis",
                  "--particles", "200", "--seed", "3", "--out", str(out)]) == 0
     df = pd.read_csv(out)
-    assert list(df.columns[:5]) == ["t", "p_apple", "p_pear", "ess", "log_evidence"]
+    assert list(df.columns[:7]) == ["t", "p_apple", "p_pear", "se", "ess", "states", "log_evidence"]
     assert ((df.p_apple + df.p_pear - 1).abs() < 1e-6).all()
     assert main(["infer", ep, "--model", "publicself", "--out", str(tmp_path / "det.csv")]) == 0
     assert main(["plot", str(out), str(tmp_path / "det.csv"), "--out", str(tmp_path / "p.png")]) == 0

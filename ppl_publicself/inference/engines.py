@@ -1,16 +1,23 @@
 """Inference engines: exact enumeration and sequential importance sampling (SIS).
 
-Both run the same model object (``init(state, num_particles)`` / ``step(state, t)``) under
-Pyro's enumeration handler, so the intention site is always enumerated by Pyro (at dim -2)
-and each particle carries an exact log-belief over the two intentions (Rao-Blackwellisation).
-They differ only in the other latents:
+Both run the same program (:class:`~ppl_publicself.models.TheoryOfMindModel`: ``init`` then the
+pieces of ``substeps(t)`` for every step) under Pyro's enumeration handler, with one forward
+algorithm. The intention is always enumerated by Pyro (at dim -2), so every particle carries an
+exact log-weight per intention (Rao-Blackwellisation). Every other discrete site of a step (which
+fruit is noticed, and where) is *expanded*: each particle is replaced by its successors, one per
+value of the site, weighted by the site's probability; after the step's observed action weights
+them, equal states are merged (their weights summed) and states of probability exactly zero
+dropped. The two engines differ in what they do when the states outgrow a budget:
 
-* :class:`Enumeration` also enumerates every other discrete site (``config_enumerate``) and
-  merges equal states after each step: an exact forward algorithm over (layout, attributed
-  belief). Feasible when the state space is small (small worlds, or deterministic beliefs).
-* :class:`SIS` samples them from the prior (a bootstrap proposal) in ``particles`` particles,
-  weights by the observed actions, and resamples systematically when the effective sample size
-  falls below ``ess_threshold * particles``.
+* :class:`Enumeration` never drops a state of positive probability: it is exact, and raises an
+  :class:`InferenceError` that gives the state count when the budget (``max_states``) is exceeded.
+* :class:`SIS` keeps at most ``particles`` states: when there are more, it resamples them down by
+  Fearnhead and Clifford's (2003) optimal resampling (states heavier than a threshold ``kappa`` are
+  kept with their weight, the others survive with probability ``weight / kappa`` and then carry
+  ``kappa``), which is unbiased and leaves the answer exact whenever the states fit. Because the
+  successors are weighted by the current action *before* resampling, the proposal is fully adapted
+  to it. The particles are split into ``islands`` that never exchange particles; the spread of
+  the islands' estimates gives each step's Monte Carlo standard error.
 
 Pyro's own ``SMCFilter`` is not used: it does not support enumeration, and under
 ``poutine.enum`` it gives silently wrong weights.
@@ -21,7 +28,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import pyro
 import pyro.distributions as dist
 import torch
 from pyro import poutine
@@ -38,62 +44,74 @@ class InferenceError(InputError):
     """The data cannot be explained by the model (every weight vanished), or the engine cannot run."""
 
 
-class _Stratified(Messenger):
-    """Draws the latent sites of a particle plate by stratified inverse-CDF sampling.
+class _PartialExpand(Messenger):
+    """Expands each latent Categorical site of a particle plate into some of its values.
 
-    Each particle's value still has the site's prior distribution (so importance weights are
-    unchanged), but the particles cover the prior evenly: the uniforms are ``(perm(n) + u_n) / N``
-    with a random permutation ``perm``. Used by SIS for Categorical and Bernoulli sites.
+    A site with at most ``values`` values is expanded into all of them (as Pyro's enumeration
+    would). A larger one is expanded into its heaviest value exactly and ``values - 1`` values
+    drawn from the rest of its distribution (stratified over the particles), each standing for
+    ``rest / (values - 1)`` of the probability: an unbiased importance-sampled expansion. The
+    values go to a new dim ``dim`` left of the plate; ``corrections[name]`` holds what to add to
+    the site's log-probability for the importance weight.
     """
 
-    def __init__(self, generator: torch.Generator):
+    def __init__(self, values: int, dim: int, generator: torch.Generator):
         super().__init__()
-        self.gen = generator
+        self.values, self.dim, self.gen = values, dim, generator
+        self.corrections: dict[str, torch.Tensor] = {}
 
     def _pyro_sample(self, msg):
-        if msg["is_observed"] or msg["value"] is not None or msg["infer"].get("enumerate") == "parallel":
-            return
         fn = msg["fn"]
-        if not isinstance(fn, (dist.Categorical, dist.Bernoulli)):
+        if msg["is_observed"] or msg["value"] is not None or msg["infer"].get("enumerate") == "parallel" \
+                or not isinstance(fn, dist.Categorical) or type(fn).__name__ == "_Subsample":
             return
-        shape = fn.batch_shape
-        if len(shape) == 0:
-            return
-        n_tot = int(torch.Size(shape).numel())
-        perm = torch.randperm(n_tot, generator=self.gen).reshape(shape).double()
-        u = (perm + torch.rand(shape, generator=self.gen, dtype=torch.float64)) / n_tot
-        if isinstance(fn, dist.Categorical):
-            probs = fn.probs
-            if probs.dim() > 1 and all(st == 0 for st in probs.stride()[:-1]):
-                # one distribution broadcast over the particles: one CDF
-                cdf = torch.cumsum(probs.reshape(-1, probs.shape[-1])[0].double(), -1)
-                cdf = cdf / cdf[-1]
-                value = torch.searchsorted(cdf, u).clamp(max=cdf.shape[-1] - 1)
-            else:
-                cdf = torch.cumsum(probs.double(), -1)
-                cdf = cdf / cdf[..., -1:]
-                value = torch.searchsorted(cdf, u[..., None]).squeeze(-1).clamp(max=cdf.shape[-1] - 1)
-        else:  # Bernoulli
-            value = (u < fn.probs.double()).to(fn.probs.dtype)
-        msg["value"] = value
+        probs = fn.probs.double()
+        probs = probs / probs.sum(-1, keepdim=True)
+        K = probs.shape[-1]
+        rows = probs.reshape(-1, K)
+        N = rows.shape[0]
+        shape = (1,) * (-self.dim - 1 - len(fn.batch_shape))
+        if K <= self.values:
+            vals = torch.arange(K).reshape((K,) + shape + (1,) * len(fn.batch_shape))
+            corr = torch.zeros(())
+        else:
+            m = self.values - 1
+            top = rows.argmax(-1)  # (N,)
+            rest = rows.clone()
+            rest[torch.arange(N), top] = 0.0
+            mass = rest.sum(-1)  # (N,)
+            cdf = torch.cumsum(rest / torch.where(mass > 0, mass, torch.ones_like(mass))[:, None], -1)
+            perm = torch.randperm(N * m, generator=self.gen).reshape(m, N).double()
+            u = (perm + torch.rand(m, N, generator=self.gen, dtype=torch.float64)) / (N * m)
+            drawn = torch.searchsorted(cdf[None].expand(m, N, K).contiguous(), u[..., None]).squeeze(-1).clamp(max=K - 1)
+            vals = torch.cat([top[None], drawn], 0)  # (values, N)
+            lp = torch.log(rows.gather(-1, vals.T).T)  # (values, N)
+            corr = torch.cat([torch.zeros(1, N, dtype=torch.float64),
+                              (torch.log(mass / m)[None] - lp[1:])], 0)
+            corr = torch.where(mass[None] > 0, corr, torch.cat([torch.zeros(1, N, dtype=torch.float64),
+                                                                   torch.full((m, N), -math.inf, dtype=torch.float64)]))
+            vals = vals.reshape((self.values,) + shape + tuple(fn.batch_shape))
+            corr = corr.reshape((self.values,) + shape + tuple(fn.batch_shape))
+        self.corrections[msg["name"]] = corr
+        msg["value"] = vals
         msg["done"] = True
 
 
-def _trace(fn, enumerate_all: bool, first_dim: int, generator: torch.Generator | None = None):
-    if enumerate_all:
-        fn = config_enumerate(fn, default="parallel")
-    elif generator is not None:
-        fn = _Stratified(generator)(fn)
-    return poutine.trace(poutine.enum(fn, first_available_dim=first_dim)).get_trace()
+def _trace(fn, first_dim: int, partial: "_PartialExpand | None" = None):
+    if partial is None:
+        return poutine.trace(poutine.enum(config_enumerate(fn, default="parallel"), first_available_dim=first_dim)).get_trace()
+    partial.corrections = {}
+    return poutine.trace(partial(fn)).get_trace()
 
 
-def _site_logs(trace, include_latent: bool) -> torch.Tensor:
+def _site_logs(trace, corrections: dict | None = None) -> torch.Tensor:
     total = torch.zeros((), dtype=torch.float64)
     for name, site in trace.nodes.items():
         if site["type"] != "sample" or name == "iota" or type(site["fn"]).__name__ == "_Subsample":
             continue
-        if site["is_observed"] or include_latent:
-            total = total + site["fn"].log_prob(site["value"]).to(torch.float64)
+        total = total + site["fn"].log_prob(site["value"]).to(torch.float64)
+        if corrections and name in corrections:
+            total = total + corrections[name]
     return total
 
 
@@ -135,16 +153,191 @@ def _flatten(model, state: dict, total: torch.Tensor, n_parent: int):
     return new, inc, parent
 
 
-def _summarise(model, state, W, t, rec, draws, gen, n_draws):
+def _group(island: torch.Tensor, parts: list, radix: int | None):
+    """Group rows with equal (island, state): the group index of every row (groups sorted by key)
+    and the number of groups. Small integer states are packed into one int64 key (fast)."""
+    cols = torch.cat(parts, 1) if parts else torch.zeros(len(island), 0, dtype=torch.long)
+    n_cols = cols.shape[1]
+    n_isl = int(island.max()) + 1 if len(island) else 1
+    if radix is not None and n_cols * math.log2(max(radix, 2)) + math.log2(n_isl) < 62:
+        key = island.clone()
+        for j in range(n_cols):
+            key = key * radix + cols[:, j]
+        uniq, inv = torch.unique(key, return_inverse=True)
+    else:
+        uniq, inv = torch.unique(torch.cat([island[:, None], cols], 1), dim=0, return_inverse=True)
+    return inv, int(uniq.shape[0])
+
+
+class _Particles:
+    """Weighted states: ``state`` tensors (N, ...), log-weights ``W`` (N, 2) per intention, and
+    the island ``island`` (N,) each belongs to."""
+
+    def __init__(self, model, state, W, island):
+        self.model, self.state, self.W, self.island = model, state, W, island
+
+    def __len__(self):
+        return self.W.shape[0]
+
+    def take(self, idx):
+        m = self.model.state_event_dims
+        state = {k: (v[idx] if k in m else v) for k, v in self.state.items()}
+        return _Particles(self.model, state, self.W[idx], self.island[idx])
+
+    def apply(self, sub, partial=None):
+        """Expand every particle by ``sub`` (a Substep), weight its successors, merge (all values
+        of its site, or the values ``partial`` picks)."""
+        m = self.model.state_event_dims
+        active = sub.active(self.state)
+        if active is None:
+            part, rest = self, None
+        else:
+            if not bool(active.any()):
+                return self
+            part = self.take(torch.nonzero(active).flatten())
+            rest = self.take(torch.nonzero(~active).flatten()) if not bool(active.all()) else None
+        keys = [part.state[k].reshape(len(part), -1).long() for k in sorted(m)]
+        if partial is None and int(part.island.max()) > 0:
+            # a full expansion is deterministic: run it once per distinct state, shared by the islands
+            u_of, U = _group(torch.zeros_like(part.island), keys, getattr(self.model, "state_radix", None))
+            rep = torch.full((U,), len(part), dtype=torch.long).scatter_reduce(0, u_of, torch.arange(len(part)), "amin")
+        else:
+            u_of, U, rep = torch.arange(len(part)), len(part), None
+        uniq_state = dict(part.state) if rep is None else {k: (v[rep] if k in m else v) for k, v in part.state.items()}
+        sub_state = dict(uniq_state)
+        tr = _trace(lambda: sub.fn(sub_state), -3, partial)
+        new, inc, parent = _flatten(self.model, sub_state, _site_logs(tr, partial and partial.corrections), U)
+        if rep is not None:
+            # successors of distinct state u, handed to every particle whose state is u
+            order = torch.argsort(parent, stable=True)
+            cnt = torch.bincount(parent, minlength=U)
+            start = torch.cumsum(cnt, 0) - cnt
+            n_succ = cnt[u_of]
+            p_rep = torch.repeat_interleave(torch.arange(len(part)), n_succ)
+            offs = torch.arange(len(p_rep)) - (torch.cumsum(n_succ, 0) - n_succ)[p_rep]
+            j = order[start[u_of[p_rep]] + offs]
+            new = {k: (v[j] if k in m else v) for k, v in new.items()}
+            inc, parent = inc[j], p_rep
+        out = _Particles(self.model, new, part.W[parent] + inc, part.island[parent])
+        if rest is not None:
+            out = _Particles(self.model, {k: (torch.cat([rest.state[k], out.state[k]]) if k in m else v)
+                                          for k, v in out.state.items()},
+                             torch.cat([rest.W, out.W]), torch.cat([rest.island, out.island]))
+        if sub.branching == 1:  # a factor or an observation: states unchanged, only weights
+            alive = torch.isfinite(out.W).any(1)
+            return out if bool(alive.all()) else out.take(torch.nonzero(alive).flatten())
+        return out.merge()
+
+    def merge(self):
+        """Drop states of probability zero; sum the weights of equal states within an island."""
+        alive = torch.isfinite(self.W).any(1)
+        p = self.take(torch.nonzero(alive).flatten()) if not bool(alive.all()) else self
+        if len(p) == 0:
+            return p
+        inv, U = _group(p.island, [p.state[k].reshape(len(p), -1).long() for k in sorted(self.model.state_event_dims)],
+                        getattr(self.model, "state_radix", None))
+        if U == len(p):
+            order = torch.empty(U, dtype=torch.long)
+            order[inv] = torch.arange(U)
+            return p.take(order)
+        W = p.W
+        m = torch.full((U, 2), -math.inf, dtype=W.dtype).scatter_reduce(0, inv[:, None].expand(-1, 2), W, "amax")
+        safe_m = torch.where(torch.isfinite(m), m, torch.zeros_like(m))
+        s = torch.zeros((U, 2), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe_m[inv]))
+        first = torch.full((U,), len(p), dtype=torch.long).scatter_reduce(0, inv, torch.arange(len(p)), "amin")
+        out = p.take(first)
+        out.W = torch.log(s) + safe_m
+        return out
+
+    def prune(self, per_island: int, gen: torch.Generator, n_islands: int):
+        """Fearnhead-Clifford resampling of every island down to ``per_island`` states.
+
+        Within an island with normalised weights ``p``, ``kappa`` solves
+        ``sum_i min(1, p_i / kappa) = per_island``; states with ``p_i >= kappa`` stay as they are,
+        the others survive by systematic sampling with probability ``p_i / kappa`` and then weigh
+        ``kappa``. Unbiased; each state kept at most once; one uniform per island from ``gen``."""
+        counts = torch.bincount(self.island, minlength=n_islands)
+        u_isl = torch.rand(n_islands, generator=gen, dtype=torch.float64)
+        if int(counts.max()) <= per_island:
+            return self, False
+        M = per_island
+        wp = torch.logsumexp(self.W, 1)
+        isl = self.island
+        zmax = torch.full((n_islands,), -math.inf, dtype=wp.dtype).scatter_reduce(0, isl, wp, "amax")
+        e = torch.exp(wp - zmax[isl])
+        tot = torch.zeros(n_islands, dtype=wp.dtype).index_add(0, isl, e)
+        p = e / tot[isl]
+        order = torch.argsort(isl.double() * 4.0 + (1.0 - p), stable=True)  # by island, heaviest first
+        ps, gi = p[order], isl[order]
+        start = torch.cumsum(counts, 0) - counts
+        rank = torch.arange(len(ps)) - start[gi]
+        csum = torch.cumsum(ps, 0)
+        base = torch.where(start > 0, csum[(start - 1).clamp(min=0)], torch.zeros_like(tot))
+        incl = csum - base[gi]  # inclusive cumulative weight within the island
+        tail = 1.0 - (incl - ps)  # sum of this and lighter states of the island
+        big = counts[gi] > M
+        kap_r = tail / (M - rank).clamp(min=1).to(ps.dtype)
+        ok = big & (rank < M) & (ps < kap_r)
+        first = torch.full((n_islands,), M, dtype=torch.long).scatter_reduce(
+            0, gi, torch.where(ok, rank, torch.full_like(rank, M)), "amin")
+        first = first.clamp(max=M - 1)
+        kap = torch.zeros(n_islands, dtype=ps.dtype).scatter_reduce(
+            0, gi, torch.where(rank == first[gi], kap_r, torch.zeros_like(kap_r)), "amax")
+        sure = ~big | (rank < first[gi])
+        # systematic selection among the lighter states: strata of width kappa, offset u kappa
+        before_rest = torch.zeros(n_islands, dtype=ps.dtype).scatter_reduce(
+            0, gi, torch.where(rank == first[gi], incl - ps, torch.zeros_like(ps)), "amax")
+        rest_cum = incl - before_rest[gi]
+        k_g = torch.where(kap[gi] > 0, kap[gi], torch.ones_like(ps))
+        hi = torch.floor(rest_cum / k_g - u_isl[gi])
+        lo = torch.floor((rest_cum - ps) / k_g - u_isl[gi])
+        chosen = ~sure & (hi > lo)
+        keep = sure | chosen
+        shift = torch.where(chosen, torch.log(k_g) - torch.log(ps), torch.zeros_like(ps))
+        idx = order[keep]
+        srt = torch.argsort(idx)
+        out = self.take(idx[srt])
+        out.W = out.W + shift[keep][srt][:, None]
+        return out, True
+
+
+def _check_alive(particles, model, t: int, lost: bool = False):
+    if len(particles) == 0 or not bool(torch.isfinite(particles.W).any()):
+        ev = model.evidence
+        a = int(ev.actions[t])
+        if lost:
+            raise InferenceError(f"actions[{t}]", a,
+                                 f"SIS lost every hypothesis that explains step {t} of the {model.settings.perspective}/"
+                                 f"{model.settings.belief} model: the ones left were contradicted (by the action or the "
+                                 "subject's own view) and those that explain it were resampled away earlier; use more "
+                                 "particles or exact enumeration (inference.Enumeration)")
+        raise InferenceError(f"actions[{t}]", a,
+                             f"this action has probability 0 under every hypothesis of the {model.settings.perspective}/"
+                             f"{model.settings.belief} model (every weight vanished); check the likelihood (does it give "
+                             "-inf to some actions?) or the episode")
+
+
+def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands):
+    W = pts.W
     wp = torch.logsumexp(W, -1)  # (N,)
     lz = torch.logsumexp(wp, 0)
     p_n = torch.exp(wp - lz)
     p_iota = torch.exp(torch.logsumexp(W, 0) - lz)
-    sums = model.summaries(state, t)
+    sums = model.summaries(pts.state, t)
     rec["p_intention"].append(p_iota)
     rec["p_known"].append((p_n[:, None] * sums["known"].double()).sum(0))
     rec["p_kind_side"].append((p_n[:, None, None] * sums["kind_side"].double()).sum(0))
     rec["ess"].append(float(1.0 / (p_n ** 2).sum()))
+    rec["states"].append(len(pts))
+    if n_islands > 1:
+        # islands are independent estimators: delta-method standard error of the ratio sum X / sum Y
+        x = torch.zeros(n_islands, dtype=W.dtype).index_add(0, pts.island, torch.exp(W[:, 0] - lz))
+        y = torch.zeros(n_islands, dtype=W.dtype).index_add(0, pts.island, p_n)
+        p_hat = float(p_iota[0])
+        se = math.sqrt(float(((x - p_hat * y) ** 2).sum()) * n_islands / (n_islands - 1))
+        rec["se"].append(se)
+    else:
+        rec["se"].append(0.0 if rec.get("_exact") else float("nan"))
     if n_draws:
         idx = torch.multinomial(p_n.float(), n_draws, replacement=True, generator=gen)
         cond = torch.exp(W[idx] - wp[idx, None])
@@ -154,137 +347,152 @@ def _summarise(model, state, W, t, rec, draws, gen, n_draws):
     return lz
 
 
-def _check_alive(W: torch.Tensor, model, t: int):
-    if not bool(torch.isfinite(W).any()):
-        ev = model.evidence
-        a = int(ev.actions[t])
-        raise InferenceError(f"actions[{t}]", a,
-                             f"this action has probability 0 under every hypothesis of the {model.settings.perspective}/"
-                             f"{model.settings.belief} model (every weight vanished); check the likelihood (does it give "
-                             "-inf to some actions?) or the episode")
+def _run(*args, **kwargs) -> Posterior:
+    """The forward algorithm on one torch thread: its tensors are small and many, where threads
+    cost more than they give, and one thread makes the bits independent of the machine's cores."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return _forward(*args, **kwargs)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_island: int | None,
+         max_candidates: int, max_expand: int, gen: torch.Generator, site_values: int | None = None,
+         expand_budget: int | None = None) -> Posterior:
+    from tqdm.auto import tqdm
+
+    ev = model.evidence
+    state: dict = {}
+    tr = _trace(lambda: model.init(state, 1), -2)
+    prior = tr.nodes["iota"]["fn"].log_prob(tr.nodes["iota"]["value"]).reshape(-1).double()
+    state, inc, _ = _flatten(model, state, _site_logs(tr), 1)
+    m = model.state_event_dims
+    state = {k: (v.expand((n_islands,) + v.shape[1:]).clone() if k in m else v) for k, v in state.items()}
+    W = (prior[None, :] + inc - math.log(n_islands)).expand(n_islands, 2).clone()
+    pts = _Particles(model, state, W, torch.arange(n_islands))
+    rec = {"p_intention": [], "p_known": [], "p_kind_side": [], "ess": [], "log_evidence": [], "resampled": [],
+           "se": [], "states": [], "_exact": exact}
+    draws = {"intention": [], "known": []}
+    n_draws = int(engine.draws)
+    partial = None if site_values is None else _PartialExpand(site_values, -3, gen)
+    lost = False  # some hypothesis of positive probability was dropped (SIS only)
+    for t in tqdm(range(ev.n_steps), desc=f"{model.settings.perspective} ({engine.name})", unit="step",
+                  disable=not progress, leave=False):
+        resampled = part_used = False
+        for sub in model.substeps(t):
+            active = sub.active(pts.state)
+            n_act = len(pts) if active is None else int(active.sum())
+            part = None
+            if partial is not None and len(pts) + n_act * (sub.branching - 1) > expand_budget:
+                # the full expansion does not fit: expand each state into as many values as fit
+                part = partial
+                part.values = max(site_values, expand_budget // max(n_act, 1))
+            part_used = part_used or (part is not None and part.values < sub.branching)
+            width = sub.branching if part is None else min(sub.branching, part.values)
+            n_new = len(pts) + n_act * (width - 1)
+            if n_new > max_expand:
+                # memory guard: never hold more than max_expand successors at once
+                if exact:
+                    raise InferenceError("max_states", engine.max_states,
+                                         f"exact enumeration needs {len(pts):,} states times up to {sub.branching} values of "
+                                         f"{sub.name} ({n_new:,} successors, more than {max_expand:,}) at step {t}; "
+                                         "use the SIS engine, a smaller world, or raise max_states")
+                target = max(1, max_expand // (width * n_islands))
+                pts, pruned = pts.prune(target, gen, n_islands)
+                resampled = resampled or pruned
+            pts = pts.apply(sub, part)
+            _check_alive(pts, model, t, lost)
+            if not exact and len(pts) > max_candidates:
+                # within a step, keep at most max_candidates successors (the heaviest, and an
+                # unbiased resample of the rest) before the action weighs them
+                pts, pruned = pts.prune(max(1, max_candidates // n_islands), gen, n_islands)
+                resampled = resampled or pruned
+            if exact and len(pts) > engine.max_states:
+                raise InferenceError("max_states", engine.max_states,
+                                     f"exact enumeration needs {len(pts):,} states at step {t} (after {sub.name}); "
+                                     "use the SIS engine, a smaller world, or raise max_states")
+        _check_alive(pts, model, t, lost)
+        lz = _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands)
+        rec["log_evidence"].append(float(lz))
+        if per_island is not None:
+            pts, pruned = pts.prune(per_island, gen, n_islands)
+            resampled = resampled or pruned
+        rec["resampled"].append(resampled)
+        lost = lost or resampled or part_used
+    del rec["_exact"]
+    if exact:
+        rec["ess"] = [float("nan")] * len(rec["ess"])
+    return Posterior.from_records(model, engine, rec, draws)
 
 
 @dataclass
 class Enumeration:
-    """Exact inference: every discrete latent enumerated by Pyro, equal states merged per step.
+    """Exact inference: every discrete latent expanded, equal states merged, nothing dropped.
 
-    ``max_states`` guards against state spaces too big to enumerate (use :class:`SIS` there).
+    ``max_states`` guards against state spaces too big to hold (use :class:`SIS` there): the
+    engine stops with an :class:`InferenceError` giving the state count before it allocates more
+    than ``max_states`` states, or ``candidate_factor * max_states`` successors within a step.
     ``draws`` equal-weight samples per step are kept for ArviZ (seeded by ``seed``).
     """
 
-    max_states: int = 200_000
+    max_states: int = 1_000_000
     draws: int = 200
     seed: int = 0
+    candidate_factor: int = 8
 
     name = "enumerate"
 
     def run(self, model, progress: bool = False) -> Posterior:
-        if not isinstance(self.max_states, int) or self.max_states < 1:
+        if isinstance(self.max_states, bool) or not isinstance(self.max_states, int) or self.max_states < 1:
             raise InputError("max_states", self.max_states, "a positive integer")
         gen = torch.Generator().manual_seed(self.seed)
-        state: dict = {}
-        tr = _trace(lambda: model.init(state, 1), True, -2)
-        prior = tr.nodes["iota"]["fn"].log_prob(tr.nodes["iota"]["value"]).reshape(-1).double()
-        state, inc, _ = _flatten(model, state, _site_logs(tr, include_latent=True), 1)
-        W = prior[None, :] + inc
-        state, W = self._merge(model, state, W)
-        return _forward(self, model, state, W, gen, progress, exact=True)
-
-    def _merge(self, model, state, W):
-        alive = torch.isfinite(W).any(1)
-        state = {k: (v[alive] if k in model.state_event_dims else v) for k, v in state.items()}
-        W = W[alive]
-        key = torch.cat([state["cell"].long(), state["known"].long()], 1)
-        uniq, inv = torch.unique(key, dim=0, return_inverse=True)
-        U = uniq.shape[0]
-        if U > self.max_states:
-            raise InferenceError("max_states", self.max_states,
-                                 f"exact enumeration needs {U} states here; use the SIS engine or a smaller world")
-        m = torch.full((U, 2), -math.inf, dtype=W.dtype).scatter_reduce(0, inv[:, None].expand(-1, 2), W, "amax")
-        safe_m = torch.where(torch.isfinite(m), m, torch.zeros_like(m))
-        s = torch.zeros((U, 2), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe_m[inv]))
-        Wm = torch.log(s) + safe_m
-        first = torch.full((U,), key.shape[0], dtype=torch.long).scatter_reduce(0, inv, torch.arange(key.shape[0]), "amin")
-        state = {k: (v[first] if k in model.state_event_dims else v) for k, v in state.items()}
-        return state, Wm
+        return _run(self, model, progress, exact=True, n_islands=1, per_island=None, max_candidates=self.max_states,
+                    max_expand=self.max_states * int(self.candidate_factor), gen=gen)
 
 
 @dataclass
 class SIS:
-    """Sequential importance sampling with the intention enumerated inside each particle.
+    """Sequential importance sampling with a fully adapted proposal and optimal resampling.
 
-    ``particles`` particles drawn from the prior (stratified); systematic resampling when the
-    effective sample size drops below ``ess_threshold * particles``; when it had dropped below
-    ``rejuvenate_below * particles``, ``rejuvenate`` Metropolis-Hastings moves of the model follow
-    (``model.rejuvenate``, if it has one); ``seed`` fixes every random draw.
+    At every step each particle is expanded into all its successors (every value of the step's
+    discrete sites), weighted by the observed action, merged with equal states, and, when more
+    than ``particles`` states remain, resampled down to ``particles`` by Fearnhead-Clifford
+    resampling. The particles form ``islands`` independent filters of ``particles // islands``
+    each; their spread gives the Monte Carlo standard error ``se`` of every step's P(intention).
+    When the states never outgrow the islands the answer is exact (and ``se`` is 0).
+
+    A site is expanded into all its values when the successors fit in ``expand_factor *
+    max_candidates`` (then resampled down to ``max_candidates``); otherwise each state is expanded into its heaviest value (for a notice site: not noticed) and
+    ``max(site_values, expand_factor * max_candidates // states) - 1`` values drawn from the rest of the site's
+    distribution (stratified), each weighted as an importance sample. ``max_candidates`` bounds the successors that the
+    action weighs within one step (default: 8 per particle): when an expansion gives more, they
+    are resampled down the same way first. ``seed`` fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
     """
 
     particles: int = 1000
-    ess_threshold: float = 0.5
+    islands: int = 4
     seed: int = 0
     draws: int = 200
-    rejuvenate: int = 1
-    """Metropolis-Hastings moves on the latent cells after a resampling (0: none) ..."""
-    rejuvenate_below: float = 0.1
-    """... made when the effective sample size had fallen below this fraction of the particles."""
+    max_candidates: int | None = None
+    site_values: int = 4
+    expand_factor: int = 4
 
     name = "sis"
 
     def run(self, model, progress: bool = False) -> Posterior:
         if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 1:
             raise InputError("particles", self.particles, "a whole number of particles >= 1")
-        if not (0.0 <= float(self.ess_threshold) <= 1.0):
-            raise InputError("ess_threshold", self.ess_threshold, "a fraction in [0, 1]")
-        pyro.set_rng_seed(self.seed)
-        gen = torch.Generator().manual_seed(self.seed + 1)
-        N = self.particles
-        state: dict = {}
-        tr = _trace(lambda: model.init(state, N), False, -2, gen)
-        prior = tr.nodes["iota"]["fn"].log_prob(tr.nodes["iota"]["value"]).reshape(-1).double()
-        state, inc, _ = _flatten(model, state, _site_logs(tr, include_latent=False), N)
-        W = prior[None, :] + inc - math.log(N)
-        return _forward(self, model, state, W, gen, progress, exact=False)
-
-    def resample(self, state, W, model, gen: torch.Generator):
-        N = W.shape[0]
-        wp = torch.logsumexp(W, 1)
-        lz = torch.logsumexp(wp, 0)
-        p = torch.exp(wp - lz)
-        u = (torch.rand((), generator=gen, dtype=torch.float64) + torch.arange(N, dtype=torch.float64)) / N
-        idx = torch.searchsorted(torch.cumsum(p, 0), u).clamp(max=N - 1)
-        state = {k: (v[idx] if k in model.state_event_dims else v) for k, v in state.items()}
-        W = W[idx] - wp[idx, None] + (lz - math.log(N))
-        return state, W
-
-
-def _forward(engine, model, state, W, gen, progress, exact):
-    from tqdm.auto import tqdm
-
-    ev = model.evidence
-    T = ev.n_steps
-    rec = {"p_intention": [], "p_known": [], "p_kind_side": [], "ess": [], "log_evidence": [], "resampled": []}
-    draws = {"intention": [], "known": []}
-    n_draws = int(engine.draws)
-    for t in tqdm(range(T), desc=f"{model.settings.perspective} ({engine.name})", unit="step",
-                  disable=not progress, leave=False):
-        tr = _trace(lambda: model.step(state, t), exact, -3, None if exact else gen)
-        state, inc, parent = _flatten(model, state, _site_logs(tr, include_latent=exact), W.shape[0])
-        W = W[parent] + inc
-        _check_alive(W, model, t)
-        resampled = False
-        if exact:
-            state, W = engine._merge(model, state, W)
-        lz = _summarise(model, state, W, t, rec, draws, gen, n_draws)
-        rec["log_evidence"].append(float(lz))
-        if not exact:
-            ess = rec["ess"][-1]
-            if ess < engine.ess_threshold * W.shape[0]:
-                state, W = engine.resample(state, W, model, gen)
-                resampled = True
-                if ess < engine.rejuvenate_below * W.shape[0] and hasattr(model, "rejuvenate"):
-                    for _ in range(int(engine.rejuvenate)):
-                        state, W = model.rejuvenate(state, W, t, gen)
-        rec["resampled"].append(resampled)
-        if exact:
-            rec["ess"][-1] = float("nan")
-    return Posterior.from_records(model, engine, rec, draws)
+        if isinstance(self.islands, bool) or not isinstance(self.islands, int) or not 1 <= self.islands <= self.particles:
+            raise InputError("islands", self.islands, f"a whole number of islands in 1..particles ({self.particles}); "
+                             "at least 2 for a Monte Carlo standard error")
+        cap = self.max_candidates if self.max_candidates is not None else 8 * self.particles
+        if isinstance(cap, bool) or not isinstance(cap, int) or cap < self.particles:
+            raise InputError("max_candidates", self.max_candidates, "a whole number >= particles (or None)")
+        if isinstance(self.site_values, bool) or not isinstance(self.site_values, int) or self.site_values < 2:
+            raise InputError("site_values", self.site_values, "a whole number >= 2 of values to expand each site into")
+        gen = torch.Generator().manual_seed(self.seed)
+        return _run(self, model, progress, exact=False, n_islands=self.islands,
+                    per_island=self.particles // self.islands, max_candidates=cap, max_expand=max(16 * cap, 1 << 20),
+                    gen=gen, site_values=self.site_values, expand_budget=int(self.expand_factor) * cap)

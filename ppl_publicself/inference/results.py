@@ -19,7 +19,9 @@ class Posterior:
     """What a model infers at each step ``t`` (after seeing action ``t``, if it sees it).
 
     Arrays have one row per step. ``p_intention[:, 0]`` is P(apple), ``[:, 1]`` P(pear).
-    ``p_known[t, f]`` is the probability that the actor knows fruit ``f`` (scenario order) in the
+    ``se[t]`` is the Monte Carlo standard error of ``p_intention[t]`` (0 for exact enumeration;
+    from independent islands for SIS) and ``states[t]`` the number of distinct weighted states
+    held at ``t``. ``p_known[t, f]`` is the probability that the actor knows fruit ``f`` (scenario order) in the
     belief the model attributes. ``p_kind_side[t, k, s]`` is the probability that some fruit of
     kind ``k`` lies on side ``s`` (0 left, 1 right) outside the observer's area, in the subject's
     model of the layout. ``ess`` is the effective sample size before any resampling at that step
@@ -37,6 +39,8 @@ class Posterior:
     action_observed: np.ndarray
     witnessed: np.ndarray
     fruit_kinds: tuple[str, ...]
+    se: np.ndarray | None = None
+    states: np.ndarray | None = None
     draws: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
 
@@ -58,7 +62,8 @@ class Posterior:
         return cls(model.settings.perspective, model.settings.belief, meta["engine"],
                    torch.stack(rec["p_intention"]).numpy(), torch.stack(rec["p_known"]).numpy(),
                    torch.stack(rec["p_kind_side"]).numpy(), np.array(rec["ess"]), np.array(rec["log_evidence"]),
-                   ev.action_observed.numpy(), ev.witnessed.numpy(), kinds, d, meta)
+                   ev.action_observed.numpy(), ev.witnessed.numpy(), kinds, np.array(rec["se"]),
+                   np.array(rec["states"]), d, meta)
 
     # ------------------------------------------------------------------ views
     @property
@@ -76,12 +81,29 @@ class Posterior:
     def __len__(self) -> int:
         return len(self.p_intention)
 
+    @property
+    def mc_se(self) -> np.ndarray:
+        """Monte Carlo standard error of P(apple) (and of P(pear)) per step; 0 where exact, NaN
+        where the engine gave none (SIS with a single island)."""
+        return self.se if self.se is not None else np.full(len(self), np.nan)
+
+    @property
+    def n_states(self) -> np.ndarray:
+        return self.states if self.states is not None else np.full(len(self), -1)
+
+    def interval(self, z: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
+        """``P(apple) -/+ z * se``, clipped to [0, 1] (exact answers give a zero-width interval)."""
+        se = np.nan_to_num(self.mc_se, nan=0.0)
+        return np.clip(self.p_apple - z * se, 0, 1), np.clip(self.p_apple + z * se, 0, 1)
+
     def to_dataframe(self):
-        """One row per step: ``t, p_apple, p_pear, ess, log_evidence, observed``, the attributed
+        """One row per step: ``t, p_apple, p_pear, se`` (Monte Carlo standard error), ``ess, states,
+        log_evidence, observed``, the attributed
         knowledge ``p_known_<f>_<kind>`` and ``p_<kind>_<side>``."""
         import pandas as pd
 
-        cols: dict[str, Any] = {"t": self.t, "p_apple": self.p_apple, "p_pear": self.p_pear, "ess": self.ess,
+        cols: dict[str, Any] = {"t": self.t, "p_apple": self.p_apple, "p_pear": self.p_pear, "se": self.mc_se,
+                                "ess": self.ess, "states": self.n_states,
                                 "log_evidence": self.log_evidence, "observed": self.action_observed.astype(int)}
         for f, k in enumerate(self.fruit_kinds):
             cols[f"p_known_{f}_{k}"] = self.p_known[:, f]
@@ -115,13 +137,19 @@ class Posterior:
                             attrs={"perspective": self.perspective, "belief": self.belief, "engine": self.engine})
 
     def plot(self, ax=None, label: str | None = None, **kw):
-        """Draw P(apple) and P(pear) against the step (shading steps the subject did not see)."""
+        """Draw P(apple) and P(pear) against the step, with a band of three Monte Carlo standard
+        errors where the engine is approximate (shading steps the subject did not see)."""
         import matplotlib.pyplot as plt
 
         if ax is None:
             _, ax = plt.subplots(figsize=(6, 3))
         lab = label or f"{self.perspective} ({self.belief})"
-        ax.plot(self.t, self.p_apple, color=kw.pop("color", "tab:red"), label=f"{lab}: P(apple)", **kw)
+        color = kw.pop("color", "tab:red")
+        ax.plot(self.t, self.p_apple, color=color, label=f"{lab}: P(apple)", **kw)
+        se = np.nan_to_num(self.mc_se, nan=0.0)
+        if (se > 0).any():
+            lo, hi = self.interval(3.0)
+            ax.fill_between(self.t, lo, hi, color=color, alpha=0.25, lw=0, label="P(apple) +/- 3 MC s.e.")
         ax.plot(self.t, self.p_pear, color="tab:olive", ls="--", label=f"{lab}: P(pear)")
         for t in np.flatnonzero(~self.action_observed.astype(bool)):
             ax.axvspan(t - 0.5, t + 0.5, color="0.9", lw=0)

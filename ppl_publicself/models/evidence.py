@@ -1,14 +1,21 @@
 """What each subject observes of an episode: the data a theory-of-mind model conditions on.
 
-A subject never gets more than its perspective allows:
+A subject never gets more than its perspective allows, and never anything before it has it:
+every per-step row ``t`` of an :class:`Evidence` is a function of the episode up to step ``t``
+(the poses ``0 .. t + 1``, the actions ``0 .. t`` and the actor's views ``0 .. t``) alone, so a
+posterior at ``t`` cannot change when the episode is cut after ``t``.
 
-* ``privateself`` (the actor, introspecting): its own poses, actions and views; the fruits it saw.
+* ``privateself`` (the actor, introspecting): its own poses, actions and views; every fruit's
+  cell, which matters only once the fruit enters the actor's true cone.
 * ``btom`` (the observer): the actor's pose and actions only while the actor is inside the
-  observer's area, and the fruits inside that area. Nothing else of the episode is read.
+  observer's area, and the fruits inside that area (which it sees from the start).
 * ``publicself`` (the actor, modelling the observer): the same witnessing rule as ``btom`` (the
-  actor knows the observer's area and its own pose), the fruits the actor saw by the end of the
-  episode, and which cells it has looked at (a fruit it never saw is not in those cells).
-  Fruits the actor saw *outside* the observer's area are not revealed to the simulated observer.
+  actor knows the observer's area and its own pose). The layout starts unknown to the actor; at
+  each step ``t`` its own view ``o_t`` enters as evidence (``view_factor[t]``): a fruit it sees
+  inside the observer's area is where it is, a fruit it sees outside is "somewhere outside" (the
+  simulated observer is never told where), and cells it looks at without a fruit are empty.
+  Cells outside the area enter only through how much of the outside the actor has checked, never
+  cell by cell, so nothing that only the actor knows leaks into what the observer attributes.
 
 An :class:`Evidence` is built once per (episode, perspective) and is plain tensors.
 """
@@ -32,7 +39,10 @@ PERSPECTIVES = ("privateself", "btom", "publicself")
 
 @dataclass(frozen=True)
 class Evidence:
-    """The observations one subject has of one episode (``T`` actions, ``F`` fruits, ``C`` cells)."""
+    """The observations one subject has of one episode (``T`` actions, ``F`` fruits, ``C`` cells).
+
+    Rows indexed by ``t`` depend on the episode up to step ``t`` only (see the module docstring).
+    """
 
     perspective: str
     config: WorldConfig
@@ -51,12 +61,12 @@ class Evidence:
     was away on (0 left of the area, 1 right of it), else -1."""
     kinds: torch.Tensor
     """(F,) fruit kinds (0 apple, 1 pear), scenario order."""
-    revealed: torch.Tensor
-    """(F,) bool: the fruit's cell is known to the subject (index in ``cell``)."""
-    cell: torch.Tensor
-    """(F,) long: the revealed fruits' cells (-1 where latent)."""
     cell_prior: torch.Tensor
-    """(F, C) prior over cells of each latent fruit (rows of revealed fruits are unused)."""
+    """(F, C) the subject's prior over each fruit's cell before step 0 (a point mass where the
+    subject knows the cell from the start)."""
+    view_factor: torch.Tensor
+    """(T, F, C) the likelihood of the subject's own observation at step ``t`` as a function of
+    the fruit's cell (all ones where the subject learns nothing new about the layout at ``t``)."""
     cells_xy: torch.Tensor
     """(C, 2) cell centres."""
     observer_visible_cell: torch.Tensor
@@ -74,6 +84,11 @@ class Evidence:
     @property
     def n_fruits(self) -> int:
         return int(self.kinds.shape[0])
+
+    @property
+    def revealed(self) -> torch.Tensor:
+        """(F,) bool: fruits whose cell the subject knows from the start."""
+        return (self.cell_prior == 1.0).any(-1)
 
 
 def _cell_index(config: WorldConfig, rc) -> int:
@@ -95,27 +110,27 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
     T = len(episode.actions)
     if T == 0:
         raise InputError("actions", [], "the episode has no actions to infer an intention from")
-    poses = episode.poses[:T]
+    all_poses = episode.poses
+    poses = all_poses[:T]
     vel = episode.velocities[:T]
     in_area = episode.flags("observer_sees_actor")
-    memory = episode.flags("memory")
     sc = episode.scenario
     F = len(sc.fruits)
     kinds = np.array([f.kind_index for f in sc.fruits])
-    true_cells = np.array([_cell_index(cfg, f.cell) for f in sc.fruits])
+    true_cells = np.array([_cell_index(cfg, f.cell) for f in sc.fruits], dtype=int)
     cells_xy = cfg.cell_centers().reshape(-1, 2)
     C = cells_xy.shape[0]
     bx0, bx1, by0, by1 = cfg.area_bounds()
     inside = np.asarray(geometry.in_area(cells_xy, cfg.area_bounds()), bool)
     side = np.where(inside, -1, np.where(cells_xy[:, 0] < bx0, 0, 1))
     actor_cell = _cell_index(cfg, sc.actor_cell)
+    prior = np.zeros((F, C))
+    factor = np.ones((T, F, C))
 
     if perspective == "privateself":
         witnessed = np.ones(T, bool)
         observed = np.ones(T, bool)
-        revealed = np.ones(F, bool)  # the actor's own world: only what enters its true cone matters
-        prior = np.zeros((F, C))
-        taken = np.zeros(C, bool)
+        prior[np.arange(F), true_cells] = 1.0  # the actor's own world: a fruit matters once it enters its cone
         fov, rng_ = cfg.true_fov, cfg.view_range
         obs_cell = np.ones(C, bool)
     else:
@@ -123,56 +138,34 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
         observed = in_area[:T] & in_area[1:T + 1]
         fov, rng_ = cfg.assumed_fov, cfg.assumed_view_range
         obs_cell = inside
-        fruit_inside = np.asarray(geometry.in_area(sc.fruit_xy(), cfg.area_bounds()), bool)
+        free = np.ones(C, bool)
+        free[actor_cell] = False
         if perspective == "btom":
-            revealed = fruit_inside.copy()
-        else:
-            seen = memory[-1]
-            revealed = seen & fruit_inside
-        prior = np.zeros((F, C))
-        taken = np.zeros(C, bool)
-        taken[actor_cell] = True
-        taken[true_cells[revealed]] = True
-        outside_free = (~inside) & ~taken
-        if perspective == "btom":
-            for f in np.flatnonzero(~revealed):
-                prior[f, outside_free] = 1.0 / outside_free.sum()
-        else:
-            looked = _looked_cells(cfg, episode.poses, cells_xy)
-            seen = memory[-1]
-            # cells where the actor knows some fruit stands (seen fruits), or has looked and found none
-            occupied = taken.copy()
-            occupied[true_cells[seen]] = True
-            unlooked = ~looked & ~occupied
-            for f in np.flatnonzero(~revealed):
-                if seen[f]:
-                    # seen by the actor outside the area: the simulated observer does not know where
+            # the observer sees its area from the start: fruits there are where they are; the
+            # others are somewhere outside, on any free cell it cannot see
+            fruit_inside = inside[true_cells]
+            taken = ~free
+            taken[true_cells[fruit_inside]] = True
+            outside_free = ~inside & ~taken
+            for f in range(F):
+                if fruit_inside[f]:
+                    prior[f, true_cells[f]] = 1.0
+                elif outside_free.any():
                     prior[f, outside_free] = 1.0 / outside_free.sum()
                 else:
-                    n_un = unlooked.sum()
-                    p_in = (unlooked & inside).sum() / max(n_un, 1)
-                    if (unlooked & inside).any():
-                        prior[f, unlooked & inside] = p_in / (unlooked & inside).sum()
-                    if outside_free.any():
-                        prior[f, outside_free] += (1.0 - p_in) / outside_free.sum()
-    for f in np.flatnonzero(~revealed):
-        if not prior[f].sum() > 0:  # nowhere left to hide: any free cell
-            free = ~taken
-            prior[f, free] = 1.0 / max(free.sum(), 1)
-        prior[f] /= prior[f].sum()
+                    prior[f, ~taken] = 1.0 / max((~taken).sum(), 1)
+        else:
+            prior[:, free] = 1.0 / free.sum()
+            factor = _publicself_view_factors(cfg, episode, T, cells_xy, inside, free, true_cells)
     reentry = np.full(T, -1)
     last_side = None
     for t in range(T):
         if witnessed[t] and t > 0 and not witnessed[t - 1]:
+            # back in view after being unseen (or first seen after starting unseen): the side it
+            # was away on (where it was last seen, else where it comes from)
             reentry[t] = last_side if last_side is not None else int(poses[t, 0] >= (bx0 + bx1) / 2)
         if witnessed[t]:
             last_side = int(poses[t, 0] >= (bx0 + bx1) / 2)
-    if not witnessed[0]:
-        # the actor starts unseen: on first sight, it may have looked around on the side it comes from
-        first = np.flatnonzero(witnessed)
-        if len(first):
-            reentry[first[0]] = int(poses[first[0], 0] >= (bx0 + bx1) / 2)
-    cell = np.where(revealed, true_cells, -1)
     f64 = torch.float64
     return Evidence(
         perspective=perspective, config=cfg,
@@ -180,17 +173,61 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
         actions=torch.tensor(episode.actions, dtype=torch.long),
         witnessed=torch.tensor(witnessed), action_observed=torch.tensor(observed),
         reentry_side=torch.tensor(reentry, dtype=torch.long),
-        kinds=torch.tensor(kinds, dtype=torch.long), revealed=torch.tensor(revealed),
-        cell=torch.tensor(cell, dtype=torch.long), cell_prior=torch.tensor(prior, dtype=f64),
+        kinds=torch.tensor(kinds, dtype=torch.long), cell_prior=torch.tensor(prior, dtype=f64),
+        view_factor=torch.tensor(factor, dtype=f64),
         cells_xy=torch.tensor(cells_xy, dtype=f64), observer_visible_cell=torch.tensor(obs_cell),
         side_of_cell=torch.tensor(side, dtype=torch.long), cone_fov=float(fov), cone_range=float(rng_),
         walls=torch.tensor(cfg.wall_array(), dtype=f64).reshape(-1, 2, 2),
     )
 
 
-def _looked_cells(cfg: WorldConfig, poses: np.ndarray, cells_xy: np.ndarray) -> np.ndarray:
-    """Cells whose centre was in the actor's true view at some step."""
-    v = geometry.visible(poses[:, None, :2], poses[:, None, 2], cells_xy[None], cfg.true_fov, cfg.view_range,
-                         cfg.wall_array())
-    return np.asarray(v, bool).any(0)
+def _publicself_view_factors(cfg, episode, T, cells_xy, inside, free, true_cells) -> np.ndarray:
+    """``(T, F, C)``: the likelihood of the actor's own view at step ``t`` given each fruit's cell.
 
+    The actor's layer of the layout is: each fruit on one free inside cell, or "outside"; given
+    outside, the simulated observer's prior spreads it over the free outside cells (it does not
+    know what the actor saw there). So, at step ``t``, with ``V_t`` the cells in the actor's true
+    cone and ``U_t`` the free outside cells not looked at by ``t``:
+
+    * a fruit seen inside at ``c``: 1 at ``c``, 0 elsewhere (its first sighting; 1 after that);
+    * a fruit seen outside: 0 inside, ``1 / |U_{t-1}|`` outside (the chance of being found where
+      it was, given outside and not found before); 1 after that;
+    * a fruit not seen (yet): 0 on inside cells of ``V_t``, 1 on other inside cells, and
+      ``|U_t| / |U_{t-1}|`` on outside cells (the chance of still not being found outside).
+
+    Row ``t`` reads the poses and flags up to ``t`` only.
+    """
+    poses = episode.poses
+    sees = episode.flags("actor_sees")
+    F = len(true_cells)
+    C = cells_xy.shape[0]
+    looks = np.asarray(geometry.visible(poses[:T, None, :2], poses[:T, None, 2], cells_xy[None], cfg.true_fov,
+                                        cfg.view_range, cfg.wall_array()), bool)  # (T, C)
+    # a fruit the actor sees marks its cell as looked at; the recorded flags are the truth
+    for t in range(T):
+        looks[t, true_cells[sees[t]]] = True
+    factor = np.ones((T, F, C))
+    outside_free = ~inside & free
+    unlooked = outside_free.copy()
+    found = np.zeros(F, bool)
+    for t in range(T):
+        before = unlooked.sum()
+        unlooked = unlooked & ~looks[t]
+        after = unlooked.sum()
+        for f in range(F):
+            if found[f]:
+                continue
+            if sees[t, f]:
+                found[f] = True
+                c = true_cells[f]
+                if inside[c]:
+                    factor[t, f] = 0.0
+                    factor[t, f, c] = 1.0
+                else:
+                    factor[t, f, inside] = 0.0
+                    factor[t, f, ~inside] = 1.0 / max(before, 1)
+            else:
+                factor[t, f, inside & looks[t]] = 0.0
+                factor[t, f, ~inside] = after / before if before > 0 else 1.0
+    factor[:, :, ~free] = 0.0
+    return factor

@@ -22,23 +22,29 @@ The story, for a subject (actor or observer) reasoning about the actor's mind:
    observed.
 
 A fruit's cell matters to the actions only once the fruit is known, so the program draws it
-*when the fruit is first noticed*, from its exact conditional: ``notice_{t,f} ~ Bernoulli(pi_{t,f})``
-with ``pi_{t,f} = sum_c w_{t,f}(c) q_t(c)``, where ``w_{t,f}`` is the prior of the cell given that
-the fruit went unnoticed so far (``w_{t+1,f}`` proportional to ``w_{t,f} (1 - q_t)``), then
-``where_{t,f} ~ Categorical(w_{t,f} q_t)`` gives its cell. This is the same joint distribution as drawing every
-cell at the start, written so that samplers never waste particles on cells that no observation
-touches.
+*when the fruit is first noticed*, from its exact conditional: one site per fruit and step,
+``notice_{t,f} ~ Categorical(1 - pi_{t,f}, w_{t,f}(c_1) q_t(c_1), ..., w_{t,f}(c_K) q_t(c_K))``
+(0: not noticed; ``k``: noticed now at cell ``c_k``), with ``pi_{t,f} = sum_c w_{t,f}(c) q_t(c)``
+and ``w_{t,f}`` the distribution of the cell given everything the subject has seen before ``t``
+and that the fruit went unnoticed so far (``w_{t+1,f}`` proportional to ``w_{t,f} g_{t,f} (1 - q_t)``).
+This is the same joint distribution as drawing every cell at the start, written so that engines
+never carry cells that no observation touches.
 
-The program is written as ``init(state, num_particles)`` and ``step(state, t)`` (the protocol
-of Pyro's ``SMCFilter``), with the particles in a plate at dim -1 and the intention kept
-enumerated by Pyro (``infer={"enumerate": "parallel"}``) at dim -2. Latent sites are ordinary
-``pyro.sample`` statements: an inference engine may sample them (importance sampling) or
-enumerate them (exact). This module imports no inference.
+5. The subject's own view at ``t`` (PublicSelf: what the actor sees with its true cone) is
+   evidence on the layout, a factor ``view_t = prod_f g_{t,f}(cell_f)`` (``Evidence.view_factor``):
+   a fruit the actor sees in the observer's area is there, cells it looks at without a fruit are
+   empty. It is read at step ``t`` and not before, so the posterior is a filter.
+
+The program is written as ``init(state, num_particles)`` and the pieces ``substeps(t)`` of each
+step (view factor, notice sites, action), with the particles in a plate at dim -1 and the
+intention kept enumerated by Pyro (``infer={"enumerate": "parallel"}``) at dim -2. Latent sites
+are ordinary ``pyro.sample`` statements that an engine enumerates. This module imports no inference.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import pyro
 import pyro.distributions as dist
@@ -49,7 +55,7 @@ from ..policies.features import phi
 from ..world import geometry
 from .evidence import Evidence
 
-__all__ = ["ModelSettings", "TheoryOfMindModel", "BELIEF_MODES", "INTENTIONS"]
+__all__ = ["ModelSettings", "TheoryOfMindModel", "Substep", "BELIEF_MODES", "INTENTIONS"]
 
 BELIEF_MODES = ("deterministic", "probabilistic")
 INTENTIONS = ("apple", "pear")
@@ -78,13 +84,31 @@ class ModelSettings:
     name: str = field(default="", compare=False)
 
 
+@dataclass(frozen=True)
+class Substep:
+    """One piece of the program's step ``t``: a Pyro fragment ``fn(state)`` and, for engines that
+    expand it into every value of its choice, how many values each active particle may take
+    (``branching``) and which particles have a choice at all (``active(state)``: a bool mask, or
+    ``None`` for all of them)."""
+
+    name: str
+    fn: Callable[[dict], None]
+    branching: int = 1
+    active: Callable[[dict], torch.Tensor | None] = lambda state: None
+
+
 class TheoryOfMindModel:
     """The generative program of :mod:`ppl_publicself.models.tom`, conditioned on one
-    :class:`~ppl_publicself.models.evidence.Evidence`. Engines call :meth:`init` then :meth:`step`
-    for ``t = 0 .. n_steps - 1``."""
+    :class:`~ppl_publicself.models.evidence.Evidence`.
+
+    Engines call :meth:`init`, then for ``t = 0 .. n_steps - 1`` the pieces of :meth:`substeps`
+    in order (:meth:`step` runs them all). Everything the program reads at step ``t`` is row
+    ``t`` of the evidence, and every table it precomputes for step ``t`` is built from rows up to
+    ``t`` by a forward recursion, so a posterior at ``t`` cannot depend on later steps.
+    """
 
     #: event dims of the state tensors the engines carry per particle
-    state_event_dims = {"cell": 1, "known": 1, "noticed_at": 1, "loglik": 1}
+    state_event_dims = {"cell": 1}
 
     def __init__(self, settings: ModelSettings, evidence: Evidence):
         self.settings = settings
@@ -93,55 +117,69 @@ class TheoryOfMindModel:
         self.field = (cfg.cols, cfg.rows)
         self.speed, self.view_range = cfg.speed, cfg.view_range
         C = ev.cells_xy.shape[0]
+        f64 = torch.float64
         self.cells_xy = torch.cat([ev.cells_xy, torch.full((1, 2), _FAR, dtype=ev.cells_xy.dtype)], 0)
-        self.bucket = C  # index of "elsewhere"
+        # the likelihood reads single-precision features (what pi_meta computes in anyway)
+        self.cells_xy32, self.poses32, self.velocities32 = self.cells_xy.float(), ev.poses.float(), ev.velocities.float()
+        self.bucket = C  # "not known (yet)": never in any cone, read as unknown
+        self.state_radix = C + 1  # state values are cells 0 .. C (engines may pack states into integers)
         self.visible_cell = torch.cat([ev.observer_visible_cell, torch.zeros(1, dtype=torch.bool)])
         self.side_of_cell = torch.cat([ev.side_of_cell, torch.full((1,), -2, dtype=torch.long)])
         F = ev.n_fruits
-        prior = torch.cat([ev.cell_prior.clone(), torch.zeros(F, 1, dtype=ev.cell_prior.dtype)], 1)
-        for f in range(F):
-            if bool(ev.revealed[f]):
-                prior[f] = 0.0
-                prior[f, int(ev.cell[f])] = 1.0
-        self.latent = [int(f) for f in torch.nonzero(~ev.revealed).flatten()]
-        lp = torch.tensor(settings.prior, dtype=torch.float64)
+        lp = torch.tensor(settings.prior, dtype=f64)
         self.intention_probs = lp / lp.sum()
-        # per witnessed step: q_t(c), the chance an unknown fruit at c is noticed, and per fruit the
-        # prior of its cell given it went unnoticed so far (w), the chance to notice it now (pi)
         T = ev.n_steps
-        self.q = torch.zeros(T, C + 1, dtype=torch.float64)
-        self.w = torch.zeros(T + 1, F, C + 1, dtype=torch.float64)
-        self.pi = torch.zeros(T, F, dtype=torch.float64)
-        w = prior.clone()
+        prior = torch.cat([ev.cell_prior.to(f64), torch.zeros(F, 1, dtype=f64)], 1)
+        tot = prior.sum(-1, keepdim=True)
+        w = torch.where(tot > 0, prior / torch.where(tot > 0, tot, torch.ones_like(tot)), prior)
+        g = torch.cat([ev.view_factor.to(f64), torch.ones(T, F, 1, dtype=f64)], 2)
+        # Forward recursion, per fruit, for particles where the fruit is not known yet:
+        #   w[t]      its cell's distribution before step t (given the subject's views before t and
+        #             no notice before t),
+        #   logz[t]   log P(the subject's view at t | not known), the view factor of those particles,
+        #   q[t]      the chance that a fruit at a cell is noticed at t (0 at unwitnessed steps),
+        #   pi[t]     the chance to notice it at t, and wq[t] where (unnormalised).
+        self.log_g = torch.log(g)
+        self.view_informative = (g[:, :, :C] != 1.0).flatten(1).any(1)
+        self.w = torch.zeros(T + 1, F, C + 1, dtype=f64)
+        self.logz = torch.zeros(T, F, dtype=f64)
+        self.q = torch.zeros(T, C + 1, dtype=f64)
+        self.pi = torch.zeros(T, F, dtype=f64)
+        self.wq = torch.zeros(T, F, C + 1, dtype=f64)
         cone = self._cone_cells()
         for t in range(T):
             self.w[t] = w
-            if not bool(ev.witnessed[t]):
-                continue
-            if settings.belief == "deterministic":
-                q = (cone[t] & self.visible_cell).to(torch.float64)
-            else:
-                q = cone[t].to(torch.float64) * settings.p_detect
-                side = int(ev.reentry_side[t])
-                if side >= 0:
-                    away = (self.side_of_cell == side).to(torch.float64) * settings.q_away
-                    q = 1.0 - (1.0 - q) * (1.0 - away)
-            self.q[t] = q
-            self.pi[t] = (w * q).sum(-1).clamp(0.0, 1.0)
-            rest = w * (1.0 - q)
-            tot = rest.sum(-1, keepdim=True)
-            w = torch.where(tot > 0, rest / torch.where(tot > 0, tot, torch.ones_like(tot)), w)
+            u = w * g[t]
+            z = u.sum(-1, keepdim=True)
+            self.logz[t] = torch.log(z[:, 0])
+            w = torch.where(z > 0, u / torch.where(z > 0, z, torch.ones_like(z)), w)
+            if bool(ev.witnessed[t]):
+                if settings.belief == "deterministic":
+                    q = (cone[t] & self.visible_cell).to(f64)
+                else:
+                    q = cone[t].to(f64) * settings.p_detect
+                    side = int(ev.reentry_side[t])
+                    if side >= 0:
+                        away = (self.side_of_cell == side).to(f64) * settings.q_away
+                        q = 1.0 - (1.0 - q) * (1.0 - away)
+                self.q[t] = q
+                self.wq[t] = w * q
+                self.pi[t] = self.wq[t].sum(-1).clamp(0.0, 1.0)
+                rest = w * (1.0 - q)
+                tot = rest.sum(-1, keepdim=True)
+                w = torch.where(tot > 0, rest / torch.where(tot > 0, tot, torch.ones_like(tot)), w)
         self.w[T] = w
-        self._tables: dict = {}  # (t, f) -> where a fruit noticed at t may be, see _notice_table
+        self._tables: dict = {}  # (t, f) -> the notice distribution, see _notice_table
 
     def _notice_table(self, t: int, f: int):
-        """Cells where fruit ``f`` may be noticed at step ``t`` and their probabilities, given
-        that it is noticed then and went unnoticed before."""
+        """The values of ``notice_{t,f}`` for a particle where fruit ``f`` is not known: 0 (not
+        noticed) or ``k >= 1`` (noticed now, at cell ``support[k - 1]``), and their probabilities."""
         key = (t, f)
         if key not in self._tables:
-            wq = self.w[t, f] * self.q[t]
+            wq = self.wq[t, f]
             support = torch.nonzero(wq > 0).flatten()
-            self._tables[key] = (support, wq[support] / wq[support].sum())
+            probs = torch.cat([(1.0 - self.pi[t, f]).clamp(min=0.0).reshape(1), wq[support]])
+            self._tables[key] = (support, probs / probs.sum())
         return self._tables[key]
 
     def _cone_cells(self) -> torch.Tensor:
@@ -159,139 +197,81 @@ class TheoryOfMindModel:
 
     # ------------------------------------------------------------------ the program
     def init(self, state: dict, num_particles: int) -> None:
-        """Sample the intention (enumerated); no fruit is known and none placed yet."""
+        """Sample the intention (enumerated); no fruit is known yet."""
         ev = self.evidence
         state["iota"] = pyro.sample("iota", dist.Categorical(self.intention_probs),
                                     infer={"enumerate": "parallel"})
-        shape = (num_particles, ev.n_fruits)
-        state["cell"] = torch.full(shape, self.bucket, dtype=torch.long)
-        state["known"] = torch.zeros(shape, dtype=torch.bool)
-        state["noticed_at"] = torch.full(shape, ev.n_steps, dtype=torch.long)
-        state["loglik"] = torch.zeros(num_particles, 2, dtype=torch.float64)  # per intention, for rejuvenation
+        state["cell"] = torch.full((num_particles, ev.n_fruits), self.bucket, dtype=torch.long)
+
+    def substeps(self, t: int) -> list[Substep]:
+        """The pieces of step ``t`` in order: the subject's own view (a factor), one notice site
+        per fruit that may be noticed, the action if the subject sees it."""
+        ev = self.evidence
+        out = []
+        if bool(self.view_informative[t]):
+            out.append(Substep(f"view_{t}", lambda state: self._view(state, t)))
+        if bool(ev.witnessed[t]):
+            for f in range(ev.n_fruits):
+                if float(self.pi[t, f]) > 0.0:
+                    support, _ = self._notice_table(t, f)
+                    out.append(Substep(f"notice_{t}_{f}", lambda state, f=f: self._notice(state, t, f),
+                                       branching=len(support) + 1,
+                                       active=lambda state, f=f: state["cell"][..., f] == self.bucket))
+        if bool(ev.action_observed[t]):
+            out.append(Substep(f"action_{t}", lambda state: self._act(state, t)))
+        return out
 
     def step(self, state: dict, t: int) -> None:
-        """Update the attributed belief at step ``t`` and observe action ``t`` if the subject sees it."""
-        ev, s = self.evidence, self.settings
-        if not bool(ev.witnessed[t]):
-            return
-        cell, known = state["cell"], state["known"]
-        N = known.shape[-2]
-        cells, knowns = list(cell.unbind(-1)), list(known.unbind(-1))
-        times = list(state["noticed_at"].unbind(-1))
-        with pyro.plate("particles", N, dim=-1):
-            for f in range(ev.n_fruits):
-                pi = float(self.pi[t, f])
-                if pi <= 0.0 or bool(knowns[f].all()):
-                    continue  # nothing to notice: no site
-                # one site per fruit and step: 0 = not noticed (or already known), i > 0 = noticed now
-                # at cell support[i - 1], drawn from the prior given unnoticed so far times q_t
-                support, pick = self._notice_table(t, f)
-                p = torch.where(knowns[f], torch.zeros((), dtype=torch.float64), self.pi[t, f])
-                # a two-way Categorical rather than a Bernoulli: probability 0 stays exactly 0
-                n = pyro.sample(f"notice_{t}_{f}", dist.Categorical(logits=torch.log(torch.stack([1.0 - p, p], -1)),
-                                                                    validate_args=False))
-                noticed = n == 1
-                if len(support) > 1:
-                    # where it is, if noticed now: the prior given unnoticed so far, times q_t (the
-                    # same for every particle; drawn for all, used where noticed)
-                    k = pyro.sample(f"where_{t}_{f}", dist.Categorical(probs=pick, validate_args=False))
-                    c = support[k]
-                else:
-                    c = support[0]
-                cells[f] = torch.where(noticed, c, cells[f])
-                times[f] = torch.where(noticed, torch.tensor(t), times[f])
-                knowns[f] = knowns[f] | noticed
-            cell = torch.stack(torch.broadcast_tensors(*cells), -1)
-            known = torch.stack(torch.broadcast_tensors(*knowns), -1)
-            state["cell"], state["known"] = cell, known
-            state["noticed_at"] = torch.stack(torch.broadcast_tensors(*times), -1)
-            if bool(ev.action_observed[t]):
-                xy = self.cells_xy[cell]
-                feats = phi(ev.poses[t], ev.velocities[t], (xy, ev.kinds, known), state["iota"],
-                            field=self.field, speed=self.speed, view_range=self.view_range)
-                logp = s.likelihood(feats, s.rationality)
-                if logp.shape[-1] != 5:
-                    raise InputError("likelihood", tuple(logp.shape), "must return log-probabilities of the 5 actions")
-                act = pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=ev.actions[t])
-                la = logp.gather(-1, act.reshape(1).expand(logp.shape[:-1] + (1,)))[..., 0].to(torch.float64)
-                # (*E, 2, N) -> (*E, 1, N, 2): the per-intention running log-likelihood of each particle
-                state["loglik"] = state["loglik"] + la.movedim(-2, -1).unsqueeze(-3)
+        """The whole of step ``t``: :meth:`substeps` run in order."""
+        for sub in self.substeps(t):
+            sub.fn(state)
 
-    # ------------------------------------------------------------------ rejuvenation
-    def history_loglik(self, cell: torch.Tensor, noticed_at: torch.Tensor, t: int, start: int = 0) -> torch.Tensor:
-        """Sum over the observed actions ``start .. t`` of their log-likelihood, per particle and
-        intention ``(N, 2)``, for placed cells ``cell`` (N, F) noticed at ``noticed_at`` (N, F)."""
+    def _view(self, state: dict, t: int) -> None:
+        """The subject's own view at ``t`` as evidence on the layout (PublicSelf: the actor's view)."""
+        cell = state["cell"]
+        known = cell != self.bucket
+        lg = self.log_g[t].gather(-1, cell.movedim(-1, 0).reshape(cell.shape[-1], -1)).reshape(
+            (cell.shape[-1],) + cell.shape[:-1]).movedim(0, -1)
+        logf = torch.where(known, lg, self.logz[t].expand_as(lg)).sum(-1)
+        with pyro.plate("particles", cell.shape[-2], dim=-1):
+            pyro.factor(f"view_{t}", logf)
+
+    def _notice(self, state: dict, t: int, f: int) -> None:
+        """``notice_{t,f}``: 0 = not noticed (or already known), ``k`` = noticed now at ``support[k-1]``."""
+        support, probs = self._notice_table(t, f)
+        cell = state["cell"]
+        known = cell[..., f] != self.bucket
+        none = torch.zeros_like(probs)
+        none[0] = 1.0
+        p = torch.where(known[..., None], none, probs)
+        with pyro.plate("particles", cell.shape[-2], dim=-1):
+            n = pyro.sample(f"notice_{t}_{f}", dist.Categorical(probs=p, validate_args=False))
+        new = torch.where(n == 0, cell[..., f], support[(n - 1).clamp(min=0)])
+        cells = list(torch.broadcast_tensors(*[new if g == f else cell[..., g] for g in range(cell.shape[-1])]))
+        state["cell"] = torch.stack(cells, -1)
+
+    def _act(self, state: dict, t: int) -> None:
+        """``action_t ~ Categorical(likelihood(phi(pose_t, b_t), iota))``, observed."""
         ev, s = self.evidence, self.settings
-        obs = ev.action_observed[: t + 1].clone()  # observed implies witnessed
-        obs[:start] = False
-        steps = torch.nonzero(obs).flatten()
-        N = cell.shape[0]
-        if len(steps) == 0:
-            return torch.zeros(N, 2, dtype=torch.float64)
-        known = noticed_at[None] <= steps[:, None, None]  # (S, N, F)
-        xy = self.cells_xy[torch.where(known, cell[None], torch.full_like(cell[None], self.bucket))]
-        iota = torch.arange(2).reshape(2, 1, 1)
-        feats = phi(ev.poses[steps][:, None], ev.velocities[steps][:, None], (xy, ev.kinds, known), iota,
-                    field=self.field, speed=self.speed, view_range=self.view_range)  # (2, S, N, D)
+        cell = state["cell"]
+        known = cell != self.bucket
+        xy = self.cells_xy32[cell]
+        feats = phi(self.poses32[t], self.velocities32[t], (xy, ev.kinds, known), state["iota"],
+                    field=self.field, speed=self.speed, view_range=self.view_range)
         logp = s.likelihood(feats, s.rationality)
-        a = ev.actions[steps].reshape(1, -1, 1, 1).expand(2, len(steps), N, 1)
-        return logp.gather(-1, a)[..., 0].to(torch.float64).sum(1).T  # (N, 2)
-
-    def rejuvenate(self, state: dict, W: torch.Tensor, t: int, generator: torch.Generator):
-        """One Metropolis-Hastings move per particle on the cell of one noticed latent fruit.
-
-        The proposal draws the cell afresh from its conditional at the step it was noticed
-        (``w q``), which is its prior given the notice events, so the acceptance ratio is the
-        ratio of the action likelihoods (marginal over the intention). The particle keeps its
-        total weight; its split over the intentions becomes that of the new cell.
-        """
-        if not self.latent:
-            return state, W
-        cell, times = state["cell"], state["noticed_at"]
-        N = cell.shape[0]
-        lat = torch.tensor(self.latent)
-        movable = times[:, lat] <= t  # (N, L)
-        if not bool(movable.any()):
-            return state, W
-        # pick one movable latent fruit per particle (uniformly among the movable ones)
-        u = torch.rand(N, len(self.latent), generator=generator, dtype=torch.float64)
-        score = torch.where(movable, u, torch.full_like(u, -1.0))
-        pick = lat[score.argmax(1)]
-        has = movable.any(1)
-        rows = torch.arange(N)
-        tau = times[rows, pick].clamp(max=self.evidence.n_steps - 1)
-        wq = self.w[tau, pick] * self.q[tau]  # (N, C + 1)
-        wq = torch.where(has[:, None], wq, torch.ones_like(wq))
-        cdf = torch.cumsum(wq, 1)
-        u = torch.rand(N, 1, generator=generator, dtype=torch.float64) * cdf[:, -1:]
-        new_c = torch.searchsorted(cdf, u)[:, 0].clamp(max=wq.shape[1] - 1)
-        proposal = cell.clone()
-        proposal[rows, pick] = torch.where(has, new_c, cell[rows, pick])
-        # steps before the picked fruit was noticed do not depend on its cell: the proposal's
-        # history is the current one up to there, recomputed from the first notice on
-        start = int(tau[has].min())
-        prior = torch.log(self.intention_probs)[None]
-        cur_lv = state["loglik"]
-        both = self.history_loglik(torch.cat([cell, proposal]), torch.cat([times, times]), t, start)
-        prop_hist = cur_lv - both[:N] + both[N:]
-        cur = torch.logsumexp(cur_lv + prior, 1)
-        prop_lv = prop_hist + prior
-        prop = torch.logsumexp(prop_lv, 1)
-        accept = has & (torch.log(torch.rand(N, generator=generator, dtype=torch.float64)) < prop - cur)
-        total = torch.logsumexp(W, 1)
-        W_new = torch.where(accept[:, None], total[:, None] + prop_lv - prop[:, None], W)
-        state = dict(state)
-        state["cell"] = torch.where(accept[:, None], proposal, cell)
-        state["loglik"] = torch.where(accept[:, None], prop_hist, cur_lv)
-        return state, W_new
+        if logp.shape[-1] != 5:
+            raise InputError("likelihood", tuple(logp.shape), "must return log-probabilities of the 5 actions")
+        with pyro.plate("particles", cell.shape[-2], dim=-1):
+            pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=ev.actions[t])
 
     # ------------------------------------------------------------------ summaries
     def summaries(self, state: dict, t: int) -> dict[str, torch.Tensor]:
         """Per-particle quantities the results report after step ``t``: ``known`` (N, F) and, for
         each kind and side outside the observer's area (left, right), the probability that some
-        fruit of that kind lies there (N, 2, 2), unplaced fruits by their cell prior given unnoticed."""
+        fruit of that kind lies there (N, 2, 2), fruits not known by their distribution given so far."""
         ev = self.evidence
-        cell, known = state["cell"], state["known"]
+        cell = state["cell"]
+        known = cell != self.bucket
         w = self.w[t + 1]  # (F, C + 1)
         p_side = torch.stack([(w * (self.side_of_cell == sd)).sum(-1) for sd in (0, 1)], -1)  # (F, 2)
         placed_side = torch.stack([(self.side_of_cell[cell] == sd) for sd in (0, 1)], -1).to(torch.float64)

@@ -194,6 +194,15 @@ class WorldConfig:
         base.update(changes)
         return cls(**base)
 
+    @classmethod
+    def medium(cls, **changes) -> "WorldConfig":
+        """A medium world (5 x 13, two apples and two pears, the observer seeing columns 4 to 8)
+        where exact probabilistic inference still runs: the anchor for sampling at realistic scale."""
+        base = dict(rows=5, cols=13, n_apples=2, n_pears=2, observer_area=ObserverArea(cols=(4, 8)),
+                    view_range=6.0, max_steps=80)
+        base.update(changes)
+        return cls(**base)
+
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

@@ -65,6 +65,20 @@ class Episode:
     def __len__(self) -> int:
         return len(self.actions)
 
+    def prefix(self, n_actions: int) -> "Episode":
+        """The episode as it stands after its first ``n_actions`` actions: those actions and the
+        steps ``0 .. n_actions`` (what a subject can know at step ``n_actions - 1``, the pose the
+        last action led to included). The outcome records no touch unless that touch is in it."""
+        if isinstance(n_actions, bool) or not isinstance(n_actions, (int, np.integer)) or not 1 <= n_actions <= len(self.actions):
+            raise EpisodeError("n_actions", n_actions, f"a whole number in 1..{len(self.actions)} (the episode's length)")
+        n = int(n_actions)
+        whole = n == len(self.actions)
+        outcome = dict(self.outcome) if whole else {
+            "touched": None, "touched_kind": None, "terminated": False, "truncated": False,
+            "return": None, "length": n}
+        return Episode(self.scenario, self.config, self.target, self.policy, self.seed, list(self.actions[:n]),
+                       copy.deepcopy(self.steps[:n + 1]), outcome, dict(self.meta))
+
     # ------------------------------------------------------------------ arrays
     @property
     def poses(self) -> np.ndarray:

@@ -12,32 +12,33 @@ from ppl_publicself.inference import InferenceError
 from _episodes import LIK, observed_episodes
 
 PERSPECTIVES = ("privateself", "btom", "publicself")
-TOL = 0.02  # the stated tolerance of SIS (2,000 particles) against exact enumeration
 
 
-@pytest.mark.parametrize("perspective", PERSPECTIVES)
-def test_sis_matches_enumeration_on_small_worlds(perspective):
-    worst = 0.0
-    moved = 0.0
-    for i, ep in enumerate(observed_episodes("small", n=3, min_observed=3, need_attributed=False)):
-        spec = models.make(perspective, belief="probabilistic", likelihood=LIK)
-        exact = inference.infer(ep, spec, inference.Enumeration())
-        approx = inference.infer(ep, spec, inference.SIS(particles=2000, seed=i))
-        worst = max(worst, float(np.abs(exact.p_intention - approx.p_intention).max()))
-        moved = max(moved, float(np.abs(exact.p_apple - 0.5).max()))
-        np.testing.assert_allclose(approx.log_evidence, exact.log_evidence, atol=0.1)
-    assert worst < TOL, worst
-    assert moved > 0.0  # the episodes do carry evidence
-
-
-def test_enumeration_is_normalised_and_sis_weights_are_sane():
-    ep = observed_episodes("small", n=3, min_observed=3, need_attributed=False)[0]
-    spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
+def test_sis_is_exact_when_the_states_fit_and_says_so():
+    """Fearnhead-Clifford resampling drops nothing while every island holds all states: SIS then
+    equals enumeration (to rounding) and reports a zero standard error; with fewer particles than
+    states it is approximate and reports a positive one."""
+    ep = observed_episodes("small", n=3, min_observed=3, need_attributed=False)[1]
+    spec = models.make("btom", belief="probabilistic", likelihood=LIK)
     exact = inference.infer(ep, spec, inference.Enumeration())
+    n = int(exact.n_states.max())
+    assert n > 4
     np.testing.assert_allclose(exact.p_intention.sum(1), 1.0, atol=1e-12)
-    assert np.isnan(exact.ess).all()
-    approx = inference.infer(ep, spec, inference.SIS(particles=500, seed=0))
-    assert ((approx.ess >= 1) & (approx.ess <= 500 + 1e-9)).all()
+    big = inference.infer(ep, spec, inference.SIS(particles=4 * n, islands=4, seed=0))
+    np.testing.assert_allclose(big.p_intention, exact.p_intention, atol=1e-12)
+    np.testing.assert_allclose(big.log_evidence, exact.log_evidence, atol=1e-9)
+    assert (big.mc_se < 1e-12).all() and not any(big.meta["resampled"])
+    small = inference.infer(ep, spec, inference.SIS(particles=8, islands=4, seed=0, max_candidates=16))
+    assert small.mc_se.max() > 1e-6 and any(small.meta["resampled"])
+
+
+def test_islands_and_settings_are_checked():
+    ep = observed_episodes("full")[0]
+    spec = models.make("btom", belief="probabilistic", likelihood=LIK)
+    for bad in (dict(islands=0), dict(particles=3, islands=4), dict(islands=2.0), dict(site_values=1),
+                dict(max_candidates=10)):
+        with pytest.raises(InputError, match=next(iter(bad)) if "particles" not in bad else "islands"):
+            inference.infer(ep, spec, inference.SIS(**{"particles": 100, **bad}))
 
 
 def test_same_seed_same_bits_and_other_seed_differs():
@@ -90,7 +91,7 @@ def test_results_dataframe_csv_and_arviz_roundtrip(tmp_path):
     post = inference.infer(ep, models.make("btom", belief="probabilistic", likelihood=LIK),
                            inference.SIS(particles=200, seed=0))
     df = post.to_dataframe()
-    for col in ("t", "p_apple", "p_pear", "ess", "log_evidence"):
+    for col in ("t", "p_apple", "p_pear", "se", "ess", "states", "log_evidence"):
         assert col in df.columns
     assert len(df) == len(ep.actions)
     post.to_csv(tmp_path / "p.csv")
@@ -109,5 +110,5 @@ def test_results_dataframe_csv_and_arviz_roundtrip(tmp_path):
 def test_enumeration_refuses_state_spaces_that_are_too_big():
     ep = observed_episodes("full")[0]
     spec = models.make("btom", belief="probabilistic", likelihood=LIK)
-    with pytest.raises(InferenceError, match="use the SIS engine"):
+    with pytest.raises(InferenceError, match=r"needs [\d,]+ states.*use the SIS engine"):
         inference.infer(ep, spec, inference.Enumeration(max_states=1000))

@@ -39,7 +39,10 @@ def test_swap_apples_and_pears_swaps_posterior(perspective):
     prob = models.make(perspective, belief="probabilistic", likelihood=LIK)
     a = inference.infer(ep, prob, inference.SIS(particles=500, seed=3))
     b = inference.infer(sw, prob, inference.SIS(particles=500, seed=3))
-    np.testing.assert_allclose(a.p_apple, b.p_pear, atol=0.03)
+    # an identity of the construction (phi's slots are "target or not", never the kind), so the
+    # same seed gives the same bits with the roles swapped, Monte Carlo error included
+    np.testing.assert_array_equal(a.p_apple, b.p_pear)
+    np.testing.assert_allclose(a.mc_se, b.mc_se, rtol=0, atol=1e-12)
 
 
 def _unseen_fruit_moves(ep):
@@ -75,9 +78,11 @@ def test_moving_fruits_the_observer_never_sees_does_not_leak():
         spec = models.make("btom", belief=belief, likelihood=LIK)
         np.testing.assert_array_equal(inference.infer(ep, spec, engine).p_intention,
                                       inference.infer(moved, spec, engine).p_intention)
+    # PublicSelf also reads the actor's own view, which sees the moved fruit elsewhere: what the
+    # observer attributes is unchanged, the constant factors of that view only round differently
     spec = models.make("publicself", likelihood=LIK)
-    np.testing.assert_array_equal(inference.infer(ep, spec, inference.Enumeration()).p_intention,
-                                  inference.infer(moved, spec, inference.Enumeration()).p_intention)
+    np.testing.assert_allclose(inference.infer(ep, spec, inference.Enumeration()).p_intention,
+                               inference.infer(moved, spec, inference.Enumeration()).p_intention, rtol=0, atol=1e-12)
 
 
 def test_whole_field_area_makes_the_perspectives_agree():
@@ -129,7 +134,8 @@ def test_deterministic_matches_hand_forward_with_the_shipped_pi_meta(perspective
     for name in ("misleading_pi_p", "simple_pi_a"):
         ep = shipped_episode(name)
         post = inference.infer(ep, models.make(perspective, likelihood=lik), inference.Enumeration())
-        np.testing.assert_allclose(post.p_intention, hand_forward(ep, perspective, lik), atol=1e-6, rtol=0)
+        # the model computes single-precision features (as pi_meta does); the hand forward double
+        np.testing.assert_allclose(post.p_intention, hand_forward(ep, perspective, lik), atol=5e-6, rtol=0)
 
 
 def test_pi_meta_refuses_episodes_of_other_world_settings():

@@ -1,0 +1,66 @@
+"""Seed stability of SIS on the six shipped episodes: P(intention) over SIS seeds 0..9 at the
+reproduction's particle count, against exact enumeration wherever it fits in memory.
+
+    python benchmarks/seed_spread.py [--particles 10000] [--seeds 10] [--max-states 1000000]
+
+For every episode and probabilistic model it prints the largest spread (max - min over seeds)
+of P(apple) at any step, the largest reported Monte Carlo standard error, the largest spread in
+units of the reported standard error, the range of the final P(apple), and the exact final
+P(apple) with the largest |SIS - exact| over seeds and steps (or why exact could not run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import machine, table  # noqa: E402
+
+from ppl_publicself import inference, models  # noqa: E402
+from ppl_publicself.paper.episodes import SHIPPED, shipped_episode  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--particles", type=int, default=10000)
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--max-states", type=int, default=1_000_000)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    rows = []
+    t0 = time.perf_counter()
+    for name in SHIPPED:
+        ep = shipped_episode(name)
+        for persp in ("btom", "publicself"):
+            spec = models.make(persp, belief="probabilistic")
+            posts = [inference.infer(ep, spec, inference.SIS(particles=args.particles, seed=s, draws=0))
+                     for s in range(args.seeds)]
+            p = np.array([q.p_apple for q in posts])
+            se = np.array([q.mc_se for q in posts])
+            spread = p.max(0) - p.min(0)
+            in_se = spread / np.maximum(se.max(0), 1e-12)
+            in_se[spread < 1e-12] = 0.0
+            try:
+                ex = inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=args.max_states))
+                exact = f"{ex.p_apple[-1]:.4f}"
+                gap = f"{np.abs(p - ex.p_apple).max():.4f}"
+            except inference.InferenceError as e:
+                exact = "too big: " + str(e).split("needs ")[1].split(" states")[0] + " states"
+                gap = ""
+            rows.append([name, persp, f"{spread.max():.4f}", f"{se.max():.4f}", f"{in_se.max():.1f}",
+                         f"{p[:, -1].min():.4f} to {p[:, -1].max():.4f}", exact, gap])
+            print(rows[-1], flush=True)
+    print(f"SIS seeds 0..{args.seeds - 1}, {args.particles:,} particles (4 islands), probabilistic mode, shipped pi_meta; "
+          f"{machine()}; {time.perf_counter() - t0:.0f} s")
+    print(table(rows, ["episode", "model", "max spread", "max s.e.", "max spread / s.e.", "final P(apple) over seeds",
+                       "exact final P(apple)", "max |SIS - exact|"]))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,128 @@
+"""Causality: a posterior at step t is the same whether or not the episode goes on after t.
+
+For every perspective x belief mode x engine, with the observer's assumed cone equal to the true
+one and wider (180 degrees), the posterior rows 0..t of the full episode are compared with those
+of the episode cut after t (``Episode.prefix(t + 1)``): exact enumeration to 1e-9, SIS with the
+same seed bit for bit. The default run covers the six shipped episodes and 5 seeded random ones
+at one cut point each; the ``slow`` run 20 random episodes at two cut points each.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ppl_publicself import inference, models
+from ppl_publicself.inference import InferenceError
+from ppl_publicself.paper.episodes import SHIPPED, shipped_episode
+
+from _episodes import LIK, seeded_episodes
+
+PERSPECTIVES = ("privateself", "btom", "publicself")
+BELIEFS = ("deterministic", "probabilistic")
+ENGINES = {"exact": lambda: inference.Enumeration(draws=20, max_states=300_000),
+           "sis": lambda: inference.SIS(particles=200, islands=4, seed=3, draws=20)}
+FIELDS = ("p_intention", "p_known", "p_kind_side", "ess", "log_evidence", "se", "states")
+
+
+def _with_cone(ep, fov):
+    return ep if fov is None else dataclasses.replace(ep, config=ep.config.replace(assumed_fov_deg=fov))
+
+
+def _cuts(ep, n, seed):
+    T = len(ep.actions)
+    rng = np.random.default_rng(seed)
+    return sorted(set(int(c) for c in rng.integers(0, T - 1, size=n))) if T > 1 else []
+
+
+def _check(ep, perspective, belief, engine_name, cuts, likelihood):
+    spec = models.make(perspective, belief=belief, likelihood=likelihood)
+    try:
+        full = inference.infer(ep, spec, ENGINES[engine_name]())
+    except InferenceError as e:
+        if engine_name == "exact":  # exact enumeration too big for this episode: it says so
+            assert "states" in str(e)
+            return 0
+        # SIS lost every hypothesis that explains some step s (hard evidence against what it
+        # dropped earlier): the episode cut after s fails the same way, so the failure is causal too
+        assert "SIS lost every hypothesis" in str(e), str(e)
+        s = int(str(e).split("actions[")[1].split("]")[0])
+        with pytest.raises(InferenceError, match=rf"actions\[{s}\].*SIS lost"):
+            inference.infer(ep.prefix(s + 1), spec, ENGINES[engine_name]())
+        return 0
+    for t in cuts:
+        cut = inference.infer(ep.prefix(t + 1), spec, ENGINES[engine_name]())
+        assert len(cut) == t + 1
+        for name in FIELDS:
+            a, b = getattr(full, name)[: t + 1], getattr(cut, name)
+            if engine_name == "exact":
+                np.testing.assert_allclose(b, a, rtol=0, atol=1e-9, err_msg=name, equal_nan=True)
+            else:
+                np.testing.assert_array_equal(b, a, err_msg=name)
+        if full.draws:
+            np.testing.assert_array_equal(full.draws["intention"][:, : t + 1], cut.draws["intention"])
+    return len(cuts)
+
+
+@pytest.mark.parametrize("fov", [None, 180.0], ids=["equal_cone", "wide_cone"])
+@pytest.mark.parametrize("engine_name", list(ENGINES))
+@pytest.mark.parametrize("perspective", PERSPECTIVES)
+def test_posterior_at_t_ignores_the_future_on_shipped_episodes(perspective, engine_name, fov):
+    checked = 0
+    for i, name in enumerate(SHIPPED):
+        ep = _with_cone(shipped_episode(name), fov)
+        for belief in BELIEFS:
+            checked += _check(ep, perspective, belief, engine_name, _cuts(ep, 1, i), "pi_meta")
+    assert checked > 0
+
+
+@pytest.mark.parametrize("fov", [None, 180.0], ids=["equal_cone", "wide_cone"])
+@pytest.mark.parametrize("perspective", PERSPECTIVES)
+def test_posterior_at_t_ignores_the_future_on_random_episodes(perspective, fov):
+    for i, ep in enumerate(seeded_episodes("full", 5, start=100)):
+        ep = _with_cone(ep, fov)
+        for belief in BELIEFS:
+            for engine_name in ENGINES:
+                _check(ep, perspective, belief, engine_name, _cuts(ep, 1, 50 + i), LIK)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("fov", [None, 180.0], ids=["equal_cone", "wide_cone"])
+@pytest.mark.parametrize("perspective", PERSPECTIVES)
+def test_posterior_at_t_ignores_the_future_on_20_random_episodes(perspective, fov):
+    for i, ep in enumerate(seeded_episodes("full", 20, start=200)):
+        ep = _with_cone(ep, fov)
+        for belief in BELIEFS:
+            for engine_name in ENGINES:
+                _check(ep, perspective, belief, engine_name, _cuts(ep, 2, 500 + i), LIK)
+
+
+def test_evidence_rows_are_causal():
+    """Identity check of the construction: every per-step row of the evidence of a prefix equals
+    the full episode's row (so the program cannot read the future)."""
+    ep = shipped_episode("misleading_pi_p")
+    for perspective in PERSPECTIVES:
+        full = models.build_evidence(ep, perspective)
+        for t in (0, 5, len(ep.actions) // 2):
+            cut = models.build_evidence(ep.prefix(t + 1), perspective)
+            for name in ("poses", "velocities", "actions", "witnessed", "action_observed", "reentry_side",
+                         "view_factor"):
+                np.testing.assert_array_equal(getattr(cut, name).numpy(), getattr(full, name)[: t + 1].numpy(),
+                                              err_msg=f"{perspective}.{name}")
+            np.testing.assert_array_equal(cut.cell_prior.numpy(), full.cell_prior.numpy())
+
+
+def test_publicself_no_longer_reads_the_end_of_episode_memory():
+    """The regression of the issue: a fruit the actor sees only later must not move its
+    posterior earlier (probabilistic PublicSelf, exact where it runs, else the same SIS seed)."""
+    for name in SHIPPED:
+        ep = shipped_episode(name)
+        seen_late = ep.flags("memory")[-1] & ~ep.flags("memory")[0]
+        if seen_late.any():
+            break
+    spec = models.make("publicself", belief="probabilistic")
+    full = inference.infer(ep, spec, inference.SIS(particles=300, seed=0, draws=0))
+    first_seen = int(np.flatnonzero(ep.flags("memory")[:, np.flatnonzero(seen_late)[0]])[0])
+    t = max(first_seen - 2, 0)
+    cut = inference.infer(ep.prefix(t + 1), spec, inference.SIS(particles=300, seed=0, draws=0))
+    np.testing.assert_array_equal(cut.p_intention, full.p_intention[: t + 1])
