@@ -28,7 +28,7 @@ from ppl_publicself.paper.episodes import SHIPPED, shipped_episode  # noqa: E402
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--particles", type=int, default=10000)
+    ap.add_argument("--particles", type=int, default=40000)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--max-states", type=int, default=1_000_000)
     args = ap.parse_args()

@@ -18,6 +18,8 @@ from pathlib import Path
 
 from .errors import InputError
 
+REPRODUCTION_PARTICLES = 40000  # the reproduction's SIS particles (ppl_publicself.paper.reproduce)
+
 __all__ = ["main"]
 
 
@@ -134,11 +136,13 @@ def _cmd_reproduce(args) -> int:
         study = (study_table_md(pd.read_csv(study_csv).to_dict("records")) +
                  "\n\n(Shipped results of `publicself study --per-type 200`; see the README for the machine and time.)")
     res = reproduce(args.out, likelihood=args.likelihood, particles=args.particles, seed=args.seed, study_table=study)
-    held = sum(c["holds"] for c in res["claims"])
+    repro = [c for c in res["claims"] if c.get("kind", "reproduced") == "reproduced"]
+    held = sum(c["holds"] for c in repro)
     print(f"wrote {args.out}/report.md, report.html, claims.json and figures/ in {res['wall_time_s']:.0f} s: "
-          f"{held} of {len(res['claims'])} claims hold")
+          f"{held} of {len(repro)} reproduced claims hold (decided on 3-s.e. intervals)")
     for c in res["claims"]:
-        print(f"  [{'holds' if c['holds'] else 'FAILS'}] {c['claim']} ({c['episode']}): {c['measured']}")
+        tag = "" if c.get("kind", "reproduced") == "reproduced" else f"{c['kind']}: "
+        print(f"  [{'holds' if c['holds'] else 'FAILS'}] {tag}{c['claim']} ({c['episode']}): {c['measured']}")
     return 0
 
 
@@ -161,7 +165,7 @@ def _cmd_demo(args) -> int:
     ep = shipped_episode("blind_pi_a")
     render.save_png(render.birds_eye(ep.config, ep.scenario, ep.poses[0]), out / "world.png")
     render_episode(ep, out / "blind_pi_a.gif")
-    args.likelihood, args.particles = "pi_meta", 10000
+    args.likelihood, args.particles = "pi_meta", REPRODUCTION_PARTICLES
     return _cmd_reproduce(args)
 
 
@@ -338,7 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("reproduce", help="the paper's six episodes under every model: figures and a claims report")
     s.add_argument("--out", default="reproduction")
     s.add_argument("--likelihood", default="pi_meta")
-    s.add_argument("--particles", type=int, default=10000)
+    s.add_argument("--particles", type=int, default=REPRODUCTION_PARTICLES)
     s.add_argument("--seed", type=int, default=0)
     s.set_defaults(func=_cmd_reproduce)
 

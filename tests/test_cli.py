@@ -103,3 +103,10 @@ def test_simulate_with_a_shipped_policy(tmp_path):
     assert main(["simulate", "--seed", "7", "--policy", "pi_p", "--out", str(out)]) == 0
     ep = Episode.load(out)
     assert ep.policy == "pi_p" and ep.target == "pear"
+
+
+def test_cli_and_reproduction_agree_on_the_particle_count():
+    from ppl_publicself import cli
+    from ppl_publicself.paper import reproduce
+
+    assert cli.REPRODUCTION_PARTICLES == reproduce.REPRODUCTION_PARTICLES

@@ -83,6 +83,10 @@ from ..world.episode import replay
 from ..world.scenario import write_json_atomic
 from .episodes import SHIPPED, paper_episode3, shipped_episode
 
+#: SIS particles of the reproduction (4 islands): the fewest at which the ten seeds 0..9 agree on
+#: every shipped episode within three reported standard errors (``benchmarks/seed_spread.py``)
+REPRODUCTION_PARTICLES = 40000
+
 __all__ = ["run_models", "reproduce", "MODEL_RUNS", "ALL_SEEING_LABEL", "all_seeing_variant", "interval",
            "belief_feedback", "heads_right_step", "Z", "BAND"]
 
@@ -105,7 +109,7 @@ BAND = 0.05
 RIGHT_COS = 0.7
 
 
-def run_models(ep, likelihood, *, particles: int = 10000, seed: int = 0, islands: int | None = None) -> dict[str, Any]:
+def run_models(ep, likelihood, *, particles: int = REPRODUCTION_PARTICLES, seed: int = 0, islands: int | None = None) -> dict[str, Any]:
     """Posteriors of every model in :data:`MODEL_RUNS` on ``ep``: exact enumeration for
     deterministic beliefs, SIS with ``particles`` particles in ``islands`` islands (default 10, or
     ``particles`` when fewer than 10) for probabilistic ones."""
@@ -469,7 +473,7 @@ def _summary(claims) -> dict[str, dict[str, int]]:
     return out
 
 
-def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", particles: int = 10000,
+def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", particles: int = REPRODUCTION_PARTICLES,
               seed: int = 0, progress: bool = True, study_table: str | None = None) -> dict[str, Any]:
     """Run every model on the six shipped episodes (and the all-seeing observer on the blind ones);
     write figures, posterior CSVs (with the Monte Carlo s.e. column ``se``) and the report to

@@ -1,7 +1,9 @@
 """A simulated-observer study (the paper's human judgments are not public).
 
 The paper compared PublicSelf's estimate ``iota2`` with people's frame-by-frame judgments
-(figure 8). Here the "people" are an ideal Bayesian observer, BToM (``iota1``), which sees
+(figure 8). In deterministic mode with the observer's assumed cone equal to the true one,
+PublicSelf and BToM agree by construction (an identity, not a finding); the probabilistic rows
+are the comparison, reported with the mean Monte Carlo standard error of the difference. Here the "people" are an ideal Bayesian observer, BToM (``iota1``), which sees
 exactly what the observer sees. Random episodes of ``pi_a`` and ``pi_p`` on seeded scenarios are
 classified by the criteria of :mod:`ppl_publicself.paper.episodes`; for each type and belief mode
 we pool every (episode, step) pair of P(apple) under PublicSelf and under BToM and report the
@@ -57,19 +59,22 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
     rows, pairs = [], []
     for belief in ("deterministic", "probabilistic"):
         for kind in EPISODE_TYPES:
-            xs, ys = [], []
+            xs, ys, ses = [], [], []
             for i, ep in enumerate(tqdm(eps[kind], desc=f"{kind} ({belief})", disable=not progress, leave=False)):
                 engine = inference.Enumeration(draws=0) if belief == "deterministic" else \
                     inference.SIS(particles=particles, seed=seed + i, draws=0)
-                pub = inference.infer(ep, models.make("publicself", belief=belief, likelihood=lik), engine).p_apple
-                bt = inference.infer(ep, models.make("btom", belief=belief, likelihood=lik), engine).p_apple
+                p_pub = inference.infer(ep, models.make("publicself", belief=belief, likelihood=lik), engine)
+                p_bt = inference.infer(ep, models.make("btom", belief=belief, likelihood=lik), engine)
+                pub, bt = p_pub.p_apple, p_bt.p_apple
                 xs.append(pub)
                 ys.append(bt)
+                ses.append(np.sqrt(np.nan_to_num(p_pub.mc_se) ** 2 + np.nan_to_num(p_bt.mc_se) ** 2))
                 pairs += [(belief, kind, ep.seed, t, float(a), float(b)) for t, (a, b) in enumerate(zip(pub, bt))]
             x, y = np.concatenate(xs), np.concatenate(ys)
             r = float(np.corrcoef(x, y)[0, 1]) if x.std() > 0 and y.std() > 0 else float("nan")
             rows.append({"belief": belief, "type": kind, "episodes": len(eps[kind]), "steps": int(len(x)),
-                         "pearson_r": r, "mean_abs_diff": float(np.abs(x - y).mean())})
+                         "pearson_r": r, "mean_abs_diff": float(np.abs(x - y).mean()),
+                         "mean_se_diff": float(np.concatenate(ses).mean())})
     result = {"rows": rows, "pairs": pairs, "particles": particles, "per_type": per_type}
     if out is not None:
         import pandas as pd
@@ -110,9 +115,13 @@ def scatter(pairs, path: Path) -> None:
 
 def study_table_md(rows) -> str:
     """The study's table in Markdown."""
-    lines = ["| belief | type | episodes | steps | Pearson r (PublicSelf vs BToM) | mean abs. difference |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| belief | type | episodes | steps | Pearson r (PublicSelf vs BToM) | mean abs. difference | "
+             "mean MC s.e. of the difference |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['belief']} | {r['type']} | {r['episodes']} | {r['steps']} | {float(r['pearson_r']):.3f} | "
-                     f"{float(r['mean_abs_diff']):.4f} |")
+        se = r.get("mean_se_diff", float("nan"))
+        se_txt = "exact" if r["belief"] == "deterministic" else f"{float(se):.4f}"
+        ident = " (identity: equal cones)" if r["belief"] == "deterministic" else ""
+        lines.append(f"| {r['belief']}{ident} | {r['type']} | {r['episodes']} | {r['steps']} | {float(r['pearson_r']):.3f} | "
+                     f"{float(r['mean_abs_diff']):.4f} | {se_txt} |")
     return "\n".join(lines)

@@ -53,7 +53,7 @@ def test_sis_within_tolerance_of_exact_on_seeded_small_worlds():
 
 
 def test_sis_within_tolerance_of_exact_on_seeded_medium_worlds():
-    gaps, frac = _gaps("medium", 2, start=2000)
+    gaps, frac = _gaps("medium", 2, start=0)
     worst = _report("medium", gaps, frac)
     assert worst[0] < TOL, worst
 
@@ -91,7 +91,7 @@ def test_reported_standard_error_matches_the_spread_over_seeds():
     """The islands' standard error is validated against repeated runs: over 12 seeds, the
     empirical standard deviation of P(apple) at the step where it is largest is within a factor
     of 2.5 of the mean reported standard error there."""
-    ep = seeded_episodes("medium", 2, start=2000)[0]
+    ep = seeded_episodes("medium", 2, start=0)[0]
     spec = models.make("btom", belief="probabilistic", likelihood=HeuristicLikelihood(4.0))
     runs = [inference.infer(ep, spec, inference.SIS(particles=300, seed=s, draws=0)) for s in range(12)]
     p = np.array([r.p_apple for r in runs])
