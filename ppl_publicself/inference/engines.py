@@ -456,19 +456,25 @@ class Enumeration:
 class SIS:
     """Sequential importance sampling with a fully adapted proposal and optimal resampling.
 
-    At every step each particle is expanded into all its successors (every value of the step's
+    At every step each particle is expanded into its successors (the values of the step's
     discrete sites), weighted by the observed action, merged with equal states, and, when more
     than ``particles`` states remain, resampled down to ``particles`` by Fearnhead-Clifford
     resampling. The particles form ``islands`` independent filters of ``particles // islands``
-    each; their spread gives the Monte Carlo standard error ``se`` of every step's P(intention).
-    When the states never outgrow the islands the answer is exact (and ``se`` is 0).
+    each (default 4); their spread gives the Monte Carlo standard error ``se`` of every step's
+    P(intention), and the answer pools them. When the states never outgrow the islands the
+    answer is exact (and ``se`` is 0).
 
     A site is expanded into all its values when the successors fit in ``expand_factor *
-    max_candidates`` (then resampled down to ``max_candidates``); otherwise each state is expanded into its heaviest value (for a notice site: not noticed) and
-    ``max(site_values, expand_factor * max_candidates // states) - 1`` values drawn from the rest of the site's
-    distribution (stratified), each weighted as an importance sample. ``max_candidates`` bounds the successors that the
-    action weighs within one step (default: 8 per particle): when an expansion gives more, they
-    are resampled down the same way first. ``seed`` fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
+    max_candidates``; otherwise each state is expanded into its heaviest value (for a notice
+    site: not noticed) and ``max(site_values, expand_factor * max_candidates // states) - 1``
+    values drawn from the rest of the site's distribution (stratified), each weighted as an
+    importance sample. ``max_candidates`` (default 8 per particle) bounds the successors that
+    the action weighs within one step: more are resampled down the same way first. ``seed``
+    fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
+
+    Known failure mode: when every state that explains a later observation was resampled away
+    in all islands, the islands agree on a wrong answer with a small ``se``; the log-evidence
+    increments (``log_evidence``) then drop sharply. Compare particle counts where that happens.
     """
 
     particles: int = 1000

@@ -56,15 +56,13 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
 
     lik = get_likelihood(likelihood)
     eps = collect_episodes(per_type, progress=progress)
-    rows, pairs = [], []
+    rows, pairs, retried = [], [], []
     for belief in ("deterministic", "probabilistic"):
         for kind in EPISODE_TYPES:
             xs, ys, ses = [], [], []
             for i, ep in enumerate(tqdm(eps[kind], desc=f"{kind} ({belief})", disable=not progress, leave=False)):
-                engine = inference.Enumeration(draws=0) if belief == "deterministic" else \
-                    inference.SIS(particles=particles, seed=seed + i, draws=0)
-                p_pub = inference.infer(ep, models.make("publicself", belief=belief, likelihood=lik), engine)
-                p_bt = inference.infer(ep, models.make("btom", belief=belief, likelihood=lik), engine)
+                p_pub = _infer(ep, models.make("publicself", belief=belief, likelihood=lik), particles, seed + i, retried)
+                p_bt = _infer(ep, models.make("btom", belief=belief, likelihood=lik), particles, seed + i, retried)
                 pub, bt = p_pub.p_apple, p_bt.p_apple
                 xs.append(pub)
                 ys.append(bt)
@@ -75,7 +73,7 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
             rows.append({"belief": belief, "type": kind, "episodes": len(eps[kind]), "steps": int(len(x)),
                          "pearson_r": r, "mean_abs_diff": float(np.abs(x - y).mean()),
                          "mean_se_diff": float(np.concatenate(ses).mean())})
-    result = {"rows": rows, "pairs": pairs, "particles": particles, "per_type": per_type}
+    result = {"rows": rows, "pairs": pairs, "particles": particles, "per_type": per_type, "retried": retried}
     if out is not None:
         import pandas as pd
 
@@ -86,6 +84,22 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
             out / "study_pairs.csv", index=False, float_format="%.5f")
         scatter(pairs, out / "study.png")
     return result
+
+
+def _infer(ep, spec, particles: int, seed: int, retried: list):
+    """Exact for deterministic beliefs; SIS for probabilistic ones, rerun with 4 and then 16 times
+    the particles when it lost every hypothesis that explains some step (recorded in ``retried``)."""
+    if spec.belief == "deterministic":
+        return inference.infer(ep, spec, inference.Enumeration(draws=0))
+    n = particles
+    for attempt in range(3):
+        try:
+            return inference.infer(ep, spec, inference.SIS(particles=n, seed=seed, draws=0))
+        except inference.InferenceError as e:
+            if "SIS lost" not in str(e) or attempt == 2:
+                raise
+            n *= 4
+            retried.append({"seed": ep.seed, "perspective": spec.perspective, "particles": n})
 
 
 def scatter(pairs, path: Path) -> None:

@@ -76,25 +76,16 @@ def test_posterior_at_t_ignores_the_future_on_shipped_episodes(perspective, engi
     assert checked > 0
 
 
+@pytest.mark.parametrize("n, cuts, start", [(5, 1, 100), pytest.param(20, 2, 200, marks=pytest.mark.slow)],
+                         ids=["5_episodes", "20_episodes"])
 @pytest.mark.parametrize("fov", [None, 180.0], ids=["equal_cone", "wide_cone"])
 @pytest.mark.parametrize("perspective", PERSPECTIVES)
-def test_posterior_at_t_ignores_the_future_on_random_episodes(perspective, fov):
-    for i, ep in enumerate(seeded_episodes("full", 5, start=100)):
+def test_posterior_at_t_ignores_the_future_on_random_episodes(perspective, fov, n, cuts, start):
+    for i, ep in enumerate(seeded_episodes("full", n, start=start)):
         ep = _with_cone(ep, fov)
         for belief in BELIEFS:
             for engine_name in ENGINES:
-                _check(ep, perspective, belief, engine_name, _cuts(ep, 1, 50 + i), LIK)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("fov", [None, 180.0], ids=["equal_cone", "wide_cone"])
-@pytest.mark.parametrize("perspective", PERSPECTIVES)
-def test_posterior_at_t_ignores_the_future_on_20_random_episodes(perspective, fov):
-    for i, ep in enumerate(seeded_episodes("full", 20, start=200)):
-        ep = _with_cone(ep, fov)
-        for belief in BELIEFS:
-            for engine_name in ENGINES:
-                _check(ep, perspective, belief, engine_name, _cuts(ep, 2, 500 + i), LIK)
+                _check(ep, perspective, belief, engine_name, _cuts(ep, cuts, start + i), LIK)
 
 
 def test_evidence_rows_are_causal():
