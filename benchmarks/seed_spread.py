@@ -59,7 +59,7 @@ def main() -> None:
     print(f"SIS seeds 0..{args.seeds - 1}, {args.particles:,} particles (4 islands), probabilistic mode, shipped pi_meta; "
           f"{machine()}; {time.perf_counter() - t0:.0f} s")
     print(table(rows, ["episode", "model", "max spread", "max s.e.", "max spread / s.e.", "final P(apple) over seeds",
-                       "exact final P(apple)", "max |SIS - exact|"]))
+                       "exact final P(apple)", "max abs(SIS - exact)"]))
 
 
 if __name__ == "__main__":
