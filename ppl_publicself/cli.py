@@ -152,7 +152,7 @@ def _cmd_study(args) -> int:
     res = run_study(args.per_type, particles=args.particles, seed=args.seed, out=args.out)
     print(study_table_md(res["rows"]))
     for r in res["retried"]:
-        print(f"note: SIS lost every hypothesis on episode seed {r['seed']} ({r['perspective']}); rerun with {r['particles']} particles")
+        print(f"note: SIS lost every hypothesis on episode seed {r['seed']} ({r['perspective']}); {r['rerun']}")
     print(f"wrote {args.out}/study.csv, study_pairs.csv, study.png")
     return 0
 

@@ -63,6 +63,8 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
             for i, ep in enumerate(tqdm(eps[kind], desc=f"{kind} ({belief})", disable=not progress, leave=False)):
                 p_pub = _infer(ep, models.make("publicself", belief=belief, likelihood=lik), particles, seed + i, retried)
                 p_bt = _infer(ep, models.make("btom", belief=belief, likelihood=lik), particles, seed + i, retried)
+                if p_pub is None or p_bt is None:
+                    continue
                 pub, bt = p_pub.p_apple, p_bt.p_apple
                 xs.append(pub)
                 ys.append(bt)
@@ -70,7 +72,7 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
                 pairs += [(belief, kind, ep.seed, t, float(a), float(b)) for t, (a, b) in enumerate(zip(pub, bt))]
             x, y = np.concatenate(xs), np.concatenate(ys)
             r = float(np.corrcoef(x, y)[0, 1]) if x.std() > 0 and y.std() > 0 else float("nan")
-            rows.append({"belief": belief, "type": kind, "episodes": len(eps[kind]), "steps": int(len(x)),
+            rows.append({"belief": belief, "type": kind, "episodes": len(xs), "steps": int(len(x)),
                          "pearson_r": r, "mean_abs_diff": float(np.abs(x - y).mean()),
                          "mean_se_diff": float(np.concatenate(ses).mean())})
     result = {"rows": rows, "pairs": pairs, "particles": particles, "per_type": per_type, "retried": retried}
@@ -87,19 +89,26 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
 
 
 def _infer(ep, spec, particles: int, seed: int, retried: list):
-    """Exact for deterministic beliefs; SIS for probabilistic ones, rerun with 4 and then 16 times
-    the particles when it lost every hypothesis that explains some step (recorded in ``retried``)."""
+    """Exact for deterministic beliefs; SIS for probabilistic ones. When SIS lost every hypothesis
+    that explains some step, it is rerun with 4 times the particles, then exact enumeration is
+    tried; if both fail the episode is skipped (``None``). Every such case is recorded in ``retried``."""
     if spec.belief == "deterministic":
         return inference.infer(ep, spec, inference.Enumeration(draws=0))
-    n = particles
-    for attempt in range(3):
+    try:
+        return inference.infer(ep, spec, inference.SIS(particles=particles, seed=seed, draws=0))
+    except inference.InferenceError as e:
+        if "SIS lost" not in str(e):
+            raise
+    for how, engine in ((f"SIS, {4 * particles} particles", inference.SIS(particles=4 * particles, seed=seed, draws=0)),
+                        ("exact", inference.Enumeration(draws=0, max_states=500_000))):
         try:
-            return inference.infer(ep, spec, inference.SIS(particles=n, seed=seed, draws=0))
-        except inference.InferenceError as e:
-            if "SIS lost" not in str(e) or attempt == 2:
-                raise
-            n *= 4
-            retried.append({"seed": ep.seed, "perspective": spec.perspective, "particles": n})
+            post = inference.infer(ep, spec, engine)
+            retried.append({"seed": ep.seed, "perspective": spec.perspective, "rerun": how})
+            return post
+        except inference.InferenceError:
+            continue
+    retried.append({"seed": ep.seed, "perspective": spec.perspective, "rerun": "skipped"})
+    return None
 
 
 def scatter(pairs, path: Path) -> None:
