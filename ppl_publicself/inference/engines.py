@@ -390,6 +390,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                 part = partial
                 part.values = max(site_values, expand_budget // max(n_act, 1))
             part_used = part_used or (part is not None and part.values < sub.branching)
+            lost = lost or part_used
             width = sub.branching if part is None else min(sub.branching, part.values)
             n_new = len(pts) + n_act * (width - 1)
             if n_new > max_expand:
@@ -402,6 +403,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                 target = max(1, max_expand // (width * n_islands))
                 pts, pruned = pts.prune(target, gen, n_islands)
                 resampled = resampled or pruned
+                lost = lost or pruned
             pts = pts.apply(sub, part)
             _check_alive(pts, model, t, lost)
             if not exact and len(pts) > max_candidates:
@@ -409,6 +411,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                 # unbiased resample of the rest) before the action weighs them
                 pts, pruned = pts.prune(max(1, max_candidates // n_islands), gen, n_islands)
                 resampled = resampled or pruned
+                lost = lost or pruned
             if exact and len(pts) > engine.max_states:
                 raise InferenceError("max_states", engine.max_states,
                                      f"exact enumeration needs {len(pts):,} states at step {t} (after {sub.name}); "
@@ -420,7 +423,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
             pts, pruned = pts.prune(per_island, gen, n_islands)
             resampled = resampled or pruned
         rec["resampled"].append(resampled)
-        lost = lost or resampled or part_used
+        lost = lost or resampled
     del rec["_exact"]
     if exact:
         rec["ess"] = [float("nan")] * len(rec["ess"])
