@@ -317,7 +317,7 @@ def _check_alive(particles, model, t: int, lost: bool = False):
                              "-inf to some actions?) or the episode")
 
 
-def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands):
+def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact):
     W = pts.W
     wp = torch.logsumexp(W, -1)  # (N,)
     lz = torch.logsumexp(wp, 0)
@@ -337,7 +337,7 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands):
         se = math.sqrt(float(((x - p_hat * y) ** 2).sum()) * n_islands / (n_islands - 1))
         rec["se"].append(se)
     else:
-        rec["se"].append(0.0 if rec.get("_exact") else float("nan"))
+        rec["se"].append(0.0 if exact else float("nan"))
     if n_draws:
         idx = torch.multinomial(p_n.float(), n_draws, replacement=True, generator=gen)
         cond = torch.exp(W[idx] - wp[idx, None])
@@ -373,7 +373,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     W = (prior[None, :] + inc - math.log(n_islands)).expand(n_islands, 2).clone()
     pts = _Particles(model, state, W, torch.arange(n_islands))
     rec = {"p_intention": [], "p_known": [], "p_kind_side": [], "ess": [], "log_evidence": [], "resampled": [],
-           "se": [], "states": [], "_exact": exact}
+           "se": [], "states": []}
     draws = {"intention": [], "known": []}
     n_draws = int(engine.draws)
     partial = None if site_values is None else _PartialExpand(site_values, -3, gen)
@@ -417,14 +417,13 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                                      f"exact enumeration needs {len(pts):,} states at step {t} (after {sub.name}); "
                                      "use the SIS engine, a smaller world, or raise max_states")
         _check_alive(pts, model, t, lost)
-        lz = _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands)
+        lz = _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact)
         rec["log_evidence"].append(float(lz))
         if per_island is not None:
             pts, pruned = pts.prune(per_island, gen, n_islands)
             resampled = resampled or pruned
         rec["resampled"].append(resampled)
         lost = lost or resampled
-    del rec["_exact"]
     if exact:
         rec["ess"] = [float("nan")] * len(rec["ess"])
     return Posterior.from_records(model, engine, rec, draws)

@@ -137,13 +137,12 @@ class TheoryOfMindModel:
         #   w[t]      its cell's distribution before step t (given the subject's views before t and
         #             no notice before t),
         #   logz[t]   log P(the subject's view at t | not known), the view factor of those particles,
-        #   q[t]      the chance that a fruit at a cell is noticed at t (0 at unwitnessed steps),
-        #   pi[t]     the chance to notice it at t, and wq[t] where (unnormalised).
+        #   pi[t]     the chance to notice it at t (0 at unwitnessed steps), and wq[t] where
+        #             (unnormalised: w times q_t, the chance that a fruit at a cell is noticed at t).
         self.log_g = torch.log(g)
         self.view_informative = (g[:, :, :C] != 1.0).flatten(1).any(1)
         self.w = torch.zeros(T + 1, F, C + 1, dtype=f64)
         self.logz = torch.zeros(T, F, dtype=f64)
-        self.q = torch.zeros(T, C + 1, dtype=f64)
         self.pi = torch.zeros(T, F, dtype=f64)
         self.wq = torch.zeros(T, F, C + 1, dtype=f64)
         cone = self._cone_cells()
@@ -162,7 +161,6 @@ class TheoryOfMindModel:
                     if side >= 0:
                         away = (self.side_of_cell == side).to(f64) * settings.q_away
                         q = 1.0 - (1.0 - q) * (1.0 - away)
-                self.q[t] = q
                 self.wq[t] = w * q
                 self.pi[t] = self.wq[t].sum(-1).clamp(0.0, 1.0)
                 rest = w * (1.0 - q)
