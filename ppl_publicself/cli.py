@@ -321,8 +321,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--engine", choices=["enumerate", "sis"], default=None,
                    help="default: enumerate for deterministic beliefs, sis for probabilistic")
     s.add_argument("--particles", type=int, default=None, help="SIS particles (default 1000)")
-    s.add_argument("--islands", type=int, default=10,
-                   help="SIS: independent filters the particles are split into; their spread gives the standard error (default 10)")
+    s.add_argument("--islands", type=int, default=1,
+                   help="SIS: independent filters the particles are split into (default 1: one population, whose "
+                        "standard error comes from its genealogy; k > 1: from the spread of k filters, less accurate)")
     s.add_argument("--warn-se", type=float, default=0.02,
                    help="SIS: warn when the Monte Carlo standard error of P(apple) exceeds this at some step (default 0.02)")
     s.add_argument("--likelihood", default="pi_meta", help="pi_meta (default), heuristic, or a pi_meta checkpoint")

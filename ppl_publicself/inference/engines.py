@@ -169,12 +169,114 @@ def _group(island: torch.Tensor, parts: list, radix: int | None):
     return inv, int(uniq.shape[0])
 
 
-class _Particles:
-    """Weighted states: ``state`` tensors (N, ...), log-weights ``W`` (N, 2) per intention, and
-    the island ``island`` (N,) each belongs to."""
+class _Lineage:
+    """The random choices of one SIS run, for its single-run standard error.
 
-    def __init__(self, model, state, W, island):
+    A random choice keeps a state with some probability ``pi < 1`` and then reweights it by
+    ``1 / pi`` (a state that survives resampling by chance, or an importance-sampled value of a
+    site). Each such keep gets a slot holding ``1 - pi`` (slot 0 holds 0: kept for sure), and
+    every particle records, for every random event so far, the slot of its ancestor there
+    (``anc``, (N, S)). The variance of an estimate is then estimated by Horvitz-Thompson over
+    the slots, with ``g`` a slot's share of the linearised estimate (the sum over its
+    descendants): as a resampling is systematic (a fixed number of keeps, drawn in order), by
+    successive differences of the shares of each event's keeps in their order,
+    ``n / (2 (n - 1)) sum (1 - pi) (g_k - g_{k-1})**2`` (Wolter's estimator), and ``(1 - pi) g**2``
+    for an event of one keep: the genealogy variance estimators of Chan and Lai (2013) and Lee
+    and Whiteley (2018), carried over to unequal-probability resampling. A merged state is
+    charged to its heaviest member (which overstates the variance where members agree)."""
+
+    def __init__(self):
+        self.slots = [torch.zeros(1, dtype=torch.float64)]
+        self.events = [torch.zeros(1, dtype=torch.long)]
+        self.size, self.n_events = 1, 1
+
+    def event(self, pts, one_minus_pi: torch.Tensor, rank: torch.Tensor | None = None) -> None:
+        """Record one random event: ``one_minus_pi`` (N,) for the particles ``pts`` now hold,
+        and ``rank`` (N,), the order in which the keeps were drawn (systematic sampling)."""
+        col = torch.zeros(len(one_minus_pi), dtype=torch.long)
+        rnd = one_minus_pi > 0
+        n = int(rnd.sum())
+        if n == 0:
+            return
+        where = torch.nonzero(rnd).flatten()
+        if rank is not None:
+            where = where[torch.argsort(rank[where], stable=True)]
+        col[where] = torch.arange(self.size, self.size + n)
+        one_minus_pi = one_minus_pi.clone()
+        one_minus_pi[rnd] = one_minus_pi[where]
+        self.slots.append(one_minus_pi[rnd].to(torch.float64))
+        self.events.append(torch.full((n,), self.n_events, dtype=torch.long))
+        self.n_events += 1
+        self.size += n
+        anc = torch.cat([pts.anc, col[:, None]], 1)
+        frac = torch.cat([pts.frac, rnd.to(torch.float64)[:, None]], 1)
+        live = (anc != 0).any(0)  # forget events no live particle descends from by chance
+        pts.anc, pts.frac = (anc, frac) if bool(live.all()) else (anc[:, live], frac[:, live])
+
+    @staticmethod
+    def merge(p, inv: torch.Tensor, U: int):
+        """Lineage of merged states (groups ``inv`` of ``p``): in every column, the slot of the
+        member with the most weight from a random keep there, charged with the weight of the
+        members from that slot plus, in quadrature, the weight of those from other slots (as if
+        those other keeps had no other descendants)."""
+        first = torch.full((U,), len(p), dtype=torch.long).scatter_reduce(0, inv, torch.arange(len(p)), "amin")
+        anc, frac = p.anc[first], p.frac[first]
+        if p.anc.shape[1] == 0:
+            return anc, frac
+        multi = torch.bincount(inv, minlength=U)[inv] > 1  # members of groups of two or more
+        if not bool(multi.any()):
+            return anc, frac
+        rows = torch.nonzero(multi).flatten()
+        gid, inv_m = torch.unique(inv[rows], return_inverse=True)
+        V = len(gid)
+        wp = torch.logsumexp(p.W[rows], 1)
+        top = torch.full((V,), -math.inf, dtype=wp.dtype).scatter_reduce(0, inv_m, wp, "amax")
+        w = torch.exp(wp - top[inv_m])  # member weight relative to the group's heaviest
+        wt = torch.zeros(V, dtype=w.dtype).index_add(0, inv_m, w)
+        a, f = p.anc[rows], p.frac[rows]
+        val = w[:, None] * f * (a != 0)  # (M, S)
+        S = val.shape[1]
+        best = torch.full((V, S), -1.0, dtype=val.dtype).scatter_reduce(0, inv_m[:, None].expand(-1, S), val, "amax")
+        is_best = (val >= best[inv_m]) & (val > 0)
+        slot = torch.zeros(V, S, dtype=torch.long).scatter_reduce(
+            0, inv_m[:, None].expand(-1, S), torch.where(is_best, a, torch.zeros_like(a)), "amax")
+        same = a == slot[inv_m]
+        lin = torch.zeros(V, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, val, torch.zeros_like(val)))
+        sq = torch.zeros(V, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, torch.zeros_like(val), val * val))
+        anc[gid] = slot
+        frac[gid] = torch.sqrt(lin * lin + sq) / wt[:, None]
+        return anc, frac
+
+    def variance(self, anc: torch.Tensor, frac: torch.Tensor, contrib: torch.Tensor) -> float:
+        """Estimated variance of ``sum(contrib)`` over the run's random events."""
+        if anc.shape[1] == 0:
+            return 0.0
+        g = torch.zeros(self.size, dtype=torch.float64).index_add(
+            0, anc.reshape(-1), (frac * contrib[:, None]).reshape(-1))
+        if len(self.slots) > 1:  # keep one tensor of slots
+            self.slots, self.events = [torch.cat(self.slots)], [torch.cat(self.events)]
+        omp, ev = self.slots[0], self.events[0]
+        # systematic sampling keeps a fixed number of states, in order: successive differences
+        # of the shares within an event (Wolter's estimator); an event of one keep: its share
+        n = torch.bincount(ev, minlength=self.n_events).to(torch.float64)
+        same = ev[1:] == ev[:-1]
+        d = g[1:] - g[:-1]
+        pair = torch.where(same, 0.5 * (omp[1:] + omp[:-1]) * d * d, torch.zeros_like(d))
+        per = torch.zeros(self.n_events, dtype=torch.float64).index_add(0, ev[1:], pair)
+        single = torch.zeros(self.n_events, dtype=torch.float64).index_add(0, ev, omp * g * g)
+        v = torch.where(n > 1, per * n / (2.0 * (n - 1.0).clamp(min=1.0)), single)
+        return float(v.sum())
+
+
+class _Particles:
+    """Weighted states: ``state`` tensors (N, ...), log-weights ``W`` (N, 2) per intention, the
+    island ``island`` (N,) each belongs to, and the lineage slots ``anc`` (N, S) of its
+    ancestors (see :class:`_Lineage`)."""
+
+    def __init__(self, model, state, W, island, anc=None, frac=None):
         self.model, self.state, self.W, self.island = model, state, W, island
+        self.anc = anc if anc is not None else torch.zeros(len(island), 0, dtype=torch.long)
+        self.frac = frac if frac is not None else torch.zeros(len(island), 0, dtype=torch.float64)
 
     def __len__(self):
         return self.W.shape[0]
@@ -182,9 +284,9 @@ class _Particles:
     def take(self, idx):
         m = self.model.state_event_dims
         state = {k: (v[idx] if k in m else v) for k, v in self.state.items()}
-        return _Particles(self.model, state, self.W[idx], self.island[idx])
+        return _Particles(self.model, state, self.W[idx], self.island[idx], self.anc[idx], self.frac[idx])
 
-    def apply(self, sub, partial=None):
+    def apply(self, sub, partial=None, lineage=None):
         """Expand every particle by ``sub`` (a Substep), weight its successors, merge (all values
         of its site, or the values ``partial`` picks)."""
         m = self.model.state_event_dims
@@ -218,15 +320,67 @@ class _Particles:
             j = order[start[u_of[p_rep]] + offs]
             new = {k: (v[j] if k in m else v) for k, v in new.items()}
             inc, parent = inc[j], p_rep
-        out = _Particles(self.model, new, part.W[parent] + inc, part.island[parent])
+        out = _Particles(self.model, new, part.W[parent] + inc, part.island[parent], part.anc[parent],
+                         part.frac[parent])
+        omp = None
+        if lineage is not None and partial is not None:
+            # importance-sampled values of a partially expanded site: kept with pi = exp(-correction)
+            c = [v.reshape(-1) for v in partial.corrections.values() if v.dim() and v.numel() == len(out)]
+            if c:
+                c = c[0]
+                omp = torch.where(c > 0, -torch.expm1(-c.clamp(min=0.0)), torch.zeros_like(c))
+                # drawn in strata of each parent's distribution: order the keeps by parent, then stratum
+                j = torch.arange(len(c))
+                rank = (j % U) * (len(c) // U) + j // U
         if rest is not None:
             out = _Particles(self.model, {k: (torch.cat([rest.state[k], out.state[k]]) if k in m else v)
                                           for k, v in out.state.items()},
-                             torch.cat([rest.W, out.W]), torch.cat([rest.island, out.island]))
+                             torch.cat([rest.W, out.W]), torch.cat([rest.island, out.island]),
+                             torch.cat([rest.anc, out.anc]), torch.cat([rest.frac, out.frac]))
+            if omp is not None:
+                omp = torch.cat([torch.zeros(len(rest), dtype=omp.dtype), omp])
+                rank = torch.cat([torch.zeros(len(rest), dtype=rank.dtype), rank + 1])
+        if omp is not None:
+            lineage.event(out, omp, rank)
         if sub.branching == 1:  # a factor or an observation: states unchanged, only weights
             alive = torch.isfinite(out.W).any(1)
             return out if bool(alive.all()) else out.take(torch.nonzero(alive).flatten())
         return out.merge()
+
+    def sort_groups(self, groups):
+        """Keep the cells of every group of exchangeable fruits sorted (the lumped state)."""
+        cell = self.state["cell"]
+        if not groups or cell.shape[0] == 0:
+            return self
+        cell = cell.clone()
+        for g in groups:
+            idx = list(g)
+            cell[:, idx] = torch.sort(cell[:, idx], -1).values
+        out = _Particles(self.model, {**self.state, "cell": cell}, self.W, self.island, self.anc, self.frac)
+        return out.merge()
+
+    def unlump(self, before, after):
+        """Undo the lumping of the groups in ``before`` that are no longer groups in ``after``:
+        a lumped state stands for every ordering of its group's cells with equal weight."""
+        import itertools
+
+        out = self
+        for g in before:
+            if g in after:
+                continue
+            perms = list(itertools.permutations(range(len(g))))
+            cell = out.state["cell"]
+            copies = []
+            for perm in perms:
+                c = cell.clone()
+                c[:, list(g)] = cell[:, [g[i] for i in perm]]
+                copies.append(c)
+            n = len(out)
+            out = _Particles(self.model, {**out.state, "cell": torch.cat(copies)},
+                             out.W.repeat(len(perms), 1) - math.log(len(perms)), out.island.repeat(len(perms)),
+                             out.anc.repeat(len(perms), 1), out.frac.repeat(len(perms), 1))
+            assert len(out) == n * len(perms)
+        return out.sort_groups(after) if after else out.merge()
 
     def merge(self):
         """Drop states of probability zero; sum the weights of equal states within an island."""
@@ -247,9 +401,11 @@ class _Particles:
         first = torch.full((U,), len(p), dtype=torch.long).scatter_reduce(0, inv, torch.arange(len(p)), "amin")
         out = p.take(first)
         out.W = torch.log(s) + safe_m
+        if p.anc.shape[1]:
+            out.anc, out.frac = _Lineage.merge(p, inv, U)
         return out
 
-    def prune(self, per_island: int, gen: torch.Generator, n_islands: int):
+    def prune(self, per_island: int, gen: torch.Generator, n_islands: int, lineage=None):
         """Fearnhead-Clifford resampling of every island down to ``per_island`` states.
 
         Within an island with normalised weights ``p``, ``kappa`` solves
@@ -284,20 +440,36 @@ class _Particles:
         kap = torch.zeros(n_islands, dtype=ps.dtype).scatter_reduce(
             0, gi, torch.where(rank == first[gi], kap_r, torch.zeros_like(kap_r)), "amax")
         sure = ~big | (rank < first[gi])
-        # systematic selection among the lighter states: strata of width kappa, offset u kappa
-        before_rest = torch.zeros(n_islands, dtype=ps.dtype).scatter_reduce(
-            0, gi, torch.where(rank == first[gi], incl - ps, torch.zeros_like(ps)), "amax")
-        rest_cum = incl - before_rest[gi]
+        # systematic selection among the lighter states (strata of width kappa, offset u kappa),
+        # taken in order of each state's P(intention): the survivors are stratified over it. The
+        # order runs from the less to the more likely intention overall (so that swapping the
+        # intentions' roles gives the same selection, bit for bit)
+        light = ~sure
+        d = self.W[:, 0] - self.W[:, 1]
+        lead = float(torch.logsumexp(self.W[:, 0], 0) - torch.logsumexp(self.W[:, 1], 0))
+        d = d if lead > 0 else (-d if lead < 0 else d.abs())
+        pa = torch.sigmoid(d).nan_to_num(0.5)[order]
+        o2 = torch.argsort(gi.double() * 4.0 + torch.where(light, 1.0 + pa, torch.zeros_like(pa)), stable=True)
+        lp = torch.where(light, ps, torch.zeros_like(ps))[o2]
+        cs = torch.cumsum(lp, 0)
+        base = torch.where(start > 0, cs[(start - 1).clamp(min=0)], torch.zeros_like(tot))
+        rest_cum = torch.empty_like(cs)
+        rest_cum[o2] = cs - base[gi[o2]]
         k_g = torch.where(kap[gi] > 0, kap[gi], torch.ones_like(ps))
         hi = torch.floor(rest_cum / k_g - u_isl[gi])
         lo = torch.floor((rest_cum - ps) / k_g - u_isl[gi])
-        chosen = ~sure & (hi > lo)
+        chosen = light & (hi > lo)
         keep = sure | chosen
         shift = torch.where(chosen, torch.log(k_g) - torch.log(ps), torch.zeros_like(ps))
         idx = order[keep]
         srt = torch.argsort(idx)
         out = self.take(idx[srt])
         out.W = out.W + shift[keep][srt][:, None]
+        if lineage is not None:
+            # a state kept by chance survived with pi = p / kappa
+            rank2 = torch.empty_like(o2)
+            rank2[o2] = torch.arange(len(o2))
+            lineage.event(out, torch.where(chosen, 1.0 - ps / k_g, torch.zeros_like(ps))[keep][srt], rank2[keep][srt])
         return out, True
 
 
@@ -317,15 +489,19 @@ def _check_alive(particles, model, t: int, lost: bool = False):
                              "-inf to some actions?) or the episode")
 
 
-def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact):
+def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage=None):
     W = pts.W
     wp = torch.logsumexp(W, -1)  # (N,)
     lz = torch.logsumexp(wp, 0)
     p_n = torch.exp(wp - lz)
     p_iota = torch.exp(torch.logsumexp(W, 0) - lz)
     sums = model.summaries(pts.state, t)
+    groups = _groups(model, t)
     rec["p_intention"].append(p_iota)
-    rec["p_known"].append((p_n[:, None] * sums["known"].double()).sum(0))
+    p_known = (p_n[:, None] * sums["known"].double()).sum(0)
+    for g in groups:  # a lumped state stands for every ordering of its group
+        p_known[list(g)] = p_known[list(g)].mean()
+    rec["p_known"].append(p_known)
     rec["p_kind_side"].append((p_n[:, None, None] * sums["kind_side"].double()).sum(0))
     rec["ess"].append(float(1.0 / (p_n ** 2).sum()))
     rec["states"].append(len(pts))
@@ -336,6 +512,11 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact):
         p_hat = float(p_iota[0])
         se = math.sqrt(float(((x - p_hat * y) ** 2).sum()) * n_islands / (n_islands - 1))
         rec["se"].append(se)
+    elif lineage is not None:
+        # one population: the genealogy estimate of the variance of the ratio (delta method)
+        e = torch.exp(W - lz)
+        p_hat = float(p_iota[0])
+        rec["se"].append(math.sqrt(max(lineage.variance(pts.anc, pts.frac, e[:, 0] - p_hat * e.sum(1)), 0.0)))
     else:
         rec["se"].append(0.0 if exact else float("nan"))
     if n_draws:
@@ -343,8 +524,18 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact):
         cond = torch.exp(W[idx] - wp[idx, None])
         iota = torch.multinomial(cond.float(), 1, generator=gen)[:, 0]
         draws["intention"].append(iota)
-        draws["known"].append(sums["known"][idx])
+        known = sums["known"][idx]
+        for g in groups:  # each draw gets one of its group's orderings at random
+            perm = torch.argsort(torch.rand(n_draws, len(g), generator=gen), -1)
+            known[:, list(g)] = known[:, list(g)].gather(1, perm)
+        draws["known"].append(known)
     return lz
+
+
+def _groups(model, t: int) -> list:
+    """The model's groups of exchangeable fruits at step ``t`` (none if it declares none)."""
+    fn = getattr(model, "exchangeable", None)
+    return fn(t) if fn is not None else []
 
 
 def _run(*args, **kwargs) -> Posterior:
@@ -378,9 +569,14 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     n_draws = int(engine.draws)
     partial = None if site_values is None else _PartialExpand(site_values, -3, gen)
     lost = False  # some hypothesis of positive probability was dropped (SIS only)
+    lineage = None if exact or n_islands > 1 else _Lineage()
+    prev_groups: list = []  # groups of exchangeable fruits whose cells the states keep sorted
     for t in tqdm(range(ev.n_steps), desc=f"{model.settings.perspective} ({engine.name})", unit="step",
                   disable=not progress, leave=False):
         resampled = part_used = False
+        groups = _groups(model, t)
+        if groups != prev_groups:
+            pts = pts.unlump(prev_groups, groups)
         for sub in model.substeps(t):
             active = sub.active(pts.state)
             n_act = len(pts) if active is None else int(active.sum())
@@ -401,26 +597,33 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                                          f"{sub.name} ({n_new:,} successors, more than {max_expand:,}) at step {t}; "
                                          "use the SIS engine, a smaller world, or raise max_states")
                 target = max(1, max_expand // (width * n_islands))
-                pts, pruned = pts.prune(target, gen, n_islands)
+                pts, pruned = pts.prune(target, gen, n_islands, lineage)
                 resampled = resampled or pruned
                 lost = lost or pruned
-            pts = pts.apply(sub, part)
+            pts = pts.apply(sub, part, lineage)
             _check_alive(pts, model, t, lost)
             if not exact and len(pts) > max_candidates:
                 # within a step, keep at most max_candidates successors (the heaviest, and an
                 # unbiased resample of the rest) before the action weighs them
-                pts, pruned = pts.prune(max(1, max_candidates // n_islands), gen, n_islands)
+                pts, pruned = pts.prune(max(1, max_candidates // n_islands), gen, n_islands, lineage)
                 resampled = resampled or pruned
                 lost = lost or pruned
             if exact and len(pts) > engine.max_states:
                 raise InferenceError("max_states", engine.max_states,
                                      f"exact enumeration needs {len(pts):,} states at step {t} (after {sub.name}); "
                                      "use the SIS engine, a smaller world, or raise max_states")
+        if groups:
+            pts = pts.sort_groups(groups)
+        prev_groups = groups
+        if exact and len(pts) > engine.max_states:
+            raise InferenceError("max_states", engine.max_states,
+                                 f"exact enumeration needs {len(pts):,} states at step {t}; "
+                                 "use the SIS engine, a smaller world, or raise max_states")
         _check_alive(pts, model, t, lost)
-        lz = _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact)
+        lz = _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage)
         rec["log_evidence"].append(float(lz))
         if per_island is not None:
-            pts, pruned = pts.prune(per_island, gen, n_islands)
+            pts, pruned = pts.prune(per_island, gen, n_islands, lineage)
             resampled = resampled or pruned
         rec["resampled"].append(resampled)
         lost = lost or resampled
@@ -461,10 +664,15 @@ class SIS:
     At every step each particle is expanded into its successors (the values of the step's
     discrete sites), weighted by the observed action, merged with equal states, and, when more
     than ``particles`` states remain, resampled down to ``particles`` by Fearnhead-Clifford
-    resampling. The particles form ``islands`` independent filters of ``particles // islands``
-    each (default 4); their spread gives the Monte Carlo standard error ``se`` of every step's
-    P(intention), and the answer pools them. When the states never outgrow the islands the
-    answer is exact (and ``se`` is 0).
+    resampling. When the states never outgrow the particles the answer is exact (and ``se`` is 0).
+
+    The Monte Carlo standard error ``se`` of every step's P(intention) comes from the run itself
+    (``islands=1``, the default): every state that survived a random choice remembers it, and
+    the variance is estimated by Horvitz-Thompson over those choices (a genealogy estimator,
+    see :class:`_Lineage`; checked against the spread over repeated seeds in the tests).
+    ``islands=k`` instead runs ``k`` independent filters of ``particles // k`` each, pools them
+    and takes ``se`` from their spread: an independent check, much less accurate for the same
+    cost (Fearnhead-Clifford resampling gains more than linearly from particles kept together).
 
     A site is expanded into all its values when the successors fit in ``expand_factor *
     max_candidates``; otherwise each state is expanded into its heaviest value (for a notice
@@ -474,13 +682,13 @@ class SIS:
     the action weighs within one step: more are resampled down the same way first. ``seed``
     fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
 
-    Known failure mode: when every state that explains a later observation was resampled away
-    in all islands, the islands agree on a wrong answer with a small ``se``; the log-evidence
+    Known failure mode: when every state that explains a later observation was resampled away,
+    no error estimate made from the survivors can see it, and ``se`` is small; the log-evidence
     increments (``log_evidence``) then drop sharply. Compare particle counts where that happens.
     """
 
     particles: int = 1000
-    islands: int = 4
+    islands: int = 1
     seed: int = 0
     draws: int = 200
     max_candidates: int | None = None
@@ -493,8 +701,8 @@ class SIS:
         if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 1:
             raise InputError("particles", self.particles, "a whole number of particles >= 1")
         if isinstance(self.islands, bool) or not isinstance(self.islands, int) or not 1 <= self.islands <= self.particles:
-            raise InputError("islands", self.islands, f"a whole number of islands in 1..particles ({self.particles}); "
-                             "at least 2 for a Monte Carlo standard error")
+            raise InputError("islands", self.islands, f"a whole number of islands in 1..particles ({self.particles}) "
+                             "(1: one population, the default)")
         cap = self.max_candidates if self.max_candidates is not None else 8 * self.particles
         if isinstance(cap, bool) or not isinstance(cap, int) or cap < self.particles:
             raise InputError("max_candidates", self.max_candidates, "a whole number >= particles (or None)")

@@ -168,6 +168,34 @@ class TheoryOfMindModel:
                 w = torch.where(tot > 0, rest / torch.where(tot > 0, tot, torch.ones_like(tot)), w)
         self.w[T] = w
         self._tables: dict = {}  # (t, f) -> the notice distribution, see _notice_table
+        self.classes = self._exchangeable_classes()
+
+    def _exchangeable_classes(self) -> torch.Tensor:
+        """(T, F) long: ``classes[t, f]`` is the smallest index of the fruits the program treats
+        exactly like ``f`` up to step ``t`` (same kind, same prior, same views up to ``t``, so the
+        same notice tables; the likelihood's features do not depend on how fruits of one kind are
+        numbered). Read from rows up to ``t`` only; classes only split as ``t`` grows."""
+        ev = self.evidence
+        F, T = ev.n_fruits, ev.n_steps
+        out = torch.arange(F).repeat(T, 1)
+        for f in range(F):
+            for g in range(f):
+                if int(out[0, g]) != g or int(ev.kinds[f]) != int(ev.kinds[g]) \
+                        or not torch.equal(ev.cell_prior[f], ev.cell_prior[g]):
+                    continue
+                same = (ev.view_factor[:, f] == ev.view_factor[:, g]).all(-1)  # (T,)
+                alike = torch.cumprod(same.to(torch.long), 0).bool()
+                out[:, f] = torch.where(alike & (out[:, f] == f), torch.full_like(out[:, f], g), out[:, f])
+        return out
+
+    def exchangeable(self, t: int) -> list[tuple[int, ...]]:
+        """The groups (of two or more fruits) that are exchangeable at step ``t``: an engine may
+        keep each group's cells sorted (a lumping of the state space, exact)."""
+        row = self.classes[t].tolist()
+        groups: dict[int, list[int]] = {}
+        for f, c in enumerate(row):
+            groups.setdefault(c, []).append(f)
+        return [tuple(g) for g in groups.values() if len(g) > 1]
 
     def _notice_table(self, t: int, f: int):
         """The values of ``notice_{t,f}`` for a particle where fruit ``f`` is not known: 0 (not
@@ -270,12 +298,10 @@ class TheoryOfMindModel:
         ev = self.evidence
         cell = state["cell"]
         known = cell != self.bucket
-        w = self.w[t + 1]  # (F, C + 1)
-        p_side = torch.stack([(w * (self.side_of_cell == sd)).sum(-1) for sd in (0, 1)], -1)  # (F, 2)
-        placed_side = torch.stack([(self.side_of_cell[cell] == sd) for sd in (0, 1)], -1).to(torch.float64)
-        pf = torch.where(known[..., None], placed_side, p_side)  # (N, F, 2)
-        out = torch.zeros(known.shape[:-1] + (2, 2), dtype=torch.float64)
-        for k in range(2):
-            mask = (ev.kinds == k)
-            out[..., k, :] = 1.0 - torch.prod(torch.where(mask[:, None], 1.0 - pf, torch.ones_like(pf)), dim=-2)
+        if not hasattr(self, "_side_onehot"):
+            self._side_onehot = torch.stack([(self.side_of_cell == sd) for sd in (0, 1)], -1).to(torch.float64)
+            self._kind_idx = [torch.nonzero(ev.kinds == k).flatten() for k in range(2)]
+        p_side = self.w[t + 1] @ self._side_onehot  # (F, 2): where a fruit not known is, by side
+        pf = torch.where(known[..., None], self._side_onehot[cell], p_side)  # (N, F, 2)
+        out = torch.stack([1.0 - torch.prod(1.0 - pf[..., idx, :], dim=-2) for idx in self._kind_idx], -2)
         return {"known": known, "kind_side": out}

@@ -5,11 +5,11 @@ Every claim is measured, compared with a threshold fixed here before looking at 
 reported as holding or not; nothing is hidden, and every claim can fail.
 
 **Intervals, not point values.** A probabilistic (SIS) curve carries Monte Carlo error: each step's
-P(apple) has a standard error ``se`` from the spread of SIS's independent islands (the same s.e.
+P(apple) has a standard error ``se`` that SIS reports (from its genealogy; the same s.e.
 applies to P(pear) = 1 - P(apple)). Claims are decided on the interval ``P -/+ 3 se`` (clipped to
 [0, 1]), conservatively: "ends >= 0.9" needs the lower end >= 0.9, "stays within 0.05 of 0.5" needs
 the whole interval inside the band, "leaves the band" needs the whole interval outside it. A step
-without an s.e. (SIS with a single island) gets the interval [0, 1]. Deterministic beliefs are
+without an s.e. (NaN) gets the interval [0, 1]. Deterministic beliefs are
 computed by exact enumeration (se 0: the interval is the point). The ``measured`` text reports the
 s.e.; every claim also records ``values`` (the numbers behind the text) and whether it would hold
 at the point estimates (``values["holds_at_point_values"]``), so that a claim failing only for
@@ -83,8 +83,8 @@ from ..world.episode import replay
 from ..world.scenario import write_json_atomic
 from .episodes import SHIPPED, paper_episode3, shipped_episode
 
-#: SIS particles of the reproduction (4 islands): the fewest at which the ten seeds 0..9 agree on
-#: every shipped episode within three reported standard errors (``benchmarks/seed_spread.py``)
+#: SIS particles of the reproduction (one population): the ten seeds 0..9 agree on every shipped
+#: episode within 0.02 or three reported standard errors at it (``benchmarks/seed_spread.py``)
 REPRODUCTION_PARTICLES = 40000
 
 __all__ = ["run_models", "reproduce", "MODEL_RUNS", "ALL_SEEING_LABEL", "all_seeing_variant", "interval",
@@ -109,12 +109,10 @@ BAND = 0.05
 RIGHT_COS = 0.7
 
 
-def run_models(ep, likelihood, *, particles: int = REPRODUCTION_PARTICLES, seed: int = 0, islands: int | None = None) -> dict[str, Any]:
+def run_models(ep, likelihood, *, particles: int = REPRODUCTION_PARTICLES, seed: int = 0, islands: int = 1) -> dict[str, Any]:
     """Posteriors of every model in :data:`MODEL_RUNS` on ``ep``: exact enumeration for
-    deterministic beliefs, SIS with ``particles`` particles in ``islands`` islands (default 10, or
-    ``particles`` when fewer than 10) for probabilistic ones."""
-    if islands is None:
-        islands = 10 if particles >= 10 else max(1, particles)
+    deterministic beliefs, SIS with ``particles`` particles (in ``islands`` islands, default one
+    population) for probabilistic ones."""
     out = {}
     for label, persp, belief in MODEL_RUNS:
         spec = models.make(persp, belief=belief, likelihood=likelihood)
@@ -490,9 +488,8 @@ def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", 
     lik = get_likelihood(likelihood)
     eps = {name: shipped_episode(name) for name in SHIPPED}
     results, seeing = {}, {}
-    islands = 10 if particles >= 10 else max(1, particles)
     for name, ep in tqdm(eps.items(), desc="reproduce", unit="episode", disable=not progress):
-        posts = run_models(ep, lik, particles=particles, seed=seed, islands=islands)
+        posts = run_models(ep, lik, particles=particles, seed=seed)
         results[name] = posts
         for label, post in posts.items():
             post.to_csv(out / "posteriors" / f"{name}__{label.split()[0].lower()}_{post.belief}.csv")
@@ -514,7 +511,7 @@ def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", 
           f"Six shipped episodes (found by `publicself episodes --search`, criteria in "
           f"`ppl_publicself/paper/episodes.py`), each under PublicSelf, BToM and PrivateSelf with the shipped "
           f"`pi_meta` likelihood ({lik!r}), and, on the blind episodes, deterministic BToM for an observer who sees the "
-          f"whole field; SIS with {particles} particles in {islands} islands (seed {seed}) for probabilistic beliefs, "
+          f"whole field; SIS with {particles} particles in one population (seed {seed}) for probabilistic beliefs, "
           f"exact enumeration for deterministic ones. Wall time {wall:.0f} s.",
           "",
           f"## Claims ({rep['hold']} of {rep['total']} reproduced results hold)",

@@ -48,8 +48,7 @@ def _report(world, gaps, frac):
 @pytest.mark.parametrize("world, n, start", [
     ("small", 10, 1000), ("medium", 2, 0),
     pytest.param("small", 50, 0, marks=pytest.mark.slow), pytest.param("medium", 20, 0, marks=[pytest.mark.slow, pytest.mark.xfail(
-        strict=True, reason="known gap: at 2,000 particles (4 islands of 500) the largest gap on these 20 episodes is "
-                            "0.088 (9 of 120 runs above 0.02); 8,000 particles stay within 0.013")])])
+        strict=True, reason="known gap")])])
 def test_sis_within_tolerance_of_exact_on_seeded_episodes(world, n, start):
     gaps, frac = _gaps(world, n, start=start)
     worst = _report(world, gaps, frac)
@@ -70,17 +69,29 @@ def test_medium_world_has_every_episode_type_and_exact_runs():
     assert (post.mc_se == 0).all() and post.n_states.max() > 1
 
 
-def test_reported_standard_error_matches_the_spread_over_seeds():
-    """The islands' standard error is validated against repeated runs: over 12 seeds, the
-    empirical standard deviation of P(apple) at the step where it is largest is within a factor
-    of 2.5 of the mean reported standard error there."""
-    ep = seeded_episodes("medium", 2, start=0)[0]
-    spec = models.make("btom", belief="probabilistic", likelihood=HeuristicLikelihood(4.0))
-    runs = [inference.infer(ep, spec, inference.SIS(particles=300, seed=s, draws=0)) for s in range(12)]
-    p = np.array([r.p_apple for r in runs])
-    se = np.array([r.mc_se for r in runs])
-    t = int(np.argmax(p.std(0)))
-    sd, mean_se = float(p[:, t].std(ddof=1)), float(se[:, t].mean())
-    print(f"step {t}: empirical s.d. {sd:.4f}, mean reported s.e. {mean_se:.4f}")
-    assert sd > 0, "the test needs an episode where 300 particles are not exact"
-    assert 1 / 2.5 < mean_se / sd < 2.5
+@pytest.mark.parametrize("islands", [1, 4])
+def test_reported_standard_error_matches_the_error_over_seeds(islands):
+    """The standard error is validated against repeated runs, for the single-population
+    (genealogy) estimator and for the islands' spread: on the first medium-world episodes,
+    for every perspective where 100 particles are not exact, the mean reported standard error
+    at the step where the root-mean-square error against exact enumeration over 12 seeds is
+    largest (and above 0.001) lies between half and three times that error. (The genealogy
+    estimate errs on the safe side: 0.8 to 2.5 times the error here, against 0.66 to 1.23 for
+    the islands' spread.)"""
+    ratios = []
+    for ep in seeded_episodes("medium", 5, start=0):
+        for perspective in PERSPECTIVES:
+            spec = models.make(perspective, belief="probabilistic", likelihood=HeuristicLikelihood(4.0))
+            exact = inference.infer(ep, spec, inference.Enumeration(draws=0)).p_apple
+            runs = [inference.infer(ep, spec, inference.SIS(particles=100, islands=islands, seed=s, draws=0))
+                    for s in range(12)]
+            p = np.array([r.p_apple for r in runs])
+            se = np.array([r.mc_se for r in runs])
+            rmse = np.sqrt(((p - exact) ** 2).mean(0))
+            t = int(np.argmax(rmse))
+            if rmse[t] > 1e-3:  # errors far below any tolerance are too rare to estimate from 12 runs
+                ratios.append((float(se[:, t].mean() / rmse[t]), ep.seed, perspective, t))
+    print("mean s.e. / rmse:", [(round(r, 2), seed, persp) for r, seed, persp, _ in ratios])
+    assert len(ratios) >= 3, "the test needs episodes where 100 particles are not exact"
+    for r in ratios:
+        assert 0.5 < r[0] < 3.0, r
