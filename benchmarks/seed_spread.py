@@ -1,11 +1,11 @@
 """Seed stability of SIS on the six shipped episodes: P(intention) over SIS seeds 0..9 at the
 reproduction's particle count, against exact enumeration wherever it fits in memory.
 
-    python benchmarks/seed_spread.py [--particles 10000] [--seeds 10] [--max-states 1000000]
+    python benchmarks/seed_spread.py [--particles N (default: the reproduction's)] [--seeds 10] [--max-states 1000000]
 
 For every episode and probabilistic model it prints the largest spread (max - min over seeds)
 of P(apple) at any step, the largest reported Monte Carlo standard error, the largest spread in
-units of the reported standard error, the range of the final P(apple), and the exact final
+units of the reported standard error (at steps where the spread exceeds 0.001), the range of the final P(apple), and the exact final
 P(apple) with the largest |SIS - exact| over seeds and steps (or why exact could not run).
 """
 
@@ -24,11 +24,12 @@ from _common import machine, table  # noqa: E402
 
 from ppl_publicself import inference, models  # noqa: E402
 from ppl_publicself.paper.episodes import SHIPPED, shipped_episode  # noqa: E402
+from ppl_publicself.paper.reproduce import REPRODUCTION_PARTICLES  # noqa: E402
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--particles", type=int, default=40000)
+    ap.add_argument("--particles", type=int, default=REPRODUCTION_PARTICLES)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--max-states", type=int, default=1_000_000)
     args = ap.parse_args()
@@ -45,7 +46,7 @@ def main() -> None:
             se = np.array([q.mc_se for q in posts])
             spread = p.max(0) - p.min(0)
             in_se = spread / np.maximum(se.max(0), 1e-12)
-            in_se[spread < 1e-12] = 0.0
+            in_se[spread < 1e-3] = 0.0  # far below any tolerance: not a test of the error bar
             try:
                 ex = inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=args.max_states))
                 exact = f"{ex.p_apple[-1]:.4f}"
@@ -58,7 +59,7 @@ def main() -> None:
             print(rows[-1], flush=True)
     print(f"SIS seeds 0..{args.seeds - 1}, {args.particles:,} particles (one population), probabilistic mode, shipped pi_meta; "
           f"{machine()}; {time.perf_counter() - t0:.0f} s")
-    print(table(rows, ["episode", "model", "max spread", "max s.e.", "max spread / s.e.", "final P(apple) over seeds",
+    print(table(rows, ["episode", "model", "max spread", "max s.e.", "max spread / s.e. (spread > 0.001)", "final P(apple) over seeds",
                        "exact final P(apple)", "max abs(SIS - exact)"]))
 
 

@@ -14,10 +14,17 @@ dropped. The two engines differ in what they do when the states outgrow a budget
 * :class:`SIS` keeps at most ``particles`` states: when there are more, it resamples them down by
   Fearnhead and Clifford's (2003) optimal resampling (states heavier than a threshold ``kappa`` are
   kept with their weight, the others survive with probability ``weight / kappa`` and then carry
-  ``kappa``), which is unbiased and leaves the answer exact whenever the states fit. Because the
-  successors are weighted by the current action *before* resampling, the proposal is fully adapted
-  to it. The particles are split into ``islands`` that never exchange particles; the spread of
-  the islands' estimates gives each step's Monte Carlo standard error.
+  ``kappa``; systematic, in order of each state's P(intention)), which is unbiased and leaves the
+  answer exact whenever the states fit. Because the successors are weighted by the current action
+  *before* resampling, the proposal is fully adapted to it. Every state remembers the random
+  choices it survived, which gives each step's Monte Carlo standard error from the one run
+  (:class:`_Lineage`); independent ``islands`` are an option.
+
+Where the model declares groups of exchangeable fruits (:meth:`TheoryOfMindModel.exchangeable`:
+fruits of one kind that the subject has seen alike so far), both engines keep each group's cells
+sorted, so that the states that differ only in how the group's fruits are numbered are one state
+(an exact lumping); when the evidence tells a group's fruits apart, every lumped state is
+expanded back into its orderings with equal weights.
 
 Pyro's own ``SMCFilter`` is not used: it does not support enumeration, and under
 ``poutine.enum`` it gives silently wrong weights.
@@ -214,21 +221,17 @@ class _Lineage:
         pts.anc, pts.frac = (anc, frac) if bool(live.all()) else (anc[:, live], frac[:, live])
 
     @staticmethod
-    def merge(p, inv: torch.Tensor, U: int):
+    def merge(p, inv: torch.Tensor, U: int, anc: torch.Tensor, frac: torch.Tensor):
         """Lineage of merged states (groups ``inv`` of ``p``): in every column, the slot of the
         member with the most weight from a random keep there, charged with the weight of the
         members from that slot plus, in quadrature, the weight of those from other slots (as if
         those other keeps had no other descendants)."""
-        first = torch.full((U,), len(p), dtype=torch.long).scatter_reduce(0, inv, torch.arange(len(p)), "amin")
-        anc, frac = p.anc[first], p.frac[first]
-        if p.anc.shape[1] == 0:
-            return anc, frac
-        multi = torch.bincount(inv, minlength=U)[inv] > 1  # members of groups of two or more
-        if not bool(multi.any()):
-            return anc, frac
+        # anc, frac: the lineage of each group's first member (right for groups of one)
+        count = torch.bincount(inv, minlength=U)
+        multi = count[inv] > 1  # members of groups of two or more
         rows = torch.nonzero(multi).flatten()
-        gid, inv_m = torch.unique(inv[rows], return_inverse=True)
-        V = len(gid)
+        inv_m = inv[rows]  # groups indexed as in the output (rows of singletons stay as taken)
+        V = U
         wp = torch.logsumexp(p.W[rows], 1)
         top = torch.full((V,), -math.inf, dtype=wp.dtype).scatter_reduce(0, inv_m, wp, "amax")
         w = torch.exp(wp - top[inv_m])  # member weight relative to the group's heaviest
@@ -243,8 +246,9 @@ class _Lineage:
         same = a == slot[inv_m]
         lin = torch.zeros(V, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, val, torch.zeros_like(val)))
         sq = torch.zeros(V, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, torch.zeros_like(val), val * val))
-        anc[gid] = slot
-        frac[gid] = torch.sqrt(lin * lin + sq) / wt[:, None]
+        many = count > 1
+        anc = torch.where(many[:, None], slot, anc)
+        frac = torch.where(many[:, None], torch.sqrt(lin * lin + sq) / torch.where(wt > 0, wt, torch.ones_like(wt))[:, None], frac)
         return anc, frac
 
     def variance(self, anc: torch.Tensor, frac: torch.Tensor, contrib: torch.Tensor) -> float:
@@ -286,9 +290,10 @@ class _Particles:
         state = {k: (v[idx] if k in m else v) for k, v in self.state.items()}
         return _Particles(self.model, state, self.W[idx], self.island[idx], self.anc[idx], self.frac[idx])
 
-    def apply(self, sub, partial=None, lineage=None):
+    def apply(self, sub, partial=None, lineage=None, merge: bool = True):
         """Expand every particle by ``sub`` (a Substep), weight its successors, merge (all values
-        of its site, or the values ``partial`` picks)."""
+        of its site, or the values ``partial`` picks; ``merge=False`` leaves equal states apart,
+        for a later merge)."""
         m = self.model.state_event_dims
         active = sub.active(self.state)
         if active is None:
@@ -298,8 +303,8 @@ class _Particles:
                 return self
             part = self.take(torch.nonzero(active).flatten())
             rest = self.take(torch.nonzero(~active).flatten()) if not bool(active.all()) else None
-        keys = [part.state[k].reshape(len(part), -1).long() for k in sorted(m)]
         if partial is None and int(part.island.max()) > 0:
+            keys = [part.state[k].reshape(len(part), -1).long() for k in sorted(m)]
             # a full expansion is deterministic: run it once per distinct state, shared by the islands
             u_of, U = _group(torch.zeros_like(part.island), keys, getattr(self.model, "state_radix", None))
             rep = torch.full((U,), len(part), dtype=torch.long).scatter_reduce(0, u_of, torch.arange(len(part)), "amin")
@@ -345,13 +350,13 @@ class _Particles:
         if sub.branching == 1:  # a factor or an observation: states unchanged, only weights
             alive = torch.isfinite(out.W).any(1)
             return out if bool(alive.all()) else out.take(torch.nonzero(alive).flatten())
-        return out.merge()
+        return out.merge() if merge else out
 
     def sort_groups(self, groups):
-        """Keep the cells of every group of exchangeable fruits sorted (the lumped state)."""
+        """Keep the cells of every group of exchangeable fruits sorted (the lumped state), and merge."""
         cell = self.state["cell"]
         if not groups or cell.shape[0] == 0:
-            return self
+            return self.merge()
         cell = cell.clone()
         for g in groups:
             idx = list(g)
@@ -402,7 +407,7 @@ class _Particles:
         out = p.take(first)
         out.W = torch.log(s) + safe_m
         if p.anc.shape[1]:
-            out.anc, out.frac = _Lineage.merge(p, inv, U)
+            out.anc, out.frac = _Lineage.merge(p, inv, U, out.anc, out.frac)
         return out
 
     def prune(self, per_island: int, gen: torch.Generator, n_islands: int, lineage=None):
@@ -517,6 +522,7 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
         e = torch.exp(W - lz)
         p_hat = float(p_iota[0])
         rec["se"].append(math.sqrt(max(lineage.variance(pts.anc, pts.frac, e[:, 0] - p_hat * e.sum(1)), 0.0)))
+
     else:
         rec["se"].append(0.0 if exact else float("nan"))
     if n_draws:
@@ -577,7 +583,8 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
         groups = _groups(model, t)
         if groups != prev_groups:
             pts = pts.unlump(prev_groups, groups)
-        for sub in model.substeps(t):
+        subs = model.substeps(t)
+        for i, sub in enumerate(subs):
             active = sub.active(pts.state)
             n_act = len(pts) if active is None else int(active.sum())
             part = None
@@ -600,7 +607,15 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                 pts, pruned = pts.prune(target, gen, n_islands, lineage)
                 resampled = resampled or pruned
                 lost = lost or pruned
-            pts = pts.apply(sub, part, lineage)
+            pts = pts.apply(sub, part, lineage, merge=False)
+            if sub.branching > 1:
+                # equal states from one site's values are merged with the next site's (when it
+                # expands too and the successors fit); after the step's last site, the cells of
+                # exchangeable fruits are sorted first (sorted earlier, a fruit could be offered
+                # a second chance to be noticed within the step)
+                last = not any(s.branching > 1 for s in subs[i + 1:])
+                if last or not (subs[i + 1].branching > 1 and n_new <= max_candidates):
+                    pts = pts.sort_groups(groups) if last else pts.merge()
             _check_alive(pts, model, t, lost)
             if not exact and len(pts) > max_candidates:
                 # within a step, keep at most max_candidates successors (the heaviest, and an
@@ -612,8 +627,6 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                 raise InferenceError("max_states", engine.max_states,
                                      f"exact enumeration needs {len(pts):,} states at step {t} (after {sub.name}); "
                                      "use the SIS engine, a smaller world, or raise max_states")
-        if groups:
-            pts = pts.sort_groups(groups)
         prev_groups = groups
         if exact and len(pts) > engine.max_states:
             raise InferenceError("max_states", engine.max_states,
@@ -678,7 +691,7 @@ class SIS:
     max_candidates``; otherwise each state is expanded into its heaviest value (for a notice
     site: not noticed) and ``max(site_values, expand_factor * max_candidates // states) - 1``
     values drawn from the rest of the site's distribution (stratified), each weighted as an
-    importance sample. ``max_candidates`` (default 8 per particle) bounds the successors that
+    importance sample. ``max_candidates`` (default 16 per particle) bounds the successors that
     the action weighs within one step: more are resampled down the same way first. ``seed``
     fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
 
@@ -703,7 +716,7 @@ class SIS:
         if isinstance(self.islands, bool) or not isinstance(self.islands, int) or not 1 <= self.islands <= self.particles:
             raise InputError("islands", self.islands, f"a whole number of islands in 1..particles ({self.particles}) "
                              "(1: one population, the default)")
-        cap = self.max_candidates if self.max_candidates is not None else 8 * self.particles
+        cap = self.max_candidates if self.max_candidates is not None else 16 * self.particles
         if isinstance(cap, bool) or not isinstance(cap, int) or cap < self.particles:
             raise InputError("max_candidates", self.max_candidates, "a whole number >= particles (or None)")
         if isinstance(self.site_values, bool) or not isinstance(self.site_values, int) or self.site_values < 2:

@@ -20,8 +20,8 @@ class Posterior:
 
     Arrays have one row per step. ``p_intention[:, 0]`` is P(apple), ``[:, 1]`` P(pear).
     ``se[t]`` is the Monte Carlo standard error of ``p_intention[t]`` (0 for exact enumeration;
-    from independent islands for SIS) and ``states[t]`` the number of distinct weighted states
-    held at ``t``. ``p_known[t, f]`` is the probability that the actor knows fruit ``f`` (scenario order) in the
+    for SIS from the run's genealogy, or from independent islands) and ``states[t]`` the number of
+    distinct weighted states held at ``t`` (a state of exchangeable fruits stands for all its orderings). ``p_known[t, f]`` is the probability that the actor knows fruit ``f`` (scenario order) in the
     belief the model attributes. ``p_kind_side[t, k, s]`` is the probability that some fruit of
     kind ``k`` lies on side ``s`` (0 left, 1 right) outside the observer's area, in the subject's
     model of the layout. ``ess`` is the effective sample size before any resampling at that step

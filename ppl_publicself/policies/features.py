@@ -144,22 +144,20 @@ def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float 
     dist_b = _expand(xp, dist, shape_f)
     big = 1e6
     blocks = []
-    # equally near fruits are taken in order of position (x, then y), not of their index, so
-    # that the features do not depend on how fruits of one kind are numbered
-    pos_key = _expand(xp, xy[..., 0] * 1e4 + xy[..., 1], shape_f)
-    if F < n_slots:
-        pad = tuple(batch0) + (n_slots - F,)
-        pos_key = _cat(xp, [pos_key, xp.full(pad, big, dtype=pos_key.dtype) if xp is np else
-                            torch.full(pad, big, dtype=pos_key.dtype, device=pos_key.device)], -1)
-    by_pos = _argsort(xp, pos_key)
+    # fruits less than 1e-3 apart in distance are taken in order of position (x, then y), not of
+    # their index, so that the features do not depend on how fruits of one kind are numbered
+    f64 = xp.float64
+    near = xp.floor(_cast(xp, dist_b, f64) * 1e3)
+    tie = _expand(xp, (_cast(xp, xy[..., 0], f64) + 1e3) * 1e-4 + (_cast(xp, xy[..., 1], f64) + 1e3) * 1e-8, shape_f)
     for k in (0, 1):
-        key = xp.where(kind_b == k, xp.where(known_b, dist_b, dist_b + 1e3), xp.full_like(dist_b, big))
+        key = xp.where(kind_b == k, xp.where(known_b, near, near + 1e7), xp.full_like(dist_b, 1e12)) + tie
         if F < n_slots:  # pad with empty fruits
-            key = _cat(xp, [key, xp.full(pad, big, dtype=key.dtype) if xp is np else
-                            torch.full(pad, big, dtype=key.dtype, device=key.device)], -1)
-        order = _take(xp, by_pos, _argsort(xp, _take(xp, key, by_pos)))[..., :n_slots]
+            pad = tuple(batch0) + (n_slots - F,)
+            key = _cat(xp, [key, xp.full(pad, 2e12, dtype=key.dtype) if xp is np else
+                            torch.full(pad, 2e12, dtype=key.dtype, device=key.device)], -1)
+        order = _argsort(xp, key)[..., :n_slots]
         slot_key = _take(xp, key, order)
-        ok = slot_key < 1e3  # of kind k and known (unknown members carry +1e3, others 1e6)
+        ok = slot_key < 1e7  # of kind k and known (unknown members carry +1e7, others 1e12)
         if F:
             idx = xp.clip(order, 0, F - 1) if xp is np else order.clamp(0, F - 1)
             feats = _take_rows(xp, per_fruit, idx) * _cast(xp, ok, per_fruit.dtype)[..., None]
