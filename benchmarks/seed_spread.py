@@ -1,7 +1,7 @@
 """Seed stability of SIS on the six shipped episodes: P(intention) over SIS seeds 0..9 at the
 reproduction's particle count, against exact enumeration wherever it fits in memory.
 
-    python benchmarks/seed_spread.py [--particles N (default: the reproduction's)] [--seeds 10] [--max-states 1000000]
+    python benchmarks/seed_spread.py [--particles N (default: the reproduction's)] [--seeds 10] [--max-states 1000000 (0: no exact runs)]
 
 For every episode and probabilistic model it prints the largest spread (max - min over seeds)
 of P(apple) at any step, the largest reported Monte Carlo standard error, the largest spread in
@@ -48,6 +48,8 @@ def main() -> None:
             in_se = spread / np.maximum(se.max(0), 1e-12)
             in_se[spread < 1e-3] = 0.0  # far below any tolerance: not a test of the error bar
             try:
+                if args.max_states == 0:
+                    raise inference.InferenceError("max_states", 0, "needs skipped states (exact not asked for)")
                 ex = inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=args.max_states))
                 exact = f"{ex.p_apple[-1]:.4f}"
                 gap = f"{np.abs(p - ex.p_apple).max():.4f}"
