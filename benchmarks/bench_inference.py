@@ -60,7 +60,7 @@ def main() -> None:
             t_inf = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=n, seed=0, draws=0)),
                                 args.repeats) / T
             t_b = bare_ms(2 * n)
-            rows.append([f"{persp}, probabilistic, SIS, {n:,} particles (4 islands)", f"{t_inf * 1e3:.2f}",
+            rows.append([f"{persp}, probabilistic, SIS, {n:,} particles (one population)", f"{t_inf * 1e3:.2f}",
                          f"{t_b * 1e3:.3f}", f"{t_inf / t_b:.1f}x"])
     spec = models.make("publicself", belief="probabilistic", likelihood=lik)
     half = ep.prefix(T // 2)
@@ -68,9 +68,9 @@ def main() -> None:
                          args.repeats) / (T // 2)
     rows.append([f"publicself, probabilistic, SIS, 1,000 particles, first {T // 2} steps only", f"{t_half * 1e3:.2f}",
                  f"{bare_ms(2000) * 1e3:.3f}", f"{t_half / bare_ms(2000):.1f}x"])
-    t_one = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=1000, islands=1, seed=0, draws=0)),
+    t_one = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=1000, islands=4, seed=0, draws=0)),
                         args.repeats) / T
-    rows.append(["publicself, probabilistic, SIS, 1,000 particles, 1 island (no s.e.)", f"{t_one * 1e3:.2f}",
+    rows.append(["publicself, probabilistic, SIS, 1,000 particles, 4 islands of 250", f"{t_one * 1e3:.2f}",
                  f"{bare_ms(2000) * 1e3:.3f}", f"{t_one / bare_ms(2000):.1f}x"])
     det = models.make("publicself", belief="deterministic", likelihood=lik)
     t_det = median_time(lambda: inference.infer(ep, det, inference.Enumeration(draws=0)), args.repeats) / T

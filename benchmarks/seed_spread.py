@@ -32,13 +32,15 @@ def main() -> None:
     ap.add_argument("--particles", type=int, default=REPRODUCTION_PARTICLES)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--max-states", type=int, default=1_000_000)
+    ap.add_argument("--episodes", nargs="*", default=None, help="shipped episodes to run (default: all six)")
+    ap.add_argument("--models", nargs="*", default=["btom", "publicself"])
     args = ap.parse_args()
     torch.set_num_threads(1)
     rows = []
     t0 = time.perf_counter()
-    for name in SHIPPED:
+    for name in args.episodes or SHIPPED:
         ep = shipped_episode(name)
-        for persp in ("btom", "publicself"):
+        for persp in args.models:
             spec = models.make(persp, belief="probabilistic")
             posts = [inference.infer(ep, spec, inference.SIS(particles=args.particles, seed=s, draws=0))
                      for s in range(args.seeds)]

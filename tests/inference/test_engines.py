@@ -112,3 +112,30 @@ def test_enumeration_refuses_state_spaces_that_are_too_big():
     spec = models.make("btom", belief="probabilistic", likelihood=LIK)
     with pytest.raises(InferenceError, match=r"needs [\d,]+ states.*use the SIS engine"):
         inference.infer(ep, spec, inference.Enumeration(max_states=1000))
+
+
+def test_lumping_exchangeable_fruits_is_exact(monkeypatch):
+    """Keeping the cells of exchangeable fruits sorted is an exact lumping: on the first seeded
+    medium-world episodes with a group of exchangeable fruits, exact enumeration gives the same
+    posterior (intention and attributed knowledge) with and without it, on fewer states."""
+    from _episodes import seeded_episodes
+
+    from ppl_publicself.models.tom import TheoryOfMindModel
+    from ppl_publicself.policies import HeuristicLikelihood
+
+    checked = 0
+    for ep in seeded_episodes("medium", 8, start=0):
+        spec = models.make("btom", belief="probabilistic", likelihood=HeuristicLikelihood(2.0))
+        lumped = inference.infer(ep, spec, inference.Enumeration(draws=0))
+        with monkeypatch.context() as m:
+            m.setattr(TheoryOfMindModel, "exchangeable", lambda self, t: [])
+            plain = inference.infer(ep, spec, inference.Enumeration(draws=0))
+        if plain.n_states.max() == lumped.n_states.max():
+            continue  # no group of exchangeable fruits in this episode
+        np.testing.assert_allclose(lumped.p_intention, plain.p_intention, atol=1e-12)
+        np.testing.assert_allclose(lumped.p_known, plain.p_known, atol=1e-12)
+        assert lumped.n_states.max() < plain.n_states.max()
+        checked += 1
+        if checked == 2:
+            break
+    assert checked >= 1, "the test needs an episode with exchangeable fruits"
