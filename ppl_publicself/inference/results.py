@@ -84,7 +84,7 @@ class Posterior:
     @property
     def mc_se(self) -> np.ndarray:
         """Monte Carlo standard error of P(apple) (and of P(pear)) per step; 0 where exact, NaN
-        where the engine gave none (SIS with a single island)."""
+        where the engine gave none (a result made without one, e.g. read from an old CSV)."""
         return self.se if self.se is not None else np.full(len(self), np.nan)
 
     @property
