@@ -189,8 +189,8 @@ class _Lineage:
     successive differences of the shares of each event's keeps in their order,
     ``n / (2 (n - 1)) sum (1 - pi) (g_k - g_{k-1})**2`` (Wolter's estimator), and ``(1 - pi) g**2``
     for an event of one keep: the genealogy variance estimators of Chan and Lai (2013) and Lee
-    and Whiteley (2018), carried over to unequal-probability resampling. A merged state is
-    charged to its heaviest member (which overstates the variance where members agree)."""
+    and Whiteley (2018), carried over to unequal-probability resampling. Merged states keep, per
+    event, the slot of their dominant random ancestor (see :meth:`merge`)."""
 
     def __init__(self):
         self.slots = [torch.zeros(1, dtype=torch.float64)]
@@ -231,21 +231,20 @@ class _Lineage:
         multi = count[inv] > 1  # members of groups of two or more
         rows = torch.nonzero(multi).flatten()
         inv_m = inv[rows]  # groups indexed as in the output (rows of singletons stay as taken)
-        V = U
         wp = torch.logsumexp(p.W[rows], 1)
-        top = torch.full((V,), -math.inf, dtype=wp.dtype).scatter_reduce(0, inv_m, wp, "amax")
+        top = torch.full((U,), -math.inf, dtype=wp.dtype).scatter_reduce(0, inv_m, wp, "amax")
         w = torch.exp(wp - top[inv_m])  # member weight relative to the group's heaviest
-        wt = torch.zeros(V, dtype=w.dtype).index_add(0, inv_m, w)
+        wt = torch.zeros(U, dtype=w.dtype).index_add(0, inv_m, w)
         a, f = p.anc[rows], p.frac[rows]
         val = w[:, None] * f * (a != 0)  # (M, S)
         S = val.shape[1]
-        best = torch.full((V, S), -1.0, dtype=val.dtype).scatter_reduce(0, inv_m[:, None].expand(-1, S), val, "amax")
+        best = torch.full((U, S), -1.0, dtype=val.dtype).scatter_reduce(0, inv_m[:, None].expand(-1, S), val, "amax")
         is_best = (val >= best[inv_m]) & (val > 0)
-        slot = torch.zeros(V, S, dtype=torch.long).scatter_reduce(
+        slot = torch.zeros(U, S, dtype=torch.long).scatter_reduce(
             0, inv_m[:, None].expand(-1, S), torch.where(is_best, a, torch.zeros_like(a)), "amax")
         same = a == slot[inv_m]
-        lin = torch.zeros(V, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, val, torch.zeros_like(val)))
-        sq = torch.zeros(V, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, torch.zeros_like(val), val * val))
+        lin = torch.zeros(U, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, val, torch.zeros_like(val)))
+        sq = torch.zeros(U, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, torch.zeros_like(val), val * val))
         many = count > 1
         anc = torch.where(many[:, None], slot, anc)
         frac = torch.where(many[:, None], torch.sqrt(lin * lin + sq) / torch.where(wt > 0, wt, torch.ones_like(wt))[:, None], frac)
@@ -290,10 +289,10 @@ class _Particles:
         state = {k: (v[idx] if k in m else v) for k, v in self.state.items()}
         return _Particles(self.model, state, self.W[idx], self.island[idx], self.anc[idx], self.frac[idx])
 
-    def apply(self, sub, partial=None, lineage=None, merge: bool = True):
-        """Expand every particle by ``sub`` (a Substep), weight its successors, merge (all values
-        of its site, or the values ``partial`` picks; ``merge=False`` leaves equal states apart,
-        for a later merge)."""
+    def apply(self, sub, partial=None, lineage=None):
+        """Expand every particle by ``sub`` (a Substep) into its successors (all values of its
+        site, or the values ``partial`` picks) and weight them; equal states are left apart for
+        the caller to merge (:meth:`merge`, :meth:`sort_groups`)."""
         m = self.model.state_event_dims
         active = sub.active(self.state)
         if active is None:
@@ -350,7 +349,7 @@ class _Particles:
         if sub.branching == 1:  # a factor or an observation: states unchanged, only weights
             alive = torch.isfinite(out.W).any(1)
             return out if bool(alive.all()) else out.take(torch.nonzero(alive).flatten())
-        return out.merge() if merge else out
+        return out
 
     def sort_groups(self, groups):
         """Keep the cells of every group of exchangeable fruits sorted (the lumped state), and merge."""
@@ -494,14 +493,13 @@ def _check_alive(particles, model, t: int, lost: bool = False):
                              "-inf to some actions?) or the episode")
 
 
-def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage=None):
+def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups):
     W = pts.W
     wp = torch.logsumexp(W, -1)  # (N,)
     lz = torch.logsumexp(wp, 0)
     p_n = torch.exp(wp - lz)
     p_iota = torch.exp(torch.logsumexp(W, 0) - lz)
     sums = model.summaries(pts.state, t)
-    groups = _groups(model, t)
     rec["p_intention"].append(p_iota)
     p_known = (p_n[:, None] * sums["known"].double()).sum(0)
     for g in groups:  # a lumped state stands for every ordering of its group
@@ -522,7 +520,6 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
         e = torch.exp(W - lz)
         p_hat = float(p_iota[0])
         rec["se"].append(math.sqrt(max(lineage.variance(pts.anc, pts.frac, e[:, 0] - p_hat * e.sum(1)), 0.0)))
-
     else:
         rec["se"].append(0.0 if exact else float("nan"))
     if n_draws:
@@ -607,7 +604,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                 pts, pruned = pts.prune(target, gen, n_islands, lineage)
                 resampled = resampled or pruned
                 lost = lost or pruned
-            pts = pts.apply(sub, part, lineage, merge=False)
+            pts = pts.apply(sub, part, lineage)
             if sub.branching > 1:
                 # equal states from one site's values are merged with the next site's (when it
                 # expands too and the successors fit); after the step's last site, the cells of
@@ -633,7 +630,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                                  f"exact enumeration needs {len(pts):,} states at step {t}; "
                                  "use the SIS engine, a smaller world, or raise max_states")
         _check_alive(pts, model, t, lost)
-        lz = _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage)
+        lz = _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups)
         rec["log_evidence"].append(float(lz))
         if per_island is not None:
             pts, pruned = pts.prune(per_island, gen, n_islands, lineage)

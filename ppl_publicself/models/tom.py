@@ -169,6 +169,8 @@ class TheoryOfMindModel:
         self.w[T] = w
         self._tables: dict = {}  # (t, f) -> the notice distribution, see _notice_table
         self.classes = self._exchangeable_classes()
+        self._side_onehot = torch.stack([(self.side_of_cell == sd) for sd in (0, 1)], -1).to(f64)  # (C + 1, 2)
+        self._kind_idx = [torch.nonzero(ev.kinds == k).flatten() for k in range(2)]
 
     def _exchangeable_classes(self) -> torch.Tensor:
         """(T, F) long: ``classes[t, f]`` is the smallest index of the fruits the program treats
@@ -295,12 +297,8 @@ class TheoryOfMindModel:
         """Per-particle quantities the results report after step ``t``: ``known`` (N, F) and, for
         each kind and side outside the observer's area (left, right), the probability that some
         fruit of that kind lies there (N, 2, 2), fruits not known by their distribution given so far."""
-        ev = self.evidence
         cell = state["cell"]
         known = cell != self.bucket
-        if not hasattr(self, "_side_onehot"):
-            self._side_onehot = torch.stack([(self.side_of_cell == sd) for sd in (0, 1)], -1).to(torch.float64)
-            self._kind_idx = [torch.nonzero(ev.kinds == k).flatten() for k in range(2)]
         p_side = self.w[t + 1] @ self._side_onehot  # (F, 2): where a fruit not known is, by side
         pf = torch.where(known[..., None], self._side_onehot[cell], p_side)  # (N, F, 2)
         out = torch.stack([1.0 - torch.prod(1.0 - pf[..., idx, :], dim=-2) for idx in self._kind_idx], -2)

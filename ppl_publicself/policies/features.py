@@ -142,7 +142,7 @@ def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float 
     known_b = _expand(xp, known, shape_f)
     kind_b = _expand(xp, kind, shape_f)
     dist_b = _expand(xp, dist, shape_f)
-    big = 1e6
+    big = 1e12  # the key of a fruit of the other kind (unknown ones of this kind carry +1e7)
     blocks = []
     # fruits less than 1e-3 apart in distance are taken in order of position (x, then y), not of
     # their index, so that the features do not depend on how fruits of one kind are numbered
@@ -150,11 +150,11 @@ def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float 
     near = xp.floor(_cast(xp, dist_b, f64) * 1e3)
     tie = _expand(xp, (_cast(xp, xy[..., 0], f64) + 1e3) * 1e-4 + (_cast(xp, xy[..., 1], f64) + 1e3) * 1e-8, shape_f)
     for k in (0, 1):
-        key = xp.where(kind_b == k, xp.where(known_b, near, near + 1e7), xp.full_like(dist_b, 1e12)) + tie
+        key = xp.where(kind_b == k, xp.where(known_b, near, near + 1e7), xp.full_like(dist_b, big)) + tie
         if F < n_slots:  # pad with empty fruits
             pad = tuple(batch0) + (n_slots - F,)
-            key = _cat(xp, [key, xp.full(pad, 2e12, dtype=key.dtype) if xp is np else
-                            torch.full(pad, 2e12, dtype=key.dtype, device=key.device)], -1)
+            key = _cat(xp, [key, xp.full(pad, 2 * big, dtype=key.dtype) if xp is np else
+                            torch.full(pad, 2 * big, dtype=key.dtype, device=key.device)], -1)
         order = _argsort(xp, key)[..., :n_slots]
         slot_key = _take(xp, key, order)
         ok = slot_key < 1e7  # of kind k and known (unknown members carry +1e7, others 1e12)
