@@ -2,6 +2,7 @@
 reproduction's particle count, against exact enumeration wherever it fits in memory.
 
     python benchmarks/seed_spread.py [--particles N (default: the reproduction's)] [--seeds 10] [--max-states 1000000 (0: no exact runs)]
+        [--save spread.npz]
 
 For every episode and probabilistic model it prints the largest spread (max - min over seeds)
 of P(apple) at any step, the largest reported Monte Carlo standard error, the largest spread in
@@ -34,7 +35,9 @@ def main() -> None:
     ap.add_argument("--max-states", type=int, default=1_000_000)
     ap.add_argument("--episodes", nargs="*", default=None, help="shipped episodes to run (default: all six)")
     ap.add_argument("--models", nargs="*", default=["btom", "publicself"])
+    ap.add_argument("--save", default=None, help="write every seed's P(apple) and s.e. to this .npz (for plot_seed_spread.py)")
     args = ap.parse_args()
+    saved = {}
     torch.set_num_threads(1)
     rows = []
     t0 = time.perf_counter()
@@ -46,6 +49,7 @@ def main() -> None:
                      for s in range(args.seeds)]
             p = np.array([q.p_apple for q in posts])
             se = np.array([q.mc_se for q in posts])
+            saved[f"{name}/{persp}/p"], saved[f"{name}/{persp}/se"] = p, se
             spread = p.max(0) - p.min(0)
             in_se = spread / np.maximum(se.max(0), 1e-12)
             in_se[spread < 1e-3] = 0.0  # far below any tolerance: not a test of the error bar
@@ -54,10 +58,13 @@ def main() -> None:
                     raise inference.InferenceError("max_states", 0, "needs skipped states (exact not asked for)")
                 ex = inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=args.max_states))
                 exact = f"{ex.p_apple[-1]:.4f}"
+                saved[f"{name}/{persp}/exact"] = ex.p_apple
                 gap = f"{np.abs(p - ex.p_apple).max():.4f}"
             except inference.InferenceError as e:
                 exact = "too big: " + str(e).split("needs ")[1].split(" states")[0] + " states"
                 gap = ""
+            if args.save:
+                np.savez(args.save, **saved)
             rows.append([name, persp, f"{spread.max():.4f}", f"{se.max():.4f}", f"{in_se.max():.1f}",
                          f"{p[:, -1].min():.4f} to {p[:, -1].max():.4f}", exact, gap])
             print(rows[-1], flush=True)

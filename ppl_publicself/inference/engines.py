@@ -55,11 +55,16 @@ class _PartialExpand(Messenger):
     """Expands each latent Categorical site of a particle plate into some of its values.
 
     A site with at most ``values`` values is expanded into all of them (as Pyro's enumeration
-    would). A larger one is expanded into its heaviest value exactly and ``values - 1`` values
-    drawn from the rest of its distribution (stratified over the particles), each standing for
-    ``rest / (values - 1)`` of the probability: an unbiased importance-sampled expansion. The
-    values go to a new dim ``dim`` left of the plate; ``corrections[name]`` holds what to add to
-    the site's log-probability for the importance weight.
+    would). A larger one is expanded, in every particle, into ``values`` of its values chosen
+    by Fearnhead-Clifford resampling of its distribution ``q``: ``kappa`` solves
+    ``sum_v min(1, q_v / kappa) = values``; the values with ``q_v >= kappa`` are kept exactly
+    (the heaviest, e.g. "not noticed", always is when ``q_v >= 1 / values``), the others by
+    systematic sampling (one uniform per particle, in the order of the values) with
+    probability ``q_v / kappa``, and then weigh ``kappa``: an unbiased importance-sampled
+    expansion with no value drawn twice. The values go to a new dim ``dim`` left of the plate;
+    ``corrections[name]`` holds what to add to the site's log-probability for the importance
+    weight (``log kappa - log q_v`` for a value kept by chance, 0 for one kept for sure, and
+    ``-inf`` for a filler slot of a particle with fewer positive values than ``values``).
     """
 
     def __init__(self, values: int, dim: int, generator: torch.Generator):
@@ -72,36 +77,51 @@ class _PartialExpand(Messenger):
         if msg["is_observed"] or msg["value"] is not None or msg["infer"].get("enumerate") == "parallel" \
                 or not isinstance(fn, dist.Categorical) or type(fn).__name__ == "_Subsample":
             return
-        probs = fn.probs.double()
-        probs = probs / probs.sum(-1, keepdim=True)
-        K = probs.shape[-1]
-        rows = probs.reshape(-1, K)
-        N = rows.shape[0]
+        K = fn.probs.shape[-1]
         shape = (1,) * (-self.dim - 1 - len(fn.batch_shape))
         if K <= self.values:
             vals = torch.arange(K).reshape((K,) + shape + (1,) * len(fn.batch_shape))
             corr = torch.zeros(())
         else:
-            m = self.values - 1
-            top = rows.argmax(-1)  # (N,)
-            rest = rows.clone()
-            rest[torch.arange(N), top] = 0.0
-            mass = rest.sum(-1)  # (N,)
-            cdf = torch.cumsum(rest / torch.where(mass > 0, mass, torch.ones_like(mass))[:, None], -1)
-            perm = torch.randperm(N * m, generator=self.gen).reshape(m, N).double()
-            u = (perm + torch.rand(m, N, generator=self.gen, dtype=torch.float64)) / (N * m)
-            drawn = torch.searchsorted(cdf[None].expand(m, N, K).contiguous(), u[..., None]).squeeze(-1).clamp(max=K - 1)
-            vals = torch.cat([top[None], drawn], 0)  # (values, N)
-            lp = torch.log(rows.gather(-1, vals.T).T)  # (values, N)
-            corr = torch.cat([torch.zeros(1, N, dtype=torch.float64),
-                              (torch.log(mass / m)[None] - lp[1:])], 0)
-            corr = torch.where(mass[None] > 0, corr, torch.cat([torch.zeros(1, N, dtype=torch.float64),
-                                                                   torch.full((m, N), -math.inf, dtype=torch.float64)]))
+            vals, corr = _fc_values(fn.probs.double().reshape(-1, K), self.values, self.gen)
             vals = vals.reshape((self.values,) + shape + tuple(fn.batch_shape))
             corr = corr.reshape((self.values,) + shape + tuple(fn.batch_shape))
         self.corrections[msg["name"]] = corr
         msg["value"] = vals
         msg["done"] = True
+
+
+def _fc_values(probs: torch.Tensor, M: int, gen: torch.Generator):
+    """Fearnhead-Clifford choice of ``M`` values in every row of ``probs`` (N, K): the values
+    ``(M, N)`` in increasing order and their log-weight corrections ``(M, N)`` (see
+    :class:`_PartialExpand`)."""
+    q = probs / probs.sum(-1, keepdim=True)
+    N, K = q.shape
+    top, top_i = torch.topk(q, M, dim=-1)  # (N, M), heaviest first
+    r = torch.arange(M)
+    tail = (1.0 - (torch.cumsum(top, -1) - top)).clamp(min=0.0)  # mass of the r-th heaviest and lighter
+    kap_r = tail / (M - r).to(q.dtype)
+    ok = (top < kap_r) & (top > 0)
+    first = torch.where(ok.any(-1), torch.argmax(ok.to(torch.int8), -1), torch.full((N,), M))  # sure values
+    kap = kap_r.gather(-1, first.clamp(max=M - 1)[:, None])[:, 0]
+    sure = torch.zeros(N, K, dtype=torch.bool)
+    sure.scatter_(-1, top_i, r[None, :] < first[:, None])
+    sure &= q > 0
+    light = ~sure & (q > 0)
+    k_s = torch.where(first < M, kap, torch.ones_like(kap))
+    lq = torch.where(light, q, torch.zeros_like(q)) / k_s[:, None]
+    cs = torch.cumsum(lq, -1)
+    u = torch.rand(N, 1, generator=gen, dtype=q.dtype)
+    chosen = light & (torch.floor(cs - u) > torch.floor(cs - lq - u))
+    keep = sure | chosen
+    # the kept values of every row first, in increasing order; a row with fewer than M keeps
+    # fills its slots with weight zero
+    order = torch.argsort((~keep).to(torch.int8), dim=-1, stable=True)[:, :M]
+    kept = keep.gather(-1, order)
+    qv = q.gather(-1, order)
+    corr = torch.where(chosen.gather(-1, order), torch.log(k_s)[:, None] - torch.log(qv), torch.zeros_like(qv))
+    corr = torch.where(kept, corr, torch.full_like(corr, -math.inf))
+    return order.T.contiguous(), corr.T.contiguous()
 
 
 def _trace(fn, first_dim: int, partial: "_PartialExpand | None" = None):
@@ -333,7 +353,7 @@ class _Particles:
             if c:
                 c = c[0]
                 omp = torch.where(c > 0, -torch.expm1(-c.clamp(min=0.0)), torch.zeros_like(c))
-                # drawn in strata of each parent's distribution: order the keeps by parent, then stratum
+                # a systematic draw in each parent, in the order of the values: rank by parent, then value
                 j = torch.arange(len(c))
                 rank = (j % U) * (len(c) // U) + j // U
         if rest is not None:
@@ -685,10 +705,10 @@ class SIS:
     cost (Fearnhead-Clifford resampling gains more than linearly from particles kept together).
 
     A site is expanded into all its values when the successors fit in ``expand_factor *
-    max_candidates``; otherwise each state is expanded into its heaviest value (for a notice
-    site: not noticed) and ``max(site_values, expand_factor * max_candidates // states) - 1``
-    values drawn from the rest of the site's distribution (stratified), each weighted as an
-    importance sample. ``max_candidates`` (default 16 per particle) bounds the successors that
+    max_candidates``; otherwise each state is expanded into ``max(site_values, expand_factor *
+    max_candidates // states)`` of its values, chosen by Fearnhead-Clifford resampling of the
+    site's distribution (the heavy values, e.g. "not noticed", exactly; the others by chance,
+    weighted as importance samples; see :class:`_PartialExpand`). ``max_candidates`` (default 16 per particle) bounds the successors that
     the action weighs within one step: more are resampled down the same way first. ``seed``
     fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
 
