@@ -246,28 +246,31 @@ class _Lineage:
         member with the most weight from a random keep there, charged with the weight of the
         members from that slot plus, in quadrature, the weight of those from other slots (as if
         those other keeps had no other descendants)."""
-        # anc, frac: the lineage of each group's first member (right for groups of one)
+        # anc, frac: the lineage of each group's first member (right for groups of one). A slot
+        # of 0 (kept for sure) always has frac 0, so w * frac is the weight from random keeps
         count = torch.bincount(inv, minlength=U)
         multi = count[inv] > 1  # members of groups of two or more
         rows = torch.nonzero(multi).flatten()
         inv_m = inv[rows]  # groups indexed as in the output (rows of singletons stay as taken)
-        wp = torch.logsumexp(p.W[rows], 1)
+        Wm = p.W[rows]
+        wp = torch.logaddexp(Wm[:, 0], Wm[:, 1])
         top = torch.full((U,), -math.inf, dtype=wp.dtype).scatter_reduce(0, inv_m, wp, "amax")
         w = torch.exp(wp - top[inv_m])  # member weight relative to the group's heaviest
         wt = torch.zeros(U, dtype=w.dtype).index_add(0, inv_m, w)
-        a, f = p.anc[rows], p.frac[rows]
-        val = w[:, None] * f * (a != 0)  # (M, S)
+        a = p.anc[rows]
+        val = w[:, None] * p.frac[rows]  # (M, S)
         S = val.shape[1]
-        best = torch.full((U, S), -1.0, dtype=val.dtype).scatter_reduce(0, inv_m[:, None].expand(-1, S), val, "amax")
+        at = inv_m[:, None].expand(-1, S)
+        best = torch.full((U, S), -1.0, dtype=val.dtype).scatter_reduce(0, at, val, "amax")
         is_best = (val >= best[inv_m]) & (val > 0)
-        slot = torch.zeros(U, S, dtype=torch.long).scatter_reduce(
-            0, inv_m[:, None].expand(-1, S), torch.where(is_best, a, torch.zeros_like(a)), "amax")
-        same = a == slot[inv_m]
-        lin = torch.zeros(U, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, val, torch.zeros_like(val)))
-        sq = torch.zeros(U, S, dtype=val.dtype).index_add(0, inv_m, torch.where(same, torch.zeros_like(val), val * val))
+        slot = torch.zeros(U, S, dtype=torch.long).scatter_reduce(0, at, torch.where(is_best, a, 0), "amax")
+        same_v = torch.where(a == slot[inv_m], val, 0.0)
+        other = val - same_v
+        both = torch.zeros(U, 2 * S, dtype=val.dtype).index_add(0, inv_m, torch.cat([same_v, other * other], 1))
+        lin, sq = both[:, :S], both[:, S:]
         many = count > 1
         anc = torch.where(many[:, None], slot, anc)
-        frac = torch.where(many[:, None], torch.sqrt(lin * lin + sq) / torch.where(wt > 0, wt, torch.ones_like(wt))[:, None], frac)
+        frac = torch.where(many[:, None], torch.sqrt(lin * lin + sq) / torch.where(wt > 0, wt, 1.0)[:, None], frac)
         return anc, frac
 
     def variance(self, anc: torch.Tensor, frac: torch.Tensor, contrib: torch.Tensor) -> float:

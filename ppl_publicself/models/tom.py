@@ -170,7 +170,7 @@ class TheoryOfMindModel:
         self._tables: dict = {}  # (t, f) -> the notice distribution, see _notice_table
         self.classes = self._exchangeable_classes()
         self._side_onehot = torch.stack([(self.side_of_cell == sd) for sd in (0, 1)], -1).to(f64)  # (C + 1, 2)
-        self._kind_idx = [torch.nonzero(ev.kinds == k).flatten() for k in range(2)]
+        self._kind_idx = [torch.nonzero(ev.kinds == k).flatten().tolist() for k in range(2)]
 
     def _exchangeable_classes(self) -> torch.Tensor:
         """(T, F) long: ``classes[t, f]`` is the smallest index of the fruits the program treats
@@ -300,6 +300,12 @@ class TheoryOfMindModel:
         cell = state["cell"]
         known = cell != self.bucket
         p_side = self.w[t + 1] @ self._side_onehot  # (F, 2): where a fruit not known is, by side
-        pf = torch.where(known[..., None], self._side_onehot[cell], p_side)  # (N, F, 2)
-        out = torch.stack([1.0 - torch.prod(1.0 - pf[..., idx, :], dim=-2) for idx in self._kind_idx], -2)
+        q = 1.0 - torch.where(known[..., None], self._side_onehot[cell], p_side)  # (N, F, 2): no such fruit there
+        out = []
+        for idx in self._kind_idx:  # P(some fruit of the kind on the side) = 1 - prod of the fruits' absence
+            none = torch.ones_like(q[..., 0, :])
+            for f in idx:
+                none = none * q[..., f, :]
+            out.append(1.0 - none)
+        out = torch.stack(out, -2)
         return {"known": known, "kind_side": out}

@@ -175,11 +175,7 @@ def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float 
 
 # --------------------------------------------------------------------------- array helpers
 def _broadcast_shape(xp, *shapes):
-    if xp is np:
-        return np.broadcast_shapes(*shapes)
-    import torch
-
-    return torch.broadcast_shapes(*shapes)
+    return np.broadcast_shapes(*(tuple(s) for s in shapes))  # shapes only (10x faster than torch's)
 
 
 def _expand(xp, a, shape):

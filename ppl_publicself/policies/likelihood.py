@@ -97,7 +97,8 @@ class HeuristicLikelihood:
         return torch.where(known[..., None] > 0, seek, search)
 
     def __call__(self, features: torch.Tensor, rationality: float = 1.0) -> torch.Tensor:
-        return torch.log_softmax(self.values(features) * (self.beta * rationality), dim=-1)
+        z = self.values(features) * (self.beta * rationality)
+        return z - torch.logsumexp(z, -1, keepdim=True)
 
     def __repr__(self) -> str:
         return f"HeuristicLikelihood(beta={self.beta})"
