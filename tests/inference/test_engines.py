@@ -139,3 +139,33 @@ def test_lumping_exchangeable_fruits_is_exact(monkeypatch):
         if checked == 2:
             break
     assert checked >= 1, "the test needs an episode with exchangeable fruits"
+
+
+def test_partial_expansion_keeps_heavy_values_and_is_unbiased():
+    """Fearnhead-Clifford choice of M values per row (``_fc_values``) over random seeded rows:
+    no value is chosen twice, every value with q >= kappa is kept with its own weight, exactly
+    M values have positive weight where M or more values are possible, and the weighted
+    indicator of every value has expectation q (within 5 Monte Carlo standard errors over
+    4,000 repeats of each row; a value never drawn is bounded by sqrt(q) as its spread)."""
+    from ppl_publicself.inference.engines import _fc_values
+
+    gen = torch.Generator().manual_seed(3)
+    rows = torch.rand(12, 9, generator=gen, dtype=torch.float64) ** 3
+    rows[0, 3:] = 0.0  # fewer positive values than M: all kept, exactly
+    rows[1, 0] = 50.0  # one value far heavier than the rest
+    q = rows / rows.sum(-1, keepdim=True)
+    M, R = 4, 4000
+    rep = q.repeat(R, 1)
+    vals, corr = _fc_values(rep, M, gen)
+    w = torch.exp(torch.log(rep.gather(-1, vals.T)) + corr.T).nan_to_num(0.0)  # effective weights (N, M)
+    for i in range(0, len(rep), 997):  # no value twice among the kept
+        kept = vals[:, i][w[i] > 0]
+        assert len(set(kept.tolist())) == len(kept)
+    n_pos = (rep > 0).sum(-1)
+    assert torch.equal((w > 0).sum(-1), torch.clamp(n_pos, max=M))
+    est = torch.zeros_like(rep).scatter_add_(-1, vals.T, w).reshape(R, *q.shape)
+    mean, sd = est.mean(0), est.std(0)
+    sd = torch.where(sd > 0, sd, q.sqrt())  # a value too light to be drawn in R repeats: its own bound
+    assert bool(((mean - q).abs() <= 5 * sd / math.sqrt(R) + 1e-12).all())
+    assert torch.allclose(est[:, 0, :3], q[0, :3].expand(R, 3))  # exact where everything fits
+    assert torch.allclose(est[:, 1, 0], q[1, 0].expand(R))  # the heavy value, with its own weight

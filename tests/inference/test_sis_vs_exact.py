@@ -70,21 +70,30 @@ def test_medium_world_has_every_episode_type_and_exact_runs():
     assert (post.mc_se == 0).all() and post.n_states.max() > 1
 
 
-@pytest.mark.parametrize("islands", [1, 4])
-def test_reported_standard_error_matches_the_error_over_seeds(islands):
+@pytest.mark.parametrize("settings", [dict(islands=1), dict(islands=4), dict(islands=1, expand_factor=1, max_candidates=100)],
+                         ids=["genealogy", "islands", "genealogy-partial-expansion"])
+def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypatch):
     """The standard error is validated against repeated runs, for the single-population
-    (genealogy) estimator and for the islands' spread: on the first medium-world episodes,
+    (genealogy) estimator, for the islands' spread, and for the genealogy estimator where
+    every site is only partly expanded (``expand_factor=1, max_candidates=100``: the
+    importance-sampled expansions that the full world needs at the reproduction's particle
+    count, see :class:`~ppl_publicself.inference.engines._PartialExpand`): on the first medium-world episodes,
     for every perspective where 100 particles are not exact, the mean reported standard error
     at the step where the root-mean-square error against exact enumeration over 12 seeds is
     largest (and above 0.001) lies between 0.4 and 3 times that error. (The genealogy
     estimate errs on the safe side: 0.7 to 2.5 times the error here, against 0.5 to 1.5 for
     the islands' spread.)"""
+    from ppl_publicself.inference import engines
+
+    partial_calls = []
+    fc = engines._fc_values
+    monkeypatch.setattr(engines, "_fc_values", lambda *a: partial_calls.append(1) or fc(*a))
     ratios = []
     for ep in seeded_episodes("medium", 5, start=0):
         for perspective in PERSPECTIVES:
             spec = models.make(perspective, belief="probabilistic", likelihood=HeuristicLikelihood(4.0))
             exact = inference.infer(ep, spec, inference.Enumeration(draws=0)).p_apple
-            runs = [inference.infer(ep, spec, inference.SIS(particles=100, islands=islands, seed=s, draws=0))
+            runs = [inference.infer(ep, spec, inference.SIS(particles=100, seed=s, draws=0, **settings))
                     for s in range(12)]
             p = np.array([r.p_apple for r in runs])
             se = np.array([r.mc_se for r in runs])
@@ -94,5 +103,6 @@ def test_reported_standard_error_matches_the_error_over_seeds(islands):
                 ratios.append((float(se[:, t].mean() / rmse[t]), ep.seed, perspective, t))
     print("mean s.e. / rmse:", [(round(r, 2), seed, persp) for r, seed, persp, _ in ratios])
     assert len(ratios) >= 3, "the test needs episodes where 100 particles are not exact"
+    assert partial_calls or "expand_factor" not in settings, "partial expansions were not exercised"
     for r in ratios:
         assert 0.4 < r[0] < 3.0, r
