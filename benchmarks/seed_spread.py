@@ -55,7 +55,7 @@ def main() -> None:
             in_se[spread < 1e-3] = 0.0  # far below any tolerance: not a test of the error bar
             try:
                 if args.max_states == 0:
-                    raise inference.InferenceError("max_states", 0, "needs skipped states (exact not asked for)")
+                    raise LookupError("not run (--max-states 0)")
                 ex = inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=args.max_states))
                 exact = f"{ex.p_apple[-1]:.4f}"
                 saved[f"{name}/{persp}/exact"] = ex.p_apple
@@ -63,6 +63,8 @@ def main() -> None:
             except inference.InferenceError as e:
                 exact = "too big: " + str(e).split("needs ")[1].split(" states")[0] + " states"
                 gap = ""
+            except LookupError as e:
+                exact, gap = str(e), ""
             if args.save:
                 np.savez(args.save, **saved)
             rows.append([name, persp, f"{spread.max():.4f}", f"{se.max():.4f}", f"{in_se.max():.1f}",
