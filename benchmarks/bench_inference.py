@@ -68,6 +68,16 @@ def main() -> None:
                          args.repeats) / (T // 2)
     rows.append([f"publicself, probabilistic, SIS, 1,000 particles, first {T // 2} steps only", f"{t_half * 1e3:.2f}",
                  f"{bare_ms(2000) * 1e3:.3f}", f"{t_half / bare_ms(2000):.1f}x"])
+    from ppl_publicself.paper.episodes import shipped_episode
+
+    long = shipped_episode("misleading_pi_p")
+    TL = len(long.actions)
+    for ep_l, label in ((long, f"all {TL} steps"), (long.prefix(TL // 2), f"first {TL // 2} steps")):
+        n_l = len(ep_l.actions)
+        t_l = median_time(lambda: inference.infer(ep_l, spec, inference.SIS(particles=1000, seed=0, draws=0)),
+                          args.repeats) / n_l
+        rows.append([f"publicself, probabilistic, SIS, 1,000 particles, misleading_pi_p, {label}", f"{t_l * 1e3:.2f}",
+                     f"{bare_ms(2000) * 1e3:.3f}", f"{t_l / bare_ms(2000):.1f}x"])
     t_one = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=1000, islands=4, seed=0, draws=0)),
                         args.repeats) / T
     rows.append(["publicself, probabilistic, SIS, 1,000 particles, 4 islands of 250", f"{t_one * 1e3:.2f}",
