@@ -432,13 +432,18 @@ class _Particles:
             out.anc, out.frac = _Lineage.merge(p, inv, U, out.anc, out.frac)
         return out
 
-    def prune(self, per_island: int, gen: torch.Generator, n_islands: int, lineage=None):
+    def prune(self, per_island: int, gen: torch.Generator, n_islands: int, lineage=None, defensive: bool = False):
         """Fearnhead-Clifford resampling of every island down to ``per_island`` states.
 
         Within an island with normalised weights ``p``, ``kappa`` solves
         ``sum_i min(1, p_i / kappa) = per_island``; states with ``p_i >= kappa`` stay as they are,
         the others survive by systematic sampling with probability ``p_i / kappa`` and then weigh
-        ``kappa``. Unbiased; each state kept at most once; one uniform per island from ``gen``."""
+        ``kappa``. Unbiased; each state kept at most once; one uniform per island from ``gen``.
+
+        ``defensive``: ``p`` is instead the mean of the intentions' own posteriors over the states
+        (``W[:, k]`` normalised over the island), and a state kept by chance is reweighted by
+        ``kappa / p_i``: still unbiased, and each intention keeps states of its own however
+        unlikely it is (an intention that later observations revive finds its hypotheses)."""
         counts = torch.bincount(self.island, minlength=n_islands)
         u_isl = torch.rand(n_islands, generator=gen, dtype=torch.float64)
         if int(counts.max()) <= per_island:
@@ -450,6 +455,14 @@ class _Particles:
         e = torch.exp(wp - zmax[isl])
         tot = torch.zeros(n_islands, dtype=wp.dtype).index_add(0, isl, e)
         p = e / tot[isl]
+        if defensive:
+            zc = torch.full((n_islands, 2), -math.inf, dtype=wp.dtype).scatter_reduce(
+                0, isl[:, None].expand(-1, 2), self.W, "amax")
+            zc = torch.where(torch.isfinite(zc), zc, torch.zeros_like(zc))
+            ec = torch.exp(self.W - zc[isl])
+            tc = torch.zeros(n_islands, 2, dtype=wp.dtype).index_add(0, isl, ec)
+            pc = ec / torch.where(tc > 0, tc, torch.ones_like(tc))[isl]
+            p = pc.sum(1) / (tc > 0).sum(1).clamp(min=1)[isl].to(pc.dtype)
         order = torch.argsort(isl.double() * 4.0 + (1.0 - p), stable=True)  # by island, heaviest first
         ps, gi = p[order], isl[order]
         start = torch.cumsum(counts, 0) - counts
@@ -577,7 +590,7 @@ def _run(*args, **kwargs) -> Posterior:
 
 def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_island: int | None,
          max_candidates: int, max_expand: int, gen: torch.Generator, site_values: int | None = None,
-         expand_budget: int | None = None) -> Posterior:
+         expand_budget: int | None = None, defensive: bool = False) -> Posterior:
     from tqdm.auto import tqdm
 
     ev = model.evidence
@@ -624,7 +637,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                                          f"{sub.name} ({n_new:,} successors, more than {max_expand:,}) at step {t}; "
                                          "use the SIS engine, a smaller world, or raise max_states")
                 target = max(1, max_expand // (width * n_islands))
-                pts, pruned = pts.prune(target, gen, n_islands, lineage)
+                pts, pruned = pts.prune(target, gen, n_islands, lineage, defensive)
                 resampled = resampled or pruned
                 lost = lost or pruned
             pts = pts.apply(sub, part, lineage)
@@ -640,7 +653,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
             if not exact and len(pts) > max_candidates:
                 # within a step, keep at most max_candidates successors (the heaviest, and an
                 # unbiased resample of the rest) before the action weighs them
-                pts, pruned = pts.prune(max(1, max_candidates // n_islands), gen, n_islands, lineage)
+                pts, pruned = pts.prune(max(1, max_candidates // n_islands), gen, n_islands, lineage, defensive)
                 resampled = resampled or pruned
                 lost = lost or pruned
             if exact and len(pts) > engine.max_states:
@@ -656,7 +669,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
         lz = _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups)
         rec["log_evidence"].append(float(lz))
         if per_island is not None:
-            pts, pruned = pts.prune(per_island, gen, n_islands, lineage)
+            pts, pruned = pts.prune(per_island, gen, n_islands, lineage, defensive)
             resampled = resampled or pruned
         rec["resampled"].append(resampled)
         lost = lost or resampled
@@ -714,6 +727,9 @@ class SIS:
     weighted as importance samples; see :class:`_PartialExpand`). ``max_candidates`` (default 16 per particle) bounds the successors that
     the action weighs within one step: more are resampled down the same way first. ``seed``
     fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
+    ``resample="defensive"`` keeps states by the mean of the intentions' own posteriors instead
+    of their posterior weight (see :meth:`_Particles.prune`), so that an intention that is
+    unlikely now keeps hypotheses for later observations to revive (experimental).
 
     Known failure mode: when every state that explains a later observation was resampled away,
     no error estimate made from the survivors can see it, and ``se`` is small; the log-evidence
@@ -727,6 +743,7 @@ class SIS:
     max_candidates: int | None = None
     site_values: int = 4
     expand_factor: int = 4
+    resample: str = "posterior"
 
     name = "sis"
 
@@ -741,7 +758,11 @@ class SIS:
             raise InputError("max_candidates", self.max_candidates, "a whole number >= particles (or None)")
         if isinstance(self.site_values, bool) or not isinstance(self.site_values, int) or self.site_values < 2:
             raise InputError("site_values", self.site_values, "a whole number >= 2 of values to expand each site into")
+        if self.resample not in ("posterior", "defensive"):
+            raise InputError("resample", self.resample, "'posterior' (keep states by their posterior weight) or "
+                             "'defensive' (by the mean of the intentions' own posteriors)")
         gen = torch.Generator().manual_seed(self.seed)
         return _run(self, model, progress, exact=False, n_islands=self.islands,
                     per_island=self.particles // self.islands, max_candidates=cap, max_expand=max(16 * cap, 1 << 20),
-                    gen=gen, site_values=self.site_values, expand_budget=int(self.expand_factor) * cap)
+                    gen=gen, site_values=self.site_values, expand_budget=int(self.expand_factor) * cap,
+                    defensive=self.resample == "defensive")

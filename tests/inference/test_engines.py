@@ -35,7 +35,7 @@ def test_sis_is_exact_when_the_states_fit_and_says_so():
 def test_islands_and_settings_are_checked():
     ep = observed_episodes("full")[0]
     spec = models.make("btom", belief="probabilistic", likelihood=LIK)
-    for bad in (dict(islands=0), dict(particles=3, islands=4), dict(islands=2.0), dict(site_values=1),
+    for bad in (dict(islands=0), dict(particles=3, islands=4), dict(islands=2.0), dict(site_values=1), dict(resample="prior"),
                 dict(max_candidates=10)):
         with pytest.raises(InputError, match=next(iter(bad)) if "particles" not in bad else "islands"):
             inference.infer(ep, spec, inference.SIS(**{"particles": 100, **bad}))

@@ -70,8 +70,9 @@ def test_medium_world_has_every_episode_type_and_exact_runs():
     assert (post.mc_se == 0).all() and post.n_states.max() > 1
 
 
-@pytest.mark.parametrize("settings", [dict(islands=1), dict(islands=4), dict(islands=1, expand_factor=1, max_candidates=100)],
-                         ids=["genealogy", "islands", "genealogy-partial-expansion"])
+@pytest.mark.parametrize("settings", [dict(islands=1), dict(islands=4), dict(islands=1, expand_factor=1, max_candidates=100),
+                                      dict(islands=1, resample="defensive")],
+                         ids=["genealogy", "islands", "genealogy-partial-expansion", "genealogy-defensive"])
 def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypatch):
     """The standard error is validated against repeated runs, for the single-population
     (genealogy) estimator, for the islands' spread, and for the genealogy estimator where
