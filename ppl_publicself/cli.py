@@ -13,19 +13,104 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
 from .errors import InputError
+from .output import check_folder_writable, check_writable
 
 REPRODUCTION_PARTICLES = 40000  # the reproduction's SIS particles (ppl_publicself.paper.reproduce)
 
-__all__ = ["main"]
+#: bounds of the command-line arguments, checked before any work (exit code 2 outside them)
+SEED_MAX = 2**32 - 1  # numpy's seeds are 0 <= seed < 2**32
+MAX_PARTICLES = 10_000_000  # SIS particles: a documented ceiling (1e9 ended in an allocator error), not a measured limit
+MAX_STEPS = 100_000  # simulate --max-steps: every step is kept in the episode file
+MAX_TRAIN_STEPS = 10**10
+MAX_ENVS = 1024  # train --envs (ppl_publicself.policies.training.MAX_ENVS)
+MAX_THREADS = 1024
+MAX_EPISODES = 10_000_000  # evaluate --episodes
+MAX_PER_TYPE = 10_000  # study --per-type (ppl_publicself.paper.study.MAX_PER_TYPE)
+FPS_RANGE = (0.1, 100.0)  # render --fps: a GIF stores frame times in 1/100 s up to 655 s
+MAX_RATIONALITY = 1000.0
+
+#: what ``publicself demo`` writes into its folder; an earlier demo folder holding only these is replaced
+DEMO_FILES = ("world.png", "blind_pi_a.gif", "report.md", "report.html", "claims.json", "figures", "posteriors")
+
+__all__ = ["main", "build_parser"]
+
+
+def whole_number(lo: int, hi: int, what: str):
+    """An argparse ``type=``: a whole number ``lo <= n <= hi``, else a message naming the value and the range."""
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"= {text!r}: not a whole number; use {what} from {lo:,} to {hi:,}") from None
+        if not lo <= n <= hi:
+            raise argparse.ArgumentTypeError(f"= {text!r}: out of range; use {what} from {lo:,} to {hi:,}")
+        return n
+
+    parse.__name__ = "whole number"
+    return parse
+
+
+def finite_number(lo: float, hi: float, what: str, *, above: bool = False):
+    """An argparse ``type=``: a finite number in ``[lo, hi]`` (``(lo, hi]`` with ``above``); NaN and
+    infinities are refused."""
+    def parse(text: str) -> float:
+        try:
+            x = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"= {text!r}: not a number; use {what}") from None
+        if not math.isfinite(x):
+            raise argparse.ArgumentTypeError(f"= {text!r}: not a finite number; use {what}")
+        if not (lo < x <= hi if above else lo <= x <= hi):
+            raise argparse.ArgumentTypeError(f"= {text!r}: out of range; use {what}")
+        return x
+
+    parse.__name__ = "number"
+    return parse
+
+
+SEED = whole_number(0, SEED_MAX, "a seed")
+PARTICLES = whole_number(1, MAX_PARTICLES, "a number of particles")
+
+
+class ArgumentRefused(Exception):
+    """argparse refused the command line; ``prog`` is the (sub)command and ``message`` argparse's words."""
+
+    def __init__(self, prog: str, message: str):
+        super().__init__(message)
+        self.prog, self.message = prog, message
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a refused command line raises :class:`ArgumentRefused` (main prints one line)."""
+
+    def error(self, message: str):
+        raise ArgumentRefused(self.prog, message)
+
+    def _get_values(self, action, arg_strings):
+        """argparse drops a value ``--`` (``--seed=--``) and then passes an empty list on,
+        unchecked; refuse it like any other bad value."""
+        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
+            raise argparse.ArgumentError(action, "= '--': expected a value")
+        return super()._get_values(action, arg_strings)
+
+
+def _argument_message(message: str) -> str:
+    """argparse's ``argument --seed: = '-1': ...`` as ``--seed = '-1': ...`` (one line)."""
+    if message.startswith("argument "):
+        flag, _, rest = message[len("argument "):].partition(": ")
+        message = f"{flag} {rest}" if rest.startswith("= ") else f"{flag}: {rest}"
+    return " ".join(message.split())
 
 
 def _cmd_scenario(args) -> int:
     from .world import WorldConfig, random_scenario
 
+    check_writable(args.out, "--out")
     sc = random_scenario(args.seed, WorldConfig())
     sc.save(args.out)
     print(f"wrote {args.out}: random scenario from seed {args.seed}")
@@ -58,6 +143,7 @@ def _simulate(args):
 
 
 def _cmd_simulate(args) -> int:
+    check_writable(args.out, "--out")
     ep = _simulate(args)
     ep.save(args.out)
     o = ep.outcome
@@ -81,11 +167,10 @@ def render_episode(ep, out: str | Path, *, fps: float = 6.0, progress: bool = Tr
 def _cmd_render(args) -> int:
     from .world import Episode
 
-    if args.fps <= 0:
-        raise InputError("--fps", args.fps, "use a positive number of frames per second")
     suffix = Path(args.out).suffix.lower()
     if suffix not in (".gif", ".png"):
         raise InputError("--out", args.out, "write a .gif (all frames) or a .png (one frame, see --step)")
+    check_writable(args.out, "--out")
     ep = Episode.load(args.episode)
     if suffix == ".png":
         from .world import render
@@ -105,6 +190,8 @@ def _cmd_episodes(args) -> int:
 
     if args.search:
         out = Path(args.out or episodes_dir())
+        for name in SHIPPED:  # before the search, not after it
+            check_writable(out / f"{name}.json", "--out")
         found = search_all(progress=True)
         out.mkdir(parents=True, exist_ok=True)
         for name, ep in found.items():
@@ -123,32 +210,44 @@ def _cmd_episodes(args) -> int:
     return 1 if bad else 0
 
 
-def _cmd_reproduce(args) -> int:
-    from .paper.reproduce import reproduce
-
-    study = None
+def _study_table() -> str | None:
+    """The shipped study's table (Markdown) for the report, if the package ships ``study.csv``."""
     study_csv = Path(__file__).parent / "paper" / "study.csv"
-    if study_csv.is_file():
-        import pandas as pd
+    if not study_csv.is_file():
+        return None
+    import pandas as pd
 
-        from .paper.study import study_table_md
+    from .paper.study import study_table_md
 
-        study = (study_table_md(pd.read_csv(study_csv).to_dict("records")) +
-                 "\n\n(Shipped results of `publicself study --per-type 200`; see the README for the machine and time.)")
-    res = reproduce(args.out, likelihood=args.likelihood, particles=args.particles, seed=args.seed, study_table=study)
+    return (study_table_md(pd.read_csv(study_csv).to_dict("records")) +
+            "\n\n(Shipped results of `publicself study --per-type 200`; see the README for the machine and time.)")
+
+
+def _print_reproduction(res, out) -> None:
+    """What ``reproduce`` and ``demo`` print: the files and every claim's verdict."""
     repro = [c for c in res["claims"] if c.get("kind", "reproduced") == "reproduced"]
     held = sum(c["holds"] for c in repro)
-    print(f"wrote {args.out}/report.md, report.html, claims.json and figures/ in {res['wall_time_s']:.0f} s: "
+    print(f"wrote {out}/report.md, report.html, claims.json and figures/ in {res['wall_time_s']:.0f} s: "
           f"{held} of {len(repro)} reproduced claims hold (decided on 3-s.e. intervals)")
     for c in res["claims"]:
         tag = "" if c.get("kind", "reproduced") == "reproduced" else f"{c['kind']}: "
         print(f"  [{'holds' if c['holds'] else 'FAILS'}] {tag}{c['claim']} ({c['episode']}): {c['measured']}")
+
+
+def _cmd_reproduce(args) -> int:
+    from .paper.reproduce import REPRODUCTION_FILES, reproduce
+
+    check_folder_writable(args.out, "--out", known=REPRODUCTION_FILES)
+    res = reproduce(args.out, likelihood=args.likelihood, particles=args.particles, seed=args.seed,
+                    study_table=_study_table())
+    _print_reproduction(res, args.out)
     return 0
 
 
 def _cmd_study(args) -> int:
-    from .paper.study import run_study, study_table_md
+    from .paper.study import STUDY_FILES, run_study, study_table_md
 
+    check_folder_writable(args.out, "--out", known=STUDY_FILES)
     res = run_study(args.per_type, particles=args.particles, seed=args.seed, out=args.out)
     print(study_table_md(res["rows"]))
     for r in res["retried"]:
@@ -158,22 +257,30 @@ def _cmd_study(args) -> int:
 
 
 def _cmd_demo(args) -> int:
-    """The main job: the paper's reproduction on shipped defaults, plus a picture of the world."""
+    """The main job: the paper's reproduction on shipped defaults, plus a picture of the world,
+    written aside and swapped in whole (an interrupted demo leaves an earlier one as it was)."""
+    from .output import output_folder
     from .paper.episodes import shipped_episode
+    from .paper.reproduce import reproduce_into
     from .world import render
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    ep = shipped_episode("blind_pi_a")
-    render.save_png(render.birds_eye(ep.config, ep.scenario, ep.poses[0]), out / "world.png")
-    render_episode(ep, out / "blind_pi_a.gif")
-    args.likelihood, args.particles = "pi_meta", REPRODUCTION_PARTICLES
-    return _cmd_reproduce(args)
+    check_folder_writable(args.out, "--out", known=DEMO_FILES)
+    study = _study_table()
+    with output_folder(args.out, "--out", known=DEMO_FILES) as stage:
+        ep = shipped_episode("blind_pi_a")
+        render.save_png(render.birds_eye(ep.config, ep.scenario, ep.poses[0]), stage / "world.png")
+        render_episode(ep, stage / "blind_pi_a.gif")
+        res = reproduce_into(stage, likelihood="pi_meta", particles=REPRODUCTION_PARTICLES, seed=args.seed,
+                             study_table=study)
+    _print_reproduction(res, args.out)
+    return 0
 
 
 def _cmd_train(args) -> int:
     import torch
 
+    check_writable(args.out, "--out")  # before the training, not after it
+    check_writable(Path(args.out).with_suffix(".curve.png"), "--out (its .curve.png)")
     from .policies.training import train
 
     if args.threads:
@@ -216,6 +323,7 @@ def _cmd_infer(args) -> int:
     from . import inference, models
     from .world import Episode
 
+    check_writable(args.out, "--out")
     ep = Episode.load(args.episode)
     spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
     if args.engine == "enumerate":
@@ -246,11 +354,13 @@ def _cmd_plot(args) -> int:
     import matplotlib.pyplot as plt
 
     from .inference import read_posterior_csv
-    from .world.render import save_figure
+    from .world.render import check_figure_path, save_figure
 
+    out = args.out or str(Path(args.posterior[0]).with_suffix(".png"))
+    check_writable(check_figure_path(out, "--out"), "--out")
+    frames = [read_posterior_csv(path) for path in args.posterior]  # every file checked before drawing
     fig, ax = plt.subplots(figsize=(6.5, 3.2))
-    for path in args.posterior:
-        df = read_posterior_csv(path)
+    for path, df in zip(args.posterior, frames):
         name = Path(path).stem
         line, = ax.plot(df["t"], df["p_apple"], label=f"{name}: P(apple)")
         if "se" in df.columns and (df["se"].fillna(0) > 0).any():
@@ -261,56 +371,60 @@ def _cmd_plot(args) -> int:
     ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))
     ax.legend(fontsize=7)
     fig.tight_layout()
-    out = args.out or str(Path(args.posterior[0]).with_suffix(".png"))
     save_figure(fig, out, dpi=120)
     print(f"wrote {out}")
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="publicself", description="Bayesian theory of mind for RL agents: the PublicSelf model.")
+    p = _Parser(prog="publicself", description="Bayesian theory of mind for RL agents: the PublicSelf model.")
     from ._version import __version__
 
     p.add_argument("--version", action="version", version=f"ppl-publicself {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("scenario", help="write a random scenario file")
-    s.add_argument("--seed", type=int, required=True)
+    s.add_argument("--seed", type=SEED, required=True)
     s.add_argument("--out", required=True)
     s.set_defaults(func=_cmd_scenario)
 
     s = sub.add_parser("simulate", help="roll out a policy, or replay recorded actions, and write an episode")
     s.add_argument("--scenario", help="scenario JSON file (default: a random one from --seed)")
-    s.add_argument("--seed", type=int, help="seed of the random scenario and of the policy")
+    s.add_argument("--seed", type=SEED, help="seed of the random scenario and of the policy")
     s.add_argument("--policy", default="random", help="pi_a, pi_p, pi_meta, heuristic, random (default) or a .pt checkpoint")
     s.add_argument("--target", choices=["apple", "pear"], help="the actor's target kind (default: the policy's, else apple)")
     s.add_argument("--actions", help="episode file whose actions to replay in --scenario (a counterfactual)")
-    s.add_argument("--max-steps", type=int, help="step limit (default: the world's, 200)")
+    s.add_argument("--max-steps", type=whole_number(1, MAX_STEPS, "a step limit"),
+                   help="step limit (default: the world's, 200)")
     s.add_argument("--out", required=True, help="episode JSON to write")
     s.set_defaults(func=_cmd_simulate)
 
     s = sub.add_parser("render", help="render an episode as a GIF (or one frame as a PNG)")
     s.add_argument("episode")
     s.add_argument("--out", required=True)
-    s.add_argument("--fps", type=float, default=6.0)
-    s.add_argument("--step", type=int, help="for a .png: the step to draw (default: the last)")
+    s.add_argument("--fps", type=finite_number(*FPS_RANGE, f"frames per second from {FPS_RANGE[0]} to {FPS_RANGE[1]:g}"),
+                   default=6.0)
+    s.add_argument("--step", type=whole_number(0, MAX_STEPS, "a step number"),
+                   help="for a .png: the step to draw (default: the last)")
     s.set_defaults(func=_cmd_render)
 
     s = sub.add_parser("train", help="train pi_meta (meta) or an actor policy (actor) with PPO")
     s.add_argument("role", choices=["meta", "actor"])
     s.add_argument("--intention", choices=["apple", "pear"], default="apple", help="the actor's target (actor only)")
-    s.add_argument("--steps", type=int, default=1_000_000)
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--envs", type=int, default=8, help="parallel environments (default 8)")
-    s.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    s.add_argument("--steps", type=whole_number(1, MAX_TRAIN_STEPS, "a number of environment steps"), default=1_000_000)
+    s.add_argument("--seed", type=SEED, default=0)
+    s.add_argument("--envs", type=whole_number(1, MAX_ENVS, "a number of parallel environments"), default=8,
+                   help="parallel environments (default 8)")
+    s.add_argument("--threads", type=whole_number(1, MAX_THREADS, "a number of torch threads"), default=1,
+                   help="torch threads (default 1)")
     s.add_argument("--out", required=True, help="checkpoint .pt to write (a .curve.png goes next to it)")
     s.set_defaults(func=_cmd_train)
 
     s = sub.add_parser("evaluate", help="success, wrong-fruit and timeout rates of a policy on random scenarios")
     s.add_argument("policy", help="pi_meta, pi_a, pi_p, heuristic, random, or a checkpoint path")
     s.add_argument("--intention", choices=["apple", "pear"], help="target (default: the policy's own, apple for pi_meta)")
-    s.add_argument("--episodes", type=int, default=500)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--episodes", type=whole_number(1, MAX_EPISODES, "a number of episodes"), default=500)
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--json", action="store_true", help="print only one JSON object")
     s.set_defaults(func=_cmd_evaluate)
 
@@ -320,21 +434,24 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--belief", choices=["deterministic", "probabilistic"], default="deterministic")
     s.add_argument("--engine", choices=["enumerate", "sis"], default=None,
                    help="default: enumerate for deterministic beliefs, sis for probabilistic")
-    s.add_argument("--particles", type=int, default=None, help="SIS particles (default 1000)")
-    s.add_argument("--islands", type=int, default=1,
+    s.add_argument("--particles", type=PARTICLES, default=None, help="SIS particles (default 1000)")
+    s.add_argument("--islands", type=whole_number(1, MAX_PARTICLES, "a number of islands"), default=1,
                    help="SIS: independent filters the particles are split into (default 1: one population, whose "
                         "standard error comes from its genealogy; k > 1: from the spread of k filters, less accurate)")
-    s.add_argument("--warn-se", type=float, default=0.02,
+    s.add_argument("--warn-se", type=finite_number(0.0, 1.0, "a standard error above 0 and at most 1", above=True),
+                   default=0.02,
                    help="SIS: warn when the Monte Carlo standard error of P(apple) exceeds this at some step (default 0.02)")
     s.add_argument("--likelihood", default="pi_meta", help="pi_meta (default), heuristic, or a pi_meta checkpoint")
-    s.add_argument("--rationality", type=float, default=1.0)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--rationality", type=finite_number(0.0, MAX_RATIONALITY, f"a number from 0 to {MAX_RATIONALITY:g}"),
+                   default=1.0)
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--out", required=True, help="posterior CSV to write")
     s.set_defaults(func=_cmd_infer)
 
     s = sub.add_parser("plot", help="plot posterior CSVs (probability curves) to a PNG")
     s.add_argument("posterior", nargs="+")
-    s.add_argument("--out", help="PNG to write (default: next to the first CSV)")
+    s.add_argument("--out", help="figure to write; its suffix picks the format, e.g. .png or .pdf "
+                                 "(default: a .png next to the first CSV)")
     s.set_defaults(func=_cmd_plot)
 
     s = sub.add_parser("episodes", help="check that the shipped episodes reproduce from their seeds, or --search anew")
@@ -345,37 +462,77 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("reproduce", help="the paper's six episodes under every model: figures and a claims report")
     s.add_argument("--out", default="reproduction")
     s.add_argument("--likelihood", default="pi_meta")
-    s.add_argument("--particles", type=int, default=REPRODUCTION_PARTICLES)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--particles", type=PARTICLES, default=REPRODUCTION_PARTICLES)
+    s.add_argument("--seed", type=SEED, default=0)
     s.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("study", help="simulated-observer study: PublicSelf against BToM on random episodes")
-    s.add_argument("--per-type", type=int, default=200)
-    s.add_argument("--particles", type=int, default=2000)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--per-type", type=whole_number(1, MAX_PER_TYPE, "a number of episodes per type"), default=200)
+    s.add_argument("--particles", type=PARTICLES, default=2000)
+    s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--out", default="study")
     s.set_defaults(func=_cmd_study)
 
     s = sub.add_parser("demo", help="the main job on shipped defaults (the paper's reproduction)")
     s.add_argument("--out", default="demo_out")
-    s.add_argument("--seed", type=int, default=0, help="seed of the SIS runs")
+    s.add_argument("--seed", type=SEED, default=0, help="seed of the SIS runs")
     s.set_defaults(func=_cmd_demo)
     return p
 
 
+def _os_error_message(e: OSError) -> str:
+    """One line for an OS failure: the path(s) and the system's words."""
+    paths = [str(f) for f in (e.filename, e.filename2) if f is not None]
+    words = e.strerror or str(e)
+    return f"{' -> '.join(paths)}: {words}" if paths else words
+
+
+def _say(message: str) -> None:
+    """Print ``message`` as the last line on stderr: progress bars still open (a command stopped
+    midway) are closed first, so they neither run into the message nor redraw after it."""
+    tqdm = getattr(sys.modules.get("tqdm"), "tqdm", None)
+    for bar in list(getattr(tqdm, "_instances", ())):
+        try:
+            bar.close()
+        except Exception:  # a bar in a broken state must not hide the message
+            pass
+    print(message, file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if getattr(args, "command", None) == "infer":
-        if args.engine is None:
-            args.engine = "enumerate" if args.belief == "deterministic" else "sis"
-        if args.engine == "sis" and args.particles is None:
-            args.particles = 1000
+    """Run the ``publicself`` command line; returns the exit code.
+
+    The one place where the outside world meets a command: a refused argument or input ends in one
+    line and exit code 2, a failure of the system (a full disk, a file that vanished: ``OSError``)
+    in one line naming the path and exit code 1, Ctrl-C in one line and exit code 130; never in a
+    traceback."""
+    command = "publicself"
     try:
+        parser = build_parser()
+        try:
+            args = parser.parse_args(argv)
+        except ArgumentRefused as e:
+            print(f"{e.prog}: error: {_argument_message(e.message)} (see `{e.prog} --help`)", file=sys.stderr)
+            return 2
+        command = f"publicself {args.command}"
+        if args.command == "infer":
+            if args.engine is None:
+                args.engine = "enumerate" if args.belief == "deterministic" else "sis"
+            if args.engine == "sis" and args.particles is None:
+                args.particles = 1000
         return args.func(args)
     except InputError as e:
-        print(f"publicself {args.command}: error: {e}", file=sys.stderr)
+        _say(f"{command}: error: {e}")
         return 2
+    except KeyboardInterrupt:
+        _say(f"{command}: interrupted (no output file was left half-written)")
+        return 130
+    except MemoryError:
+        _say(f"{command}: error: out of memory; use smaller settings (e.g. fewer --particles)")
+        return 1
+    except OSError as e:
+        _say(f"{command}: error: {_os_error_message(e)}")
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -87,7 +87,7 @@ from .episodes import SHIPPED, paper_episode3, shipped_episode
 #: episode within 0.02 or three reported standard errors at it (``benchmarks/seed_spread.py``)
 REPRODUCTION_PARTICLES = 40000
 
-__all__ = ["run_models", "reproduce", "MODEL_RUNS", "ALL_SEEING_LABEL", "all_seeing_variant", "interval",
+__all__ = ["run_models", "reproduce", "reproduce_into", "REPRODUCTION_FILES", "MODEL_RUNS", "ALL_SEEING_LABEL", "all_seeing_variant", "interval",
            "belief_feedback", "heads_right_step", "Z", "BAND"]
 
 #: (label, perspective, belief) of the curves drawn for every episode
@@ -471,12 +471,33 @@ def _summary(claims) -> dict[str, dict[str, int]]:
     return out
 
 
+#: what a reproduction folder holds; an earlier one with only these entries may be replaced whole
+REPRODUCTION_FILES = ("report.md", "report.html", "claims.json", "figures", "posteriors")
+
+
 def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", particles: int = REPRODUCTION_PARTICLES,
               seed: int = 0, progress: bool = True, study_table: str | None = None) -> dict[str, Any]:
     """Run every model on the six shipped episodes (and the all-seeing observer on the blind ones);
     write figures, posterior CSVs (with the Monte Carlo s.e. column ``se``) and the report to
     ``out``. Returns ``out``, the ``claims``, ``summary`` (per kind: how many hold of how many) and
-    the wall time."""
+    the wall time.
+
+    The folder is written aside and swapped in whole at the end
+    (:func:`ppl_publicself.output.output_folder`): an interrupted or failed run leaves an earlier
+    result at ``out`` exactly as it was. ``out`` must be new, empty, or an earlier reproduction
+    (entries :data:`REPRODUCTION_FILES` only)."""
+    from ..output import output_folder
+
+    with output_folder(out, "out", known=REPRODUCTION_FILES) as stage:
+        res = reproduce_into(stage, likelihood=likelihood, particles=particles, seed=seed, progress=progress,
+                             study_table=study_table)
+    return {**res, "out": str(out)}
+
+
+def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: int = REPRODUCTION_PARTICLES,
+                   seed: int = 0, progress: bool = True, study_table: str | None = None) -> dict[str, Any]:
+    """:func:`reproduce`, writing file by file into the existing folder ``out`` (no swap; for a
+    caller that stages the folder itself, like ``publicself demo``)."""
     from tqdm.auto import tqdm
 
     from ..policies.likelihood import get_likelihood
@@ -547,9 +568,10 @@ def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", 
 
 
 def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    """Write a report file through :mod:`ppl_publicself.output`."""
+    from ..output import write_text
+
+    write_text(path, text)
 
 
 def _to_html(md: str) -> str:

@@ -24,7 +24,12 @@ from .. import inference, models
 from ..world.render import save_figure
 from .episodes import EPISODE_TYPES, classify, rollout_seed
 
-__all__ = ["collect_episodes", "run_study", "study_table_md"]
+__all__ = ["collect_episodes", "run_study", "study_table_md", "STUDY_FILES", "MAX_PER_TYPE"]
+
+#: what a study folder holds; an earlier one with only these entries may be replaced whole
+STUDY_FILES = ("study.csv", "study_pairs.csv", "study.png")
+#: most episodes per type: the seed search looks at 20,000 seeds, which yield far fewer of the rarest type
+MAX_PER_TYPE = 10_000
 
 
 def collect_episodes(per_type: int, *, start: int = 10_000, limit: int = 20_000, progress: bool = True):
@@ -49,11 +54,19 @@ def collect_episodes(per_type: int, *, start: int = 10_000, limit: int = 20_000,
 def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, likelihood="pi_meta",
               out: str | os.PathLike | None = None, progress: bool = True) -> dict[str, Any]:
     """Run the study; returns the table rows and, if ``out`` is given, writes ``study.csv``,
-    ``study_pairs.csv`` and ``study.png`` there."""
+    ``study_pairs.csv`` and ``study.png`` there (a folder written aside and swapped in whole, so
+    an interrupted run leaves an earlier study as it was; ``out`` is checked before the work)."""
     from tqdm.auto import tqdm
 
     from ..policies.likelihood import get_likelihood
 
+    from ..errors import InputError
+    from ..output import check_folder_writable
+
+    if not isinstance(per_type, (int, np.integer)) or isinstance(per_type, bool) or not 1 <= per_type <= MAX_PER_TYPE:
+        raise InputError("per_type", per_type, f"a whole number of episodes per type from 1 to {MAX_PER_TYPE}")
+    if out is not None:
+        check_folder_writable(out, "out", known=STUDY_FILES)  # before the work, not after
     lik = get_likelihood(likelihood)
     eps = collect_episodes(per_type, progress=progress)
     rows, pairs, retried = [], [], []
@@ -79,12 +92,13 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
     if out is not None:
         import pandas as pd
 
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        pd.DataFrame(rows).to_csv(out / "study.csv", index=False, float_format="%.4f")
-        pd.DataFrame(pairs, columns=["belief", "type", "seed", "t", "publicself_p_apple", "btom_p_apple"]).to_csv(
-            out / "study_pairs.csv", index=False, float_format="%.5f")
-        scatter(pairs, out / "study.png")
+        from ..output import output_folder, write_text
+
+        with output_folder(out, "out", known=STUDY_FILES) as stage:
+            write_text(stage / "study.csv", pd.DataFrame(rows).to_csv(index=False, float_format="%.4f"))
+            pairs_df = pd.DataFrame(pairs, columns=["belief", "type", "seed", "t", "publicself_p_apple", "btom_p_apple"])
+            write_text(stage / "study_pairs.csv", pairs_df.to_csv(index=False, float_format="%.5f"))
+            scatter(pairs, stage / "study.png")
     return result
 
 

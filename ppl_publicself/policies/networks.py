@@ -69,14 +69,15 @@ class PolicyNet(nn.Module):
 
 
 def save_checkpoint(net: PolicyNet, path: str | os.PathLike) -> None:
-    """Write ``net`` and its ``meta`` (role, intention, frame_stack, training) atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Write ``net`` and its ``meta`` (role, intention, frame_stack, training) through
+    :mod:`ppl_publicself.output` (atomic, regular files only: an earlier checkpoint stays intact
+    until the new one is complete)."""
+    from ..output import output_path
+
     blob = {"format": FORMAT, "version": VERSION, "obs_dim": net.obs_dim, "hidden": list(net.hidden),
             "state_dict": {k: v.detach().clone() for k, v in net.state_dict().items()}, **net.meta}
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(blob, tmp)
-    os.replace(tmp, path)
+    with output_path(path) as tmp:
+        torch.save(blob, tmp)
 
 
 def load_checkpoint(path: str | os.PathLike, *, role: str | None = None, obs_dim: int | None = None) -> PolicyNet:

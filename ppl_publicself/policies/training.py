@@ -136,6 +136,10 @@ def _make_env(role: str, target: str, config: WorldConfig, shaping: float, gamma
     return thunk
 
 
+#: most parallel environments of one training run (each is a Python environment in this process)
+MAX_ENVS = 1024
+
+
 def train(role: str, *, intention: str = "apple", steps: int = 1_000_000, seed: int = 0,
           out: str | os.PathLike, n_envs: int = 8, frame_stack: int = 4, shaping: float = 0.5,
           hidden=(64, 64), config: WorldConfig | None = None, progress: bool = True,
@@ -155,6 +159,13 @@ def train(role: str, *, intention: str = "apple", steps: int = 1_000_000, seed: 
         raise InputError("--intention", intention, "use 'apple' or 'pear'")
     if not isinstance(steps, int) or steps < 1:
         raise InputError("--steps", steps, "a positive number of environment steps")
+    if not isinstance(n_envs, int) or isinstance(n_envs, bool) or not 1 <= n_envs <= MAX_ENVS:
+        raise InputError("n_envs", n_envs, f"a whole number of parallel environments from 1 to {MAX_ENVS}")
+    from ..output import check_writable
+
+    check_writable(out, "out")  # before the training, not after it
+    curve = Path(curve) if curve is not None else Path(out).with_suffix(".curve.png")
+    check_writable(curve, "curve")
     config = config or WorldConfig()
     params = {**PPO_DEFAULTS, **ppo_kwargs}
     target = "apple" if role == "meta" else intention  # pi_meta serves both intentions by construction
@@ -212,7 +223,6 @@ def train(role: str, *, intention: str = "apple", steps: int = 1_000_000, seed: 
     net.meta = {"role": role, "intention": None if role == "meta" else intention, "frame_stack": stack,
                 "world": config.to_dict(), "training": summary}
     save_checkpoint(net, out)
-    curve = Path(curve) if curve is not None else Path(out).with_suffix(".curve.png")
     if history:
         _plot_curve(history, curve, title=f"{role}" + ("" if role == "meta" else f" ({intention})"))
     summary["checkpoint"] = str(out)

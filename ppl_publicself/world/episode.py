@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ConfigError, EpisodeError, ScenarioError
 from .config import FRUIT_KINDS, WorldConfig
 from .env import FruitFieldEnv
-from .scenario import Scenario, write_json_atomic
+from .scenario import Scenario, read_json_file, write_json_atomic
 
 __all__ = ["Episode", "rollout", "replay", "episode_schema", "FORMAT", "VERSION"]
 
@@ -182,14 +182,7 @@ class Episode:
     def load(cls, path: str | os.PathLike, *, verify: bool = True, config: WorldConfig | None = None) -> "Episode":
         """Read, validate and (by default) verify an episode file by replaying its actions."""
         path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as e:
-            raise EpisodeError("path", str(path), f"cannot read the episode file ({e.strerror})") from None
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise EpisodeError("episode", f"line {e.lineno} column {e.colno}", f"not valid JSON ({e.msg})", source=str(path)) from None
+        d = read_json_file(path, EpisodeError, "episode")
         return cls.from_dict(d, verify=verify, source=str(path), config=config)
 
     def verify(self, *, source: str | None = None) -> None:

@@ -173,50 +173,60 @@ def frame(config: WorldConfig, scenario: Scenario, pose: Sequence[float], *, t: 
     return np.concatenate(parts[:-1], axis=1)
 
 
-def _atomic_target(path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    return path.with_name(f".{path.stem}.tmp{os.getpid()}{path.suffix}")
+def figure_formats() -> dict[str, str]:
+    """The file types a matplotlib figure can be written as: suffix without the dot -> description."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return FigureCanvasBase.get_supported_filetypes()
+
+
+def check_figure_path(path: str | os.PathLike, field: str = "path") -> Path:
+    """Refuse a figure path whose suffix names no format matplotlib writes (the suffix picks the format)."""
+    from ..errors import InputError
+
+    path = Path(path)
+    fmt = path.suffix.lower().lstrip(".")
+    formats = figure_formats()
+    if fmt not in formats:
+        raise InputError(field, str(path), "the suffix picks the figure's format; use one of "
+                         + ", ".join(f".{k}" for k in sorted(formats)) + " (e.g. .png or .pdf)")
+    return path
 
 
 def save_png(img: np.ndarray, path: str | os.PathLike) -> None:
-    """Write an RGB array as a PNG (atomically)."""
+    """Write an RGB array as a PNG (through :mod:`ppl_publicself.output`: atomic, regular files only)."""
     from PIL import Image
 
-    path = Path(path)
-    tmp = _atomic_target(path)
-    try:
+    from ..output import output_path
+
+    with output_path(path) as tmp:
         Image.fromarray(img).save(tmp, format="PNG")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> None:
-    """Write a matplotlib figure as a PNG (atomically) and close it."""
+    """Write a matplotlib figure in the format its suffix names (``.png``, ``.pdf``, ``.svg``, ...)
+    through :mod:`ppl_publicself.output`, and close it."""
     import matplotlib.pyplot as plt
 
-    path = Path(path)
-    tmp = _atomic_target(path)
+    from ..output import output_path
+
     try:
-        fig.savefig(tmp, dpi=dpi, format="png")
-        os.replace(tmp, path)
+        path = check_figure_path(path)
+        with output_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi, format=path.suffix.lower().lstrip("."))
     finally:
         plt.close(fig)
-        tmp.unlink(missing_ok=True)
 
 
 def save_gif(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: float = 6.0) -> None:
-    """Write RGB frames as a looping GIF (atomically)."""
+    """Write RGB frames as a looping GIF (through :mod:`ppl_publicself.output`)."""
     from PIL import Image
+
+    from ..output import output_path
 
     if len(frames) == 0:
         raise ValueError("save_gif needs at least one frame")
-    path = Path(path)
-    tmp = _atomic_target(path)
     images = [Image.fromarray(f) for f in frames]
-    try:
+    with output_path(path) as tmp:
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
                        duration=int(1000 / fps), loop=0)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)

@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ScenarioError
 from .config import FRUIT_KINDS, ObserverArea, WorldConfig
 
-__all__ = ["Fruit", "Scenario", "random_scenario", "write_json_atomic"]
+__all__ = ["Fruit", "Scenario", "random_scenario", "write_json_atomic", "read_json_file"]
 
 
 @dataclass(frozen=True)
@@ -194,15 +194,7 @@ class Scenario:
     @classmethod
     def load(cls, path: str | os.PathLike, config: WorldConfig | None = None) -> "Scenario":
         """Read and validate a scenario file."""
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as e:
-            raise ScenarioError("path", str(path), f"cannot read the scenario file ({e.strerror})") from None
-        try:
-            d = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise ScenarioError("scenario", f"line {e.lineno} column {e.colno}", f"not valid JSON ({e.msg})", source=str(path)) from None
+        d = read_json_file(path, ScenarioError, "scenario")
         return cls.from_dict(d, config, source=str(path))
 
     def save(self, path: str | os.PathLike) -> None:
@@ -224,15 +216,85 @@ def random_scenario(seed: int | np.random.Generator | None, config: WorldConfig 
 
 
 def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
-    """Write JSON to ``path`` via a temporary file and a rename, so nothing is ever half-written."""
+    """Write JSON to ``path`` through :func:`ppl_publicself.output.write_json` (a unique temporary
+    file, fsync and a rename; regular files only), so nothing is ever half-written."""
+    from ..output import write_json
+
+    write_json(path, obj)
+
+
+MAX_JSON_DEPTH = 32  # scenario and episode files nest 4 levels deep; anything far deeper is not one
+MAX_JSON_DIGITS = 20  # digits of the largest integer accepted (2**64 has 20); longer ones are not world data
+
+
+class _JSONRefusal(Exception):
+    """A value the JSON reader refuses while parsing (carries the value and the fix)."""
+
+    def __init__(self, value, hint):
+        super().__init__(hint)
+        self.value, self.hint = value, hint
+
+
+def _parse_int(text: str) -> int:
+    """JSON integers, refusing ones longer than :data:`MAX_JSON_DIGITS` digits."""
+    if len(text.lstrip("-")) > MAX_JSON_DIGITS:
+        raise _JSONRefusal(f"{text[:12]}... ({len(text)} characters)",
+                           f"an integer of more than {MAX_JSON_DIGITS} digits; no world value is that large")
+    return int(text)
+
+
+def _parse_float(text: str) -> float:
+    """JSON numbers with a fraction or exponent, refusing ones that overflow to infinity."""
+    v = float(text)
+    if not math.isfinite(v):
+        raise _JSONRefusal(text[:40], "a number too large for a float; use a finite number")
+    return v
+
+
+def _parse_constant(text: str):
+    """``NaN``, ``Infinity`` and ``-Infinity``: not JSON, refused."""
+    raise _JSONRefusal(text, "not standard JSON (NaN and Infinity are not numbers here); use a finite number")
+
+
+def _depth(obj: Any) -> int:
+    """How deeply lists and objects nest in ``obj`` (0 for a scalar), without recursion."""
+    deepest, todo = 0, [(obj, 1)]
+    while todo:
+        o, d = todo.pop()
+        if isinstance(o, (list, dict)):
+            deepest = max(deepest, d)
+            todo += [(v, d + 1) for v in (o.values() if isinstance(o, dict) else o)]
+    return deepest
+
+
+def read_json_file(path: str | os.PathLike, error: type = ScenarioError, what: str = "scenario") -> Any:
+    """Read a JSON file of the package (a scenario or an episode), refusing with ``error``:
+    an unreadable or non-regular file (a FIFO would block), bytes that are not UTF-8, invalid JSON,
+    NaN/Infinity, numbers beyond a float, integers of more than :data:`MAX_JSON_DIGITS` digits,
+    and nesting deeper than :data:`MAX_JSON_DEPTH`."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    src = str(path)
+    a_what = f"{'an' if what[0] in 'aeiou' else 'a'} {what}"
     try:
-        with open(tmp, "w") as fh:
-            json.dump(obj, fh, indent=1)
-            fh.write("\n")
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+        if path.exists() and not path.is_file():
+            raise error("path", src, f"is not a regular file; give the path of {a_what} JSON file")
+        data = path.read_bytes()
+    except OSError as e:
+        raise error("path", src, f"cannot read the {what} file ({e.strerror})") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise error(what, f"byte {e.start}", f"not UTF-8 text; {a_what} file is JSON in UTF-8", source=src) from None
+    try:
+        d = json.loads(text, parse_int=_parse_int, parse_float=_parse_float, parse_constant=_parse_constant)
+    except json.JSONDecodeError as e:
+        raise error(what, f"line {e.lineno} column {e.colno}", f"not valid JSON ({e.msg})", source=src) from None
+    except _JSONRefusal as e:
+        raise error(what, e.value, e.hint, source=src) from None
+    except RecursionError:
+        raise error(what, "(nesting)", f"nested too deeply to be {a_what} file (at most {MAX_JSON_DEPTH} levels)",
+                    source=src) from None
+    if _depth(d) > MAX_JSON_DEPTH:
+        raise error(what, "(nesting)", f"nested {_depth(d)} levels deep; {a_what} file has at most {MAX_JSON_DEPTH}",
+                    source=src)
+    return d
