@@ -1,0 +1,763 @@
+"""Reliability at the package's boundary: the output writer, the CLI's top-level handler, and
+validation of command-line arguments, JSON files and posterior CSVs (issue 13).
+
+Each category is tested by several members, not only the issue's examples: special files as
+outputs, concurrent writers, interrupted folder writes, bad arguments, bad files, and a seeded fuzz.
+"""
+
+import errno
+import hashlib
+import json
+import os
+import random
+import re
+import signal
+import socket
+import stat
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+import ppl_publicself
+from ppl_publicself import output
+from ppl_publicself.cli import main
+from ppl_publicself.errors import InputError
+from ppl_publicself.paper.episodes import episodes_dir
+
+REPO = Path(ppl_publicself.__file__).resolve().parent.parent
+EPISODE = episodes_dir() / "simple_pi_a.json"  # 11 steps: quick to load and replay
+
+
+# ---------------------------------------------------------------------- helpers
+def _hashes(folder: Path) -> dict[str, str]:
+    """sha256 of every file under ``folder``, by relative path (folders listed with an empty hash)."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        out[str(p.relative_to(folder))] = hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else ""
+    return out
+
+
+def _run_cli(capsys, argv):
+    """``main(argv)`` in-process: (exit code, stderr). Any exception but SystemExit fails the test."""
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as e:  # argparse's --help/--version only
+        rc = e.code
+    return rc, capsys.readouterr().err
+
+
+def _assert_one_line_refusal(rc, err, *words, code=2):
+    assert rc == code, err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    for w in words:
+        assert w in err, (w, err)
+
+
+def _subprocess_env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _make_socket(path: Path) -> bool:
+    """Bind a UNIX socket at ``path`` (False where the path is too long for a socket address)."""
+    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    try:
+        s.bind(str(path))
+    except OSError:
+        return False
+    finally:
+        s.close()
+    return True
+
+
+# ---------------------------------------------------------------------- special files as outputs
+def test_out_onto_a_fifo_is_refused_and_the_fifo_stays_a_fifo(tmp_path, capsys):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(InputError, match="FIFO"):
+        output.check_writable(fifo, "--out")
+    with pytest.raises(InputError):
+        output.write_text(fifo, "x")  # would block or replace the FIFO; refused before opening it
+    gif_fifo = tmp_path / "pipe.gif"
+    os.mkfifo(gif_fifo)
+    for argv in (["scenario", "--seed", "1", "--out", fifo],
+                 ["simulate", "--seed", "1", "--max-steps", "3", "--out", fifo],
+                 ["render", EPISODE, "--out", gif_fifo]):
+        rc, err = _run_cli(capsys, argv)
+        _assert_one_line_refusal(rc, err, "--out", "FIFO")
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode) and stat.S_ISFIFO(os.lstat(gif_fifo).st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pipe", "pipe.gif"]  # no temporary files left
+
+
+@pytest.mark.parametrize("target_kind", ["file", "folder", "dangling"])
+def test_out_onto_a_symlink_is_refused_and_its_target_is_untouched(tmp_path, capsys, target_kind):
+    target = tmp_path / "target"
+    if target_kind == "file":
+        target.write_text("original")
+    elif target_kind == "folder":
+        target.mkdir()
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    rc, err = _run_cli(capsys, ["scenario", "--seed", "1", "--out", link])
+    _assert_one_line_refusal(rc, err, "--out", "symbolic link")
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    if target_kind == "file":
+        assert target.read_text() == "original"
+    assert not (target_kind == "dangling" and target.exists())
+
+
+def test_out_onto_a_socket_or_a_folder_is_refused(tmp_path, capsys):
+    sock = tmp_path / "s"
+    if _make_socket(sock):
+        rc, err = _run_cli(capsys, ["scenario", "--seed", "1", "--out", sock])
+        _assert_one_line_refusal(rc, err, "--out", "socket")
+        assert stat.S_ISSOCK(os.lstat(sock).st_mode)
+    rc, err = _run_cli(capsys, ["scenario", "--seed", "1", "--out", tmp_path])
+    _assert_one_line_refusal(rc, err, "--out", "is a folder")
+
+
+def test_parent_that_is_a_file_and_missing_parents(tmp_path, capsys):
+    (tmp_path / "plain").write_text("x")
+    rc, err = _run_cli(capsys, ["scenario", "--seed", "1", "--out", tmp_path / "plain" / "deeper" / "s.json"])
+    _assert_one_line_refusal(rc, err, "--out", "is a file, not a folder")
+    rc, _ = _run_cli(capsys, ["scenario", "--seed", "1", "--out", tmp_path / "new" / "deeper" / "s.json"])
+    assert rc == 0 and (tmp_path / "new" / "deeper" / "s.json").is_file()
+
+
+def test_read_only_folder_is_refused_before_any_work(tmp_path, capsys, monkeypatch):
+    # tests may run as root, for whom chmod 0o555 does not bind; stand in for a read-only folder
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    real_access = os.access
+    monkeypatch.setattr(output.os, "access", lambda p, mode: False if Path(p) == ro else real_access(p, mode))
+    for argv in (["scenario", "--seed", "1", "--out", ro / "s.json"],
+                 ["train", "meta", "--steps", "10", "--out", ro / "m.pt"],
+                 ["infer", EPISODE, "--out", ro / "p.csv"],
+                 ["plot", tmp_path / "missing.csv", "--out", ro / "p.png"],
+                 ["render", EPISODE, "--out", ro / "e.gif"],
+                 ["study", "--out", ro / "study"],
+                 ["reproduce", "--out", ro / "repro"],
+                 ["episodes", "--search", "--out", ro / "eps"]):
+        t0 = time.perf_counter()
+        rc, err = _run_cli(capsys, argv)
+        _assert_one_line_refusal(rc, err, "--out", "read-only")
+        assert time.perf_counter() - t0 < 5, argv  # found at the start, not after the work
+    assert list(ro.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", [
+    ["train", "meta", "--steps", "10"], ["infer", str(EPISODE)], ["render", str(EPISODE)],
+    ["simulate", "--seed", "1"], ["scenario", "--seed", "1"]])
+def test_bad_out_is_found_before_the_work(tmp_path, capsys, command):
+    fifo = tmp_path / ("out" + {"train": ".pt", "infer": ".csv", "render": ".gif"}.get(command[0], ".json"))
+    os.mkfifo(fifo)
+    t0 = time.perf_counter()
+    rc, err = _run_cli(capsys, command + ["--out", fifo])
+    _assert_one_line_refusal(rc, err, "--out")
+    assert time.perf_counter() - t0 < 5
+    assert stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
+# ---------------------------------------------------------------------- the file writer
+def test_a_failed_write_leaves_the_destination_and_no_temporary(tmp_path):
+    dest = tmp_path / "d.txt"
+    dest.write_text("before")
+    for exc in (RuntimeError("boom"), KeyboardInterrupt()):
+        with pytest.raises(type(exc)):
+            with output.output_path(dest) as tmp:
+                tmp.write_text("half")
+                raise exc
+        assert dest.read_text() == "before"
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["d.txt"]
+
+
+def test_temporary_names_are_unique_and_keep_the_suffix(tmp_path):
+    dest = tmp_path / "fig.pdf"
+    with output.output_path(dest) as a, output.output_path(dest) as b:
+        assert a != b and a.parent == b.parent == tmp_path
+        assert a.suffix == b.suffix == ".pdf"
+        a.write_text("a")
+        b.write_text("b")
+    assert dest.read_text() == "a"  # the last to finish wins; neither failed
+
+
+def test_new_files_get_ordinary_permissions_and_existing_keep_theirs(tmp_path):
+    mask = os.umask(0o022)
+    os.umask(mask)
+    output.write_text(tmp_path / "new.txt", "x")
+    assert stat.S_IMODE(os.stat(tmp_path / "new.txt").st_mode) == 0o666 & ~mask
+    os.chmod(tmp_path / "new.txt", 0o640)
+    output.write_text(tmp_path / "new.txt", "y")
+    assert stat.S_IMODE(os.stat(tmp_path / "new.txt").st_mode) == 0o640
+
+
+def test_a_full_disk_is_one_line_naming_the_path_and_exit_code_1(tmp_path, capsys, monkeypatch):
+    def no_space(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(output.os, "fsync", no_space)
+    out = tmp_path / "s.json"
+    rc, err = _run_cli(capsys, ["scenario", "--seed", "1", "--out", out])
+    _assert_one_line_refusal(rc, err, str(out), "No space left on device", code=1)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_interrupted_checkpoint_write_keeps_the_earlier_checkpoint(tmp_path, monkeypatch):
+    import torch
+
+    from ppl_publicself.policies import PolicyNet, save_checkpoint
+
+    net = PolicyNet(4, (8,), {"role": "meta"})
+    path = tmp_path / "m.pt"
+    save_checkpoint(net, path)
+    before = path.read_bytes()
+
+    def torn_save(obj, f):
+        Path(f).write_bytes(b"half a checkpoint")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(torch, "save", torn_save)
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint(net, path)
+    assert path.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]
+
+
+_WRITER = textwrap.dedent("""
+    import json, os, sys, time
+    from ppl_publicself.output import write_json
+    path, me, go, seconds = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
+    print("ready", flush=True)
+    while not os.path.exists(go):
+        time.sleep(0.005)
+    ok = failed = 0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        try:
+            write_json(path, {"writer": me, "n": ok, "pad": me * 50000})
+            ok += 1
+        except Exception as e:
+            failed += 1
+            print(repr(e), file=sys.stderr)
+    print(json.dumps({"ok": ok, "failed": failed}), flush=True)
+""")
+
+_READER = textwrap.dedent("""
+    import json, os, sys, time
+    path, go, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
+    print("ready", flush=True)
+    while not os.path.exists(go):
+        time.sleep(0.005)
+    reads = torn = 0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        with open(path, "rb") as fh:
+            data = fh.read()
+        try:
+            d = json.loads(data)
+            assert len(d["pad"]) == 50000 and d["pad"] == d["writer"] * 50000
+        except Exception:
+            torn += 1
+        reads += 1
+    print(json.dumps({"reads": reads, "torn": torn}), flush=True)
+""")
+
+
+def test_two_writers_and_a_reader_of_one_path(tmp_path):
+    """Two processes rewrite one file through the writer for 2 s while a third reads it: every
+    write succeeds, every read is a complete file, and no temporary file is left behind."""
+    path, go = tmp_path / "shared.json", tmp_path / "go"
+    output.write_json(path, {"writer": "0", "n": 0, "pad": "0" * 50000})
+    (tmp_path / "writer.py").write_text(_WRITER)
+    (tmp_path / "reader.py").write_text(_READER)
+    env = _subprocess_env()
+    procs = [subprocess.Popen([sys.executable, str(tmp_path / "writer.py"), str(path), w, str(go), "2"],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) for w in "ab"]
+    procs.append(subprocess.Popen([sys.executable, str(tmp_path / "reader.py"), str(path), str(go), "2"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env))
+    for p in procs:
+        assert p.stdout.readline().strip() == "ready"
+    go.touch()
+    results = []
+    for p in procs:
+        out, err = p.communicate(timeout=60)
+        assert p.returncode == 0, err
+        results.append(json.loads(out.strip().splitlines()[-1]))
+    (a, b, r) = results
+    assert a["failed"] == 0 and b["failed"] == 0, results
+    assert a["ok"] > 5 and b["ok"] > 5, results
+    assert r["reads"] > 5 and r["torn"] == 0, results
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["go", "reader.py", "shared.json", "writer.py"]
+
+
+# ---------------------------------------------------------------------- folders swapped whole
+def _earlier_result(folder: Path) -> dict[str, str]:
+    (folder / "figures").mkdir(parents=True)
+    (folder / "posteriors").mkdir()
+    (folder / "report.md").write_text("# earlier report\n")
+    (folder / "claims.json").write_text('[{"claim": "earlier"}]\n')
+    (folder / "figures" / "a.png").write_bytes(os.urandom(300))
+    (folder / "posteriors" / "a.csv").write_text("t,p_apple,p_pear\n0,0.5,0.5\n")
+    return _hashes(folder)
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt, RuntimeError, OSError])
+def test_an_interrupted_folder_write_leaves_the_earlier_result_byte_identical(tmp_path, exc):
+    folder = tmp_path / "reproduction"
+    before = _earlier_result(folder)
+    with pytest.raises(exc):
+        with output.output_folder(folder, known=("report.md", "claims.json", "figures", "posteriors")) as stage:
+            output.write_text(stage / "report.md", "# new report\n")
+            (stage / "posteriors").mkdir()
+            output.write_text(stage / "posteriors" / "a.csv", "t,p_apple,p_pear\n0,1,0\n")
+            raise exc()
+    assert _hashes(folder) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["reproduction"]  # no staging folder left
+
+
+def test_a_finished_folder_write_replaces_the_whole_folder(tmp_path):
+    folder = tmp_path / "study"
+    folder.mkdir()
+    (folder / "study.csv").write_text("old")
+    (folder / "study.png").write_text("old picture")
+    with output.output_folder(folder, known=("study.csv", "study.png")) as stage:
+        output.write_text(stage / "study.csv", "new")
+    assert sorted(p.name for p in folder.iterdir()) == ["study.csv"]  # no stale picture beside new numbers
+    assert (folder / "study.csv").read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study"]
+
+
+@pytest.mark.parametrize("setup, words", [
+    (lambda p: p.write_text("a file"), "is a file"),
+    (lambda p: (p.mkdir(), (p / "notes.txt").write_text("mine")), "notes.txt"),
+    (lambda p: p.symlink_to(p.parent), "symbolic link"),
+])
+def test_folder_outputs_refuse_what_a_swap_would_destroy(tmp_path, capsys, setup, words):
+    folder = tmp_path / "out"
+    setup(folder)
+    before = _hashes(tmp_path)
+    for cmd in ("reproduce", "study", "demo"):
+        rc, err = _run_cli(capsys, [cmd, "--out", folder])
+        _assert_one_line_refusal(rc, err, "--out", words)
+    assert _hashes(tmp_path) == before
+
+
+def test_the_current_folder_is_never_swapped(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for out in (".", str(tmp_path), str(tmp_path.parent)):
+        rc, err = _run_cli(capsys, ["reproduce", "--out", out])
+        _assert_one_line_refusal(rc, err, "--out")
+
+
+_INTERRUPTIBLE_REPRODUCE = textwrap.dedent("""
+    import signal, sys, time
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as at a terminal, even if pytest ignores SIGINT
+    import ppl_publicself.paper.reproduce as R
+    from ppl_publicself.cli import main
+    from ppl_publicself.output import write_text
+
+    def slow_reproduce_into(out, **kw):  # a stand-in for the real work: writes, then takes its time
+        (out / "posteriors").mkdir(parents=True, exist_ok=True)
+        write_text(out / "posteriors" / "a.csv", "t,p_apple,p_pear\\n0,1,0\\n")
+        write_text(out / "report.md", "# half-made report\\n")
+        print("ready", flush=True)
+        time.sleep(60)
+
+    R.reproduce_into = slow_reproduce_into
+    sys.exit(main(["reproduce", "--out", sys.argv[1]]))
+""")
+
+
+def test_sigint_to_reproduce_over_an_earlier_result(tmp_path):
+    """Ctrl-C in ``publicself reproduce`` midway: exit code 130, one line, no traceback, and the
+    earlier result folder byte-identical."""
+    folder = tmp_path / "reproduction"
+    before = _earlier_result(folder)
+    script = tmp_path / "job.py"
+    script.write_text(_INTERRUPTIBLE_REPRODUCE)
+    p = subprocess.Popen([sys.executable, str(script), str(folder)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=_subprocess_env())
+    assert p.stdout.readline().strip() == "ready"
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines() == [err.strip()] and "interrupted" in err
+    assert _hashes(folder) == before
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["job.py", "reproduction"]
+
+
+def test_sigint_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch):
+    folder = tmp_path / "r"
+    _earlier_result(folder)
+    real_rename = os.rename
+
+    def rename_then_ctrl_c(a, b):
+        real_rename(a, b)
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C between "old aside" and "new in"
+
+    monkeypatch.setattr(output.os, "rename", rename_then_ctrl_c)
+    with pytest.raises(KeyboardInterrupt):
+        with output.output_folder(folder, known=("report.md", "claims.json", "figures", "posteriors")) as stage:
+            output.write_text(stage / "report.md", "# new\n")
+    # the interrupt arrived after the swap completed: the new result, whole, and nothing aside
+    assert sorted(p.name for p in folder.iterdir()) == ["report.md"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
+
+def test_demo_stages_its_whole_folder_and_replaces_an_earlier_demo(tmp_path, capsys, monkeypatch):
+    """``demo`` writes its picture, GIF and reproduction into one staged folder (the heavy parts
+    replaced by stand-ins here) and swaps it in over an earlier demo."""
+    from ppl_publicself import cli
+    from ppl_publicself.paper import reproduce as R
+    from ppl_publicself.world import render
+
+    def quick_gif(ep, out, **kw):
+        render.save_gif([render.birds_eye(ep.config, ep.scenario, ep.poses[0])], out)
+
+    def quick_reproduce_into(out, **kw):
+        (out / "figures").mkdir()
+        output.write_text(out / "report.md", "# report\n")
+        output.write_json(out / "claims.json", [])
+        return {"claims": [], "wall_time_s": 0.0, "out": str(out)}
+
+    monkeypatch.setattr(cli, "render_episode", quick_gif)
+    monkeypatch.setattr(R, "reproduce_into", quick_reproduce_into)
+    folder = tmp_path / "demo_out"
+    _earlier_result(folder)
+    (folder / "world.png").write_text("earlier picture")
+    rc, err = _run_cli(capsys, ["demo", "--out", folder])
+    assert rc == 0, err
+    assert sorted(p.name for p in folder.iterdir()) == ["blind_pi_a.gif", "claims.json", "figures", "report.md",
+                                                        "world.png"]
+    assert (folder / "world.png").read_bytes().startswith(b"\x89PNG")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demo_out"]
+
+
+# ---------------------------------------------------------------------- the top-level handler
+def test_keyboard_interrupt_in_a_command_is_exit_130_one_line(monkeypatch, capsys):
+    from ppl_publicself import cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_cmd_evaluate", interrupted)
+    rc, err = _run_cli(capsys, ["evaluate", "random"])
+    _assert_one_line_refusal(rc, err, "interrupted", code=130)
+
+
+def test_os_errors_are_exit_1_one_line_naming_the_path(monkeypatch, capsys, tmp_path):
+    from ppl_publicself import cli
+
+    def vanished(args):
+        raise FileNotFoundError(errno.ENOENT, "No such file or directory", str(tmp_path / "gone.pt"))
+
+    monkeypatch.setattr(cli, "_cmd_evaluate", vanished)
+    rc, err = _run_cli(capsys, ["evaluate", "random"])
+    _assert_one_line_refusal(rc, err, "gone.pt", "No such file or directory", code=1)
+
+
+# ---------------------------------------------------------------------- bad command-line arguments
+BAD_ARGUMENTS = [
+    # seeds: numpy takes 0 <= seed < 2**32
+    (["scenario", "--seed", "-1", "--out", "{t}/s.json"], "--seed"),
+    (["scenario", "--seed", str(2**32), "--out", "{t}/s.json"], "--seed"),
+    (["scenario", "--seed", "1.5", "--out", "{t}/s.json"], "--seed"),
+    (["simulate", "--seed", "-7", "--out", "{t}/e.json"], "--seed"),
+    (["train", "meta", "--seed", str(10**30), "--out", "{t}/m.pt"], "--seed"),
+    (["evaluate", "random", "--seed", "-1"], "--seed"),
+    (["infer", "{ep}", "--seed", "-1", "--out", "{t}/p.csv"], "--seed"),
+    (["reproduce", "--seed", "-2", "--out", "{t}/r"], "--seed"),
+    (["study", "--seed", str(2**40), "--out", "{t}/s"], "--seed"),
+    (["demo", "--seed", "-1", "--out", "{t}/d"], "--seed"),
+    # frames per second: finite, 0.1 .. 100
+    (["render", "{ep}", "--out", "{t}/e.gif", "--fps", "nan"], "--fps"),
+    (["render", "{ep}", "--out", "{t}/e.gif", "--fps", "inf"], "--fps"),
+    (["render", "{ep}", "--out", "{t}/e.gif", "--fps", "-inf"], "--fps"),
+    (["render", "{ep}", "--out", "{t}/e.gif", "--fps", "1e-9"], "--fps"),
+    (["render", "{ep}", "--out", "{t}/e.gif", "--fps", "0"], "--fps"),
+    (["render", "{ep}", "--out", "{t}/e.gif", "--fps", "-3"], "--fps"),
+    (["render", "{ep}", "--out", "{t}/e.gif", "--fps", "1e9"], "--fps"),
+    (["render", "{ep}", "--out", "{t}/e.gif", "--fps", "six"], "--fps"),
+    (["render", "{ep}", "--out", "{t}/e.png", "--step", "-1"], "--step"),
+    (["render", "{ep}", "--out", "{t}/e.png", "--step", "99"], "--step"),
+    # training sizes
+    (["train", "meta", "--envs", "0", "--out", "{t}/m.pt"], "--envs"),
+    (["train", "meta", "--envs", "-4", "--out", "{t}/m.pt"], "--envs"),
+    (["train", "meta", "--envs", "100000", "--out", "{t}/m.pt"], "--envs"),
+    (["train", "meta", "--threads", "-1", "--out", "{t}/m.pt"], "--threads"),
+    (["train", "meta", "--threads", "0", "--out", "{t}/m.pt"], "--threads"),
+    (["train", "meta", "--steps", "0", "--out", "{t}/m.pt"], "--steps"),
+    (["evaluate", "random", "--episodes", "0"], "--episodes"),
+    # study and particles
+    (["study", "--per-type", "0", "--out", "{t}/s"], "--per-type"),
+    (["study", "--per-type", "-3", "--out", "{t}/s"], "--per-type"),
+    (["study", "--per-type", "1000000", "--out", "{t}/s"], "--per-type"),
+    (["study", "--particles", "0", "--out", "{t}/s"], "--particles"),
+    (["reproduce", "--particles", "1000000000", "--out", "{t}/r"], "--particles"),
+    (["infer", "{ep}", "--engine", "sis", "--particles", "1000000000", "--out", "{t}/p.csv"], "--particles"),
+    (["infer", "{ep}", "--engine", "sis", "--particles", "0", "--out", "{t}/p.csv"], "--particles"),
+    (["infer", "{ep}", "--engine", "sis", "--particles", "-5", "--out", "{t}/p.csv"], "--particles"),
+    (["infer", "{ep}", "--engine", "sis", "--islands", "0", "--out", "{t}/p.csv"], "--islands"),
+    (["infer", "{ep}", "--warn-se", "nan", "--out", "{t}/p.csv"], "--warn-se"),
+    (["infer", "{ep}", "--warn-se", "0", "--out", "{t}/p.csv"], "--warn-se"),
+    (["infer", "{ep}", "--rationality", "inf", "--out", "{t}/p.csv"], "--rationality"),
+    (["infer", "{ep}", "--rationality", "-1", "--out", "{t}/p.csv"], "--rationality"),
+    (["simulate", "--seed", "1", "--max-steps", "0", "--out", "{t}/e.json"], "--max-steps"),
+    (["simulate", "--seed", "1", "--max-steps", "1000000000", "--out", "{t}/e.json"], "--max-steps"),
+    # argparse's own refusals, also one line
+    (["simulate", "--seed", "1", "--target", "banana", "--out", "{t}/e.json"], "--target"),
+    (["scenario", "--seed", "1"], "--out"),
+    (["scenario", "--seed", "1", "--out", "{t}/s.json", "--colour", "red"], "--colour"),
+]
+
+
+@pytest.mark.parametrize("argv, flag", BAD_ARGUMENTS, ids=[" ".join(a[:1] + a[-2:]) for a, _ in BAD_ARGUMENTS])
+def test_bad_arguments_exit_2_one_line_naming_the_flag(tmp_path, capsys, argv, flag):
+    argv = [a.format(t=tmp_path, ep=EPISODE) for a in argv]
+    t0 = time.perf_counter()
+    rc, err = _run_cli(capsys, argv)
+    _assert_one_line_refusal(rc, err, flag)
+    assert time.perf_counter() - t0 < 5
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_bounds_agree_with_the_library():
+    from ppl_publicself import cli
+    from ppl_publicself.paper import study
+    from ppl_publicself.policies import training
+
+    assert cli.MAX_ENVS == training.MAX_ENVS and cli.MAX_PER_TYPE == study.MAX_PER_TYPE
+
+
+# ---------------------------------------------------------------------- bad posterior CSVs for plot
+BAD_CSVS = [
+    (b"", "empty"),
+    (b"t,p_apple,p_pear\n", "no rows"),
+    (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR" + bytes(range(256)), "UTF-8"),
+    (b"t,p_apple,p_pear\n0\x00,0.5,0.5\n", "NUL"),
+    (b"t,p_apple,p_pear\n0,0.5,0.5\n1,high,low\n", "p_apple[1]"),
+    (b"t,p_apple,p_pear\nzero,0.5,0.5\n", "t[0]"),
+    (b"t,p_apple,p_pear,se\n0,0.5,0.5,wide\n", "se[0]"),
+    (b"t,p_apple,p_pear\n0,1.5,-0.5\n", "p_apple[0]"),
+    (b"t,p_apple,p_pear\ninf,0.5,0.5\n", "t[0]"),
+    (b"a,b\n1,2\n", "columns"),
+    (b't,p_apple,p_pear\n0,"0.5\n', "CSV"),
+]
+
+
+@pytest.mark.parametrize("data, words", BAD_CSVS, ids=[w for _, w in BAD_CSVS])
+def test_plot_refuses_bad_csvs_and_draws_nothing(tmp_path, capsys, data, words):
+    csv = tmp_path / "post.csv"
+    csv.write_bytes(data)
+    rc, err = _run_cli(capsys, ["plot", csv, "--out", tmp_path / "p.png"])
+    _assert_one_line_refusal(rc, err, words)
+    assert not (tmp_path / "p.png").exists()
+
+
+def test_plot_writes_the_format_its_suffix_names(tmp_path, capsys):
+    csv = tmp_path / "post.csv"
+    csv.write_text("t,p_apple,p_pear,se\n0,0.5,0.5,\n1,0.7,0.3,0.01\n2,0.9,0.1,0.02\n")
+    for suffix, magic in ((".pdf", b"%PDF"), (".png", b"\x89PNG"), (".svg", b"<?xml")):
+        rc, _ = _run_cli(capsys, ["plot", csv, "--out", tmp_path / f"p{suffix}"])
+        assert rc == 0 and (tmp_path / f"p{suffix}").read_bytes().startswith(magic)
+    for bad in ("p.docx", "p"):
+        rc, err = _run_cli(capsys, ["plot", csv, "--out", tmp_path / bad])
+        _assert_one_line_refusal(rc, err, "--out", ".pdf")
+
+
+# ---------------------------------------------------------------------- bad JSON files
+def _scenario_bytes(minimal_scenario_dict) -> bytes:
+    return json.dumps(minimal_scenario_dict).encode()
+
+
+def _heading(value: bytes):
+    """A maker that sets the first ``heading_deg`` to ``value`` (raw JSON text)."""
+    return lambda good: re.sub(rb'("heading_deg": )-?[0-9.]+', lambda m: m.group(1) + value, good, count=1)
+
+
+BAD_JSON = [
+    (lambda good: b"\xff\xfe" + good, "UTF-8"),
+    (lambda good: good.replace(b'"apple"', b'"\xe9pple"', 1), "UTF-8"),
+    (lambda good: b"[" * 100_000 + b"]" * 100_000, "nested"),
+    (lambda good: b"[" * 200 + b"]" * 200, "nested"),
+    (lambda good: b'{"fruits": ' + b"[" * 50 + b"]" * 50 + b"}", "nested"),
+    (_heading(b"9" * 5000), "digits"),
+    (lambda good: re.sub(rb'("cell": \[\s*)(\d+)', lambda m: m.group(1) + m.group(2) + b"0" * 40, good, count=1), "digits"),
+    (_heading(b"NaN"), "NaN"),
+    (_heading(b"-Infinity"), "Infinity"),
+    (_heading(b"1e999"), "1e999"),
+    (lambda good: good[: len(good) // 2], "not valid JSON"),
+    (lambda good: b"", "not valid JSON"),
+]
+
+
+@pytest.mark.parametrize("make, words", BAD_JSON, ids=[f"{i}-{w}" for i, (_, w) in enumerate(BAD_JSON)])
+def test_bad_scenario_json_is_one_line(tmp_path, capsys, minimal_scenario_dict, make, words):
+    f = tmp_path / "s.json"
+    f.write_bytes(make(_scenario_bytes(minimal_scenario_dict)))
+    rc, err = _run_cli(capsys, ["simulate", "--scenario", f, "--out", tmp_path / "e.json"])
+    _assert_one_line_refusal(rc, err, words)
+    assert not (tmp_path / "e.json").exists()
+
+
+@pytest.mark.parametrize("make, words", BAD_JSON, ids=[f"{i}-{w}" for i, (_, w) in enumerate(BAD_JSON)])
+def test_bad_episode_json_is_one_line(tmp_path, capsys, make, words):
+    f = tmp_path / "ep.json"
+    good = EPISODE.read_bytes()
+    bad = make(good)
+    assert bad != good
+    f.write_bytes(bad)
+    for argv in (["render", f, "--out", tmp_path / "e.png"], ["infer", f, "--out", tmp_path / "p.csv"],
+                 ["simulate", "--scenario", EPISODE, "--actions", f, "--out", tmp_path / "x.json"]):
+        rc, err = _run_cli(capsys, argv)
+        _assert_one_line_refusal(rc, err, words)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ep.json"]
+
+
+def test_json_inputs_that_are_not_regular_files(tmp_path, capsys):
+    fifo = tmp_path / "pipe.json"
+    os.mkfifo(fifo)  # reading it would block forever
+    for argv in (["simulate", "--scenario", fifo, "--out", tmp_path / "e.json"],
+                 ["render", fifo, "--out", tmp_path / "e.gif"],
+                 ["render", tmp_path, "--out", tmp_path / "e.gif"]):
+        rc, err = _run_cli(capsys, argv)
+        _assert_one_line_refusal(rc, err, "not a regular file")
+
+
+# ---------------------------------------------------------------------- seeded fuzz
+#: (base command line, {flag: kind}) for each command; kinds name a family of values
+FUZZ_COMMANDS = {
+    "scenario": (["scenario", "--out", "{t}/s.json"], {"--seed": ("int", 0, 2**32 - 1)}),
+    "simulate": (["simulate", "--out", "{t}/e.json"], {"--seed": ("int", 0, 2**32 - 1), "--max-steps": ("int", 1, 100_000),
+                                                      "--target": ("choice",)}),
+    "render": (["render", "{ep}", "--out", "{t}/e.gif"], {"--fps": ("float", 0.1, 100), "--step": ("int", 0, 100_000)}),
+    "train": (["train", "meta", "--out", "{t}/m.pt"], {"--steps": ("int", 1, 10**10), "--seed": ("int", 0, 2**32 - 1),
+                                                       "--envs": ("int", 1, 1024), "--threads": ("int", 1, 1024),
+                                                       "--intention": ("choice",)}),
+    "evaluate": (["evaluate", "random"], {"--episodes": ("int", 1, 10**7), "--seed": ("int", 0, 2**32 - 1)}),
+    "infer": (["infer", "{ep}", "--out", "{t}/p.csv"], {"--particles": ("int", 1, 10**7), "--islands": ("int", 1, 10**7),
+                                                        "--seed": ("int", 0, 2**32 - 1), "--warn-se": ("float", 0, 1),
+                                                        "--rationality": ("float", 0, 1000), "--model": ("choice",),
+                                                        "--belief": ("choice",), "--engine": ("choice",)}),
+    "reproduce": (["reproduce", "--out", "{t}/r"], {"--particles": ("int", 1, 10**7), "--seed": ("int", 0, 2**32 - 1)}),
+    "study": (["study", "--out", "{t}/s"], {"--per-type": ("int", 1, 10_000), "--particles": ("int", 1, 10**7),
+                                             "--seed": ("int", 0, 2**32 - 1)}),
+    "demo": (["demo", "--out", "{t}/d"], {"--seed": ("int", 0, 2**32 - 1)}),
+}
+
+
+def _bad_value(rng: random.Random, kind) -> str:
+    """A value that the flag's kind refuses (never a valid one)."""
+    family = kind[0]
+    words = ["", "abc", "one", "1,5", "0x10", "1e3" if family == "int" else "1e400", "nan", "inf", "-inf", "NaN",
+             "--", "\u00e9", "\U0001f600", "1/2", "+-1", "9" * rng.randint(400, 600)]
+    if family == "choice":
+        return rng.choice(["banana", "APPLE", "", "pi_a", "sis ", "exact", "\u00e9"])
+    if family == "int":
+        _, lo, hi = kind
+        return rng.choice([str(lo - rng.randint(1, 10**6)), str(hi + rng.randint(1, 10**6)), str(-2**63),
+                           str(10 ** rng.randint(20, 400)), f"{rng.uniform(1, 50):.3f}", rng.choice(words)])
+    _, lo, hi = kind
+    return rng.choice([repr(lo - rng.uniform(1e-9, 1e6)) if lo > 0 else repr(-rng.uniform(1e-6, 1e6)),
+                       repr(hi + rng.uniform(1e-3, 1e9)), "1e-320" if lo > 0 else "-1e-9", rng.choice(words)])
+
+
+def _fuzz_argvs(n: int, tmp_path) -> list[list[str]]:
+    rng = random.Random(0)
+    argvs = []
+    while len(argvs) < n:
+        cmd = rng.choice(sorted(FUZZ_COMMANDS))
+        base, flags = FUZZ_COMMANDS[cmd]
+        argv = [a.format(t=tmp_path, ep=EPISODE) for a in base]
+        for flag in rng.sample(sorted(flags), rng.randint(1, min(3, len(flags)))):
+            value = _bad_value(rng, flags[flag])
+            if value.startswith("-") and rng.random() < 0.5:
+                argv += [f"{flag}={value}"]  # the = form reaches the type check even for '-5'
+            else:
+                argv += [flag, value]
+        if rng.random() < 0.1:
+            argv.insert(rng.randrange(1, len(argv) + 1), rng.choice(["--bogus", "-z", "extra"]))
+        argvs.append(argv)
+    return argvs
+
+
+def test_fuzz_bad_command_lines_never_traceback(tmp_path, capsys, monkeypatch):
+    """300 seeded command lines, each with at least one bad value: all refused with exit code 2 and
+    one line, before any command runs (commands are replaced by a tripwire)."""
+    from ppl_publicself import cli
+
+    def tripwire(args):
+        raise AssertionError(f"a bad command line was accepted: {args}")
+
+    for name in dir(cli):
+        if name.startswith("_cmd_"):
+            monkeypatch.setattr(cli, name, tripwire)
+    argvs = _fuzz_argvs(300, tmp_path)
+    for argv in argvs:
+        rc, err = _run_cli(capsys, argv)
+        assert rc == 2, (argv, err)
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, (argv, err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def _mutations(rng: random.Random, good: bytes, n: int, sep: bytes = b": ") -> list[bytes]:
+    """``n`` corrupt variants of ``good``: truncations, bytes that break UTF-8 or the structure,
+    deep nesting, huge numbers, garbage. Digits are never inserted into the text (they could make a
+    valid file with a huge world setting, a bound this issue does not cover)."""
+    out = []
+    structural = b'[]{}:,"\\ \tx'
+    for _ in range(n):
+        how = rng.randrange(7)
+        if how == 0:
+            b = good[: rng.randrange(len(good))]
+        elif how == 1:
+            i = rng.randrange(len(good))
+            b = good[:i] + bytes([rng.choice([0x80, 0xC0, 0xFF, 0xFE, 0xED])]) + good[i + 1:]
+        elif how == 2:
+            b = bytearray(good)
+            for _ in range(rng.randint(1, 5)):
+                b[rng.randrange(len(b))] = rng.choice(structural)
+            b = bytes(b)
+        elif how == 3:
+            d = rng.randint(33, 30_000)
+            b = b"[" * d + good + b"]" * d
+        elif how == 4:
+            b = good.replace(sep, sep + b"7" * rng.randint(21, 5000) + b"0", 1)
+        elif how == 5:
+            b = good.replace(sep, sep + rng.choice([b"NaN, ", b"Infinity, ", b"1e999, ", b"-1e400, "]), 1)
+        else:
+            b = bytes(rng.randrange(256) for _ in range(rng.randint(0, 400)))
+        out.append(b)
+    return out
+
+
+def test_fuzz_bad_json_and_csv_files_never_traceback(tmp_path, capsys, minimal_scenario_dict):
+    """230 seeded corrupt files (scenarios, episodes, posterior CSVs) through the commands that
+    read them: each ends in exit code 0 or 2, never a traceback or another exception."""
+    rng = random.Random(0)
+    f = tmp_path / "input"
+    cases = []
+    cases += [(b, ["simulate", "--scenario", f, "--seed", "0", "--max-steps", "3", "--out", tmp_path / "e.json"])
+              for b in _mutations(rng, _scenario_bytes(minimal_scenario_dict), 120)]
+    cases += [(b, ["render", f, "--out", tmp_path / "e.png", "--step", "0"])
+              for b in _mutations(rng, EPISODE.read_bytes(), 60)]
+    good_csv = b"t,p_apple,p_pear,se\n0,0.5,0.5,\n1,0.6,0.4,0.01\n2,0.8,0.2,0.02\n"
+    cases += [(b, ["plot", f, "--out", tmp_path / "p.png"]) for b in _mutations(rng, good_csv, 50, sep=b"\n")]
+    assert len(cases) >= 200
+    codes = []
+    for data, argv in cases:
+        f.write_bytes(data)
+        rc, err = _run_cli(capsys, argv)
+        assert rc in (0, 2), (data[:200], argv, err)
+        assert "Traceback" not in err, err
+        if rc == 2:
+            assert len(err.strip().splitlines()) == 1, (data[:200], err)
+        codes.append(rc)
+    assert codes.count(2) > 0.8 * len(codes)  # the corruptions are almost all refused
+    assert not any(p.name.startswith(".") for p in tmp_path.iterdir())  # no temporary files left
