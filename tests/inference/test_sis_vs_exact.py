@@ -81,9 +81,8 @@ def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypa
     count, see :class:`~ppl_publicself.inference.engines._PartialExpand`): on the first medium-world episodes,
     for every perspective where 100 particles are not exact, the mean reported standard error
     at the step where the root-mean-square error against exact enumeration over 12 seeds is
-    largest (and above 0.001) lies between 0.4 and 3 times that error. (The genealogy
-    estimate errs on the safe side: 0.7 to 2.5 times the error here, against 0.5 to 1.5 for
-    the islands' spread.)"""
+    largest (and above 0.001) lies between 0.4 and 3 times that error. (Measured: genealogy
+    0.7 to 2.0, islands 0.7 to 1.3, partial expansions 1.1 to 1.8, defensive 1.1 to 1.5.)"""
     from ppl_publicself.inference import engines
 
     partial_calls = []
