@@ -454,8 +454,9 @@ class _Particles:
         zmax = torch.full((n_islands,), -math.inf, dtype=wp.dtype).scatter_reduce(0, isl, wp, "amax")
         e = torch.exp(wp - zmax[isl])
         tot = torch.zeros(n_islands, dtype=wp.dtype).index_add(0, isl, e)
-        p = e / tot[isl]
-        if defensive:
+        if not defensive:
+            p = e / tot[isl]
+        else:
             zc = torch.full((n_islands, 2), -math.inf, dtype=wp.dtype).scatter_reduce(
                 0, isl[:, None].expand(-1, 2), self.W, "amax")
             zc = torch.where(torch.isfinite(zc), zc, torch.zeros_like(zc))

@@ -80,7 +80,7 @@ from .. import inference, models
 from ..world import render
 from ..world.config import ObserverArea
 from ..world.episode import replay
-from ..world.scenario import write_json_atomic
+from ..output import write_json, write_text
 from .episodes import SHIPPED, paper_episode3, shipped_episode
 
 #: SIS particles of the reproduction (one population): the ten seeds 0..9 agree on every shipped
@@ -524,7 +524,7 @@ def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: i
         episode_figure(name, ep, posts, out / "figures" / f"{name}.png", extra=extra)
     claims = _claims(eps, results, seeing)
     wall = time.perf_counter() - t0
-    write_json_atomic(out / "claims.json", claims)
+    write_json(out / "claims.json", claims)
     summ = _summary(claims)
     rep, obs = summ["reproduced"], summ["observation"]
     md = ["# Reproduction of Fukuchi et al. (HAI 2018) with ppl-publicself",
@@ -562,16 +562,9 @@ def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: i
     if study_table:
         md += ["## Simulated-observer study", "", study_table, ""]
     text = "\n".join(md)
-    _write(out / "report.md", text)
-    _write(out / "report.html", _to_html(text))
+    write_text(out / "report.md", text)
+    write_text(out / "report.html", _to_html(text))
     return {"out": str(out), "claims": claims, "summary": summ, "wall_time_s": wall}
-
-
-def _write(path: Path, text: str) -> None:
-    """Write a report file through :mod:`ppl_publicself.output`."""
-    from ..output import write_text
-
-    write_text(path, text)
 
 
 def _to_html(md: str) -> str:

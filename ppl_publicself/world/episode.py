@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ConfigError, EpisodeError, ScenarioError
 from .config import FRUIT_KINDS, WorldConfig
 from .env import FruitFieldEnv
-from .scenario import Scenario, read_json_file, write_json_atomic
+from .scenario import Scenario, read_json_file
 
 __all__ = ["Episode", "rollout", "replay", "episode_schema", "FORMAT", "VERSION"]
 
@@ -114,7 +114,9 @@ class Episode:
 
     def save(self, path: str | os.PathLike) -> None:
         """Write the episode as JSON (atomically: a crash leaves no half-written file)."""
-        write_json_atomic(path, self.to_dict())
+        from ..output import write_json
+
+        write_json(path, self.to_dict())
 
     @classmethod
     def from_dict(cls, d: Any, *, verify: bool = True, source: str | None = None,

@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ScenarioError
 from .config import FRUIT_KINDS, ObserverArea, WorldConfig
 
-__all__ = ["Fruit", "Scenario", "random_scenario", "write_json_atomic", "read_json_file"]
+__all__ = ["Fruit", "Scenario", "random_scenario", "read_json_file"]
 
 
 @dataclass(frozen=True)
@@ -198,7 +198,9 @@ class Scenario:
         return cls.from_dict(d, config, source=str(path))
 
     def save(self, path: str | os.PathLike) -> None:
-        write_json_atomic(path, self.to_dict())
+        from ..output import write_json
+
+        write_json(path, self.to_dict())
 
 
 def random_scenario(seed: int | np.random.Generator | None, config: WorldConfig | None = None) -> Scenario:
@@ -213,14 +215,6 @@ def random_scenario(seed: int | np.random.Generator | None, config: WorldConfig 
     fruits = tuple(Fruit(k, c) for k, c in zip(kinds, cells[:-1]))
     heading = float(rng.integers(0, 360))
     return Scenario(fruits, cells[-1], heading)
-
-
-def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
-    """Write JSON to ``path`` through :func:`ppl_publicself.output.write_json` (a unique temporary
-    file, fsync and a rename; regular files only), so nothing is ever half-written."""
-    from ..output import write_json
-
-    write_json(path, obj)
 
 
 MAX_JSON_DEPTH = 32  # scenario and episode files nest 4 levels deep; anything far deeper is not one
