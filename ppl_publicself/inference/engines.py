@@ -728,9 +728,11 @@ class SIS:
     weighted as importance samples; see :class:`_PartialExpand`). ``max_candidates`` (default 16 per particle) bounds the successors that
     the action weighs within one step: more are resampled down the same way first. ``seed``
     fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
-    ``resample="defensive"`` keeps states by the mean of the intentions' own posteriors instead
-    of their posterior weight (see :meth:`_Particles.prune`), so that an intention that is
-    unlikely now keeps hypotheses for later observations to revive (experimental).
+    ``resample="defensive"`` (the default) keeps states by the mean of the intentions' own
+    posteriors rather than by their posterior weight (see :meth:`_Particles.prune`), so that an
+    intention that is unlikely now keeps hypotheses for later observations to revive; on the
+    medium-world episodes of the tests it roughly halves the largest gap to exact enumeration.
+    ``resample="posterior"`` keeps them by posterior weight (the textbook choice).
 
     Known failure mode: when every state that explains a later observation was resampled away,
     no error estimate made from the survivors can see it, and ``se`` is small; the log-evidence
@@ -744,7 +746,7 @@ class SIS:
     max_candidates: int | None = None
     site_values: int = 4
     expand_factor: int = 4
-    resample: str = "posterior"
+    resample: str = "defensive"
 
     name = "sis"
 
@@ -760,8 +762,8 @@ class SIS:
         if isinstance(self.site_values, bool) or not isinstance(self.site_values, int) or self.site_values < 2:
             raise InputError("site_values", self.site_values, "a whole number >= 2 of values to expand each site into")
         if self.resample not in ("posterior", "defensive"):
-            raise InputError("resample", self.resample, "'posterior' (keep states by their posterior weight) or "
-                             "'defensive' (by the mean of the intentions' own posteriors)")
+            raise InputError("resample", self.resample, "'defensive' (keep states by the mean of the intentions' own "
+                             "posteriors, the default) or 'posterior' (by their posterior weight)")
         gen = torch.Generator().manual_seed(self.seed)
         return _run(self, model, progress, exact=False, n_islands=self.islands,
                     per_island=self.particles // self.islands, max_candidates=cap, max_expand=max(16 * cap, 1 << 20),

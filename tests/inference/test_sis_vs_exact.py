@@ -52,8 +52,7 @@ def _report(world, gaps, frac):
 @pytest.mark.parametrize("world, n, start", [
     ("small", 10, 1000), ("medium", 2, 0),
     pytest.param("small", 50, 0, marks=pytest.mark.slow),
-    pytest.param("medium", 20, 0, marks=[pytest.mark.slow, pytest.mark.xfail(
-        reason="largest gap 0.0218 > 0.02 at 2,000 particles (medium seed 25, beta 4, BToM)", strict=False)])])
+    pytest.param("medium", 20, 0, marks=pytest.mark.slow)])
 def test_sis_within_tolerance_of_exact_on_seeded_episodes(world, n, start):
     gaps, frac = _gaps(world, n, start=start)
     worst = _report(world, gaps, frac)
@@ -75,8 +74,8 @@ def test_medium_world_has_every_episode_type_and_exact_runs():
 
 
 @pytest.mark.parametrize("settings", [dict(islands=1), dict(islands=4), dict(islands=1, expand_factor=1, max_candidates=100),
-                                      dict(islands=1, resample="defensive")],
-                         ids=["genealogy", "islands", "genealogy-partial-expansion", "genealogy-defensive"])
+                                      dict(islands=1, resample="posterior")],
+                         ids=["genealogy", "islands", "genealogy-partial-expansion", "genealogy-posterior"])
 def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypatch):
     """The standard error is validated against repeated runs, for the single-population
     (genealogy) estimator, for the islands' spread, and for the genealogy estimator where
