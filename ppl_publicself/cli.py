@@ -159,9 +159,9 @@ def render_episode(ep, out: str | Path, *, fps: float = 6.0, progress: bool = Tr
     from .world import render
 
     poses, memory = ep.poses, ep.flags("memory")
-    frames = [render.frame(ep.config, ep.scenario, poses[t], t=t, memory=memory[t])
-              for t in tqdm(range(len(poses)), desc="render", unit="frame", disable=not progress, leave=False)]
-    render.save_gif(frames, out, fps=fps)
+    frames = (render.frame(ep.config, ep.scenario, poses[t], t=t, memory=memory[t])
+              for t in tqdm(range(len(poses)), desc="render", unit="frame", disable=not progress, leave=False))
+    render.save_gif(frames, out, fps=fps)  # streamed: frames are drawn as the encoder takes them
 
 
 def _cmd_render(args) -> int:

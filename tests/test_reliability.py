@@ -532,7 +532,172 @@ def test_cli_bounds_agree_with_the_library():
     from ppl_publicself.paper import study
     from ppl_publicself.policies import training
 
+    from ppl_publicself.world import config
+
     assert cli.MAX_ENVS == training.MAX_ENVS and cli.MAX_PER_TYPE == study.MAX_PER_TYPE
+    assert cli.MAX_STEPS == config.MAX_STEPS
+
+
+# ---------------------------------------------------------------------- world settings and episode files
+def _shipped_dict(name="simple_pi_a"):
+    return json.loads((episodes_dir() / f"{name}.json").read_text())
+
+
+HUGE_SETTINGS = [("substeps", 10**9), ("n_rays", 10**7), ("rows", 10**6), ("cols", 10**6), ("max_steps", 10**9),
+                 ("n_apples", 10**6), ("n_pears", 10**5), ("view_range", 1e12)]
+
+
+@pytest.mark.parametrize("key, value", HUGE_SETTINGS, ids=[k for k, _ in HUGE_SETTINGS])
+def test_world_settings_have_upper_bounds(key, value):
+    from ppl_publicself.errors import ConfigError
+    from ppl_publicself.world import WorldConfig
+
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError, match=rf"^{key} = .*(from|at most)"):
+        WorldConfig(**{key: value})
+    assert time.perf_counter() - t0 < 1
+
+
+def test_too_many_walls_is_refused():
+    from ppl_publicself.errors import ConfigError
+    from ppl_publicself.world import WorldConfig
+
+    walls = tuple(((c % 25, 0), (c % 25, 1)) for c in range(5000))
+    with pytest.raises(ConfigError, match="^walls = '5000 segments': at most"):
+        WorldConfig(walls=walls)
+
+
+@pytest.mark.parametrize("key, value", [("substeps", 1_000_000_000), ("n_rays", 10**8), ("max_steps", 10**12)])
+def test_huge_world_settings_in_an_episode_file_are_refused_before_the_replay(tmp_path, capsys, key, value):
+    d = _shipped_dict()
+    d["world"][key] = value
+    f = tmp_path / "ep.json"
+    f.write_text(json.dumps(d))
+    t0 = time.perf_counter()
+    rc, err = _run_cli(capsys, ["render", f, "--out", tmp_path / "x.gif"])
+    _assert_one_line_refusal(rc, err, f"world.{key}", str(f))
+    assert time.perf_counter() - t0 < 5  # refused at validation, not after a replay
+    assert not (tmp_path / "x.gif").exists()
+
+
+@pytest.mark.parametrize("change, field", [
+    (lambda d: d["outcome"].update({"return": d["outcome"]["return"] + 1.0}), "outcome.return"),
+    (lambda d: d["outcome"].update({"touched_kind": "pear" if d["outcome"]["touched_kind"] == "apple" else "apple"}),
+     "outcome.touched_kind"),
+    (lambda d: d.update({"target": "pear" if d["target"] == "apple" else "apple"}), "outcome.return"),
+], ids=["return", "touched_kind", "target"])
+def test_episode_metadata_that_contradicts_the_replay_is_refused(change, field):
+    from ppl_publicself.errors import EpisodeError
+    from ppl_publicself.world import Episode
+
+    d = _shipped_dict()
+    Episode.from_dict(json.loads(json.dumps(d)))  # the shipped file is consistent
+    change(d)
+    with pytest.raises(EpisodeError, match=rf"^{re.escape(field)} = .*does not match the replay"):
+        Episode.from_dict(d)
+
+
+def test_unknown_keys_in_a_fruit_are_refused_like_those_in_actor():
+    from ppl_publicself.errors import ScenarioError
+    from ppl_publicself.world import Scenario, WorldConfig
+
+    d = _shipped_dict()["scenario"]
+    d["fruits"][1]["colour"] = "red"
+    with pytest.raises(ScenarioError, match=r"^fruits\[1\]\.colour = 'red': allowed keys are 'kind' and 'cell'"):
+        Scenario.from_dict(d, WorldConfig())
+    d["fruits"][1].pop("colour")
+    d["actor"]["speed"] = 2
+    with pytest.raises(ScenarioError, match=r"^actor\.speed = 2"):
+        Scenario.from_dict(d, WorldConfig())
+
+
+# ---------------------------------------------------------------------- the GIF is streamed
+def test_gif_frames_are_encoded_as_they_are_drawn(tmp_path, monkeypatch):
+    """Each frame reaches the encoder before the next is drawn (memory does not grow with the
+    episode), and the file decodes to the same frames, durations and looping."""
+    import numpy as np
+    from PIL import GifImagePlugin, Image, ImageSequence
+
+    from ppl_publicself.world import render
+
+    rng = np.random.default_rng(3)
+    frames = [(rng.integers(0, 4, (30, 50, 3)) * 80).astype(np.uint8) for _ in range(7)]
+    drawn, encoded_when = [], []
+
+    def gen():
+        for f in frames:
+            drawn.append(1)
+            yield f
+
+    real = GifImagePlugin.getdata
+    monkeypatch.setattr(GifImagePlugin, "getdata", lambda im, *a, **k: encoded_when.append(len(drawn)) or real(im, *a, **k))
+    render.save_gif(gen(), tmp_path / "x.gif", fps=5)
+    assert encoded_when == list(range(1, 8))  # frame i encoded when i frames had been drawn
+    with Image.open(tmp_path / "x.gif") as im:
+        assert im.n_frames == 7 and im.info["loop"] == 0
+        for f, fr in zip(frames, ImageSequence.Iterator(im)):
+            assert fr.info["duration"] == 200
+            assert np.array_equal(np.asarray(fr.convert("RGB")), f)
+    with pytest.raises(ValueError, match="at least one frame"):
+        render.save_gif(iter([]), tmp_path / "y.gif")
+    assert not (tmp_path / "y.gif").exists()
+
+
+def test_render_cli_writes_every_step_as_a_frame(tmp_path, capsys):
+    from PIL import Image
+
+    from ppl_publicself.world import Episode
+
+    src = episodes_dir() / "simple_pi_a.json"
+    rc, err = _run_cli(capsys, ["render", src, "--out", tmp_path / "e.gif"])
+    assert rc == 0, err
+    with Image.open(tmp_path / "e.gif") as im:
+        assert im.n_frames == len(Episode.load(src)) + 1
+
+
+# ---------------------------------------------------------------------- checkpoints and pi_meta's world
+def test_a_checkpoint_with_nan_weights_is_refused(tmp_path, capsys):
+    import torch
+
+    from ppl_publicself.policies import CheckpointError, load_checkpoint, save_checkpoint
+    from ppl_publicself.policies.likelihood import shipped_checkpoint
+
+    net = load_checkpoint(shipped_checkpoint("pi_meta"))
+    with torch.no_grad():
+        next(iter(net.parameters()))[0, 0] = float("nan")
+    save_checkpoint(net, tmp_path / "bad.pt")
+    with pytest.raises(CheckpointError, match="NaN or infinite weights"):
+        load_checkpoint(tmp_path / "bad.pt")
+    rc, err = _run_cli(capsys, ["infer", episodes_dir() / "simple_pi_a.json", "--likelihood", tmp_path / "bad.pt",
+                                "--out", tmp_path / "p.csv"])
+    _assert_one_line_refusal(rc, err, "NaN or infinite weights", "bad.pt")
+    assert not (tmp_path / "p.csv").exists()
+
+
+ACTOR_SIDE = [("inertia", 0.3), ("turn_deg", 45.0), ("fov_deg", 120.0), ("n_apples", 1), ("substeps", 8),
+              ("walls", (((12, 0), (12, 3)),)), ("reward_other", 0.0), ("n_rays", 32)]
+
+
+@pytest.mark.parametrize("key, value", ACTOR_SIDE, ids=[k for k, _ in ACTOR_SIDE])
+def test_pi_meta_is_checked_against_every_actor_side_world_setting(key, value):
+    from ppl_publicself import models
+    from ppl_publicself.world import WorldConfig, random_scenario, replay
+
+    cfg = WorldConfig(**{key: value})
+    ep = replay(random_scenario(0, cfg), [0, 2, 0], cfg)
+    with pytest.raises(InputError, match=rf"^world\.{key} = .*pi_meta\.pt was trained with {key} = "):
+        models.make("btom").condition(ep)
+    models.make("btom", likelihood="heuristic").condition(ep)  # the heuristic likelihood has no trained world
+
+
+@pytest.mark.parametrize("changes", [dict(assumed_fov_deg=180.0), dict(assumed_range=4.0), dict(max_steps=500)])
+def test_pi_meta_accepts_worlds_that_differ_only_on_the_observer_side(changes):
+    from ppl_publicself import models
+    from ppl_publicself.world import WorldConfig, random_scenario, replay
+
+    cfg = WorldConfig(**changes)
+    ep = replay(random_scenario(0, cfg), [0, 2, 0], cfg)
+    models.make("publicself").condition(ep)
 
 
 # ---------------------------------------------------------------------- bad posterior CSVs for plot

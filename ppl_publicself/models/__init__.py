@@ -42,18 +42,39 @@ class ModelSpec:
         """The program conditioned on what this perspective observes of ``episode``."""
         lik = self.settings.likelihood
         if isinstance(lik, MetaLikelihood):
-            world = lik.net.meta.get("world") or {}
-            cfg = episode.config
-            bad = {k: cfg.to_dict()[k] for k in ("rows", "cols", "view_range", "speed")
-                   if k in world and world[k] != cfg.to_dict()[k]}
-            if bad:
-                raise InputError("world", bad, f"{lik.path.name} was trained on a {world['cols']}x{world['rows']} field "
-                                 f"(view range {world['view_range']}); use likelihood='heuristic' for other world settings "
-                                 "or train pi_meta on them (`publicself train meta`)")
+            _check_trained_world(lik, episode.config)
         return TheoryOfMindModel(self.settings, build_evidence(episode, self.settings.perspective, self.config))
 
     def replace(self, **changes) -> "ModelSpec":
         return ModelSpec(replace(self.settings, **changes), self.config)
+
+
+#: world settings that do not change the actor's behaviour, so pi_meta need not have been trained
+#: on them: the observer's area and its assumptions about the actor's view, and the step limit
+OBSERVER_SIDE_SETTINGS = ("observer_area", "assumed_fov_deg", "assumed_range", "max_steps")
+
+
+def _check_trained_world(lik: MetaLikelihood, config) -> None:
+    """Refuse a ``pi_meta`` checkpoint for a world whose actor-side settings (dynamics, view,
+    field, fruits, rewards) differ from those it was trained on, as its checkpoint records them."""
+    trained = lik.net.meta.get("world")
+    if not isinstance(trained, dict):
+        return  # a checkpoint that records no world (written by hand) is taken on trust
+    mine = config.to_dict()
+    for k, v in trained.items():
+        if k in OBSERVER_SIDE_SETTINGS or k not in mine:
+            continue
+        if _as_json(mine[k]) != _as_json(v):
+            raise InputError(f"world.{k}", mine[k], f"{lik.path.name} was trained with {k} = {v!r} (on a "
+                             f"{trained.get('cols')}x{trained.get('rows')} field); use likelihood='heuristic' for "
+                             "other world settings, or train pi_meta on them (`publicself train meta`)")
+
+
+def _as_json(v):
+    """Tuples and lists compare equal, as they do once written to JSON."""
+    if isinstance(v, (list, tuple)):
+        return [_as_json(x) for x in v]
+    return v
 
 
 def make(perspective: str, *, belief: str = "deterministic", likelihood="pi_meta", rationality: float = 1.0,

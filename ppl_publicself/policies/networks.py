@@ -107,6 +107,10 @@ def load_checkpoint(path: str | os.PathLike, *, role: str | None = None, obs_dim
         net.load_state_dict(blob["state_dict"])
     except (RuntimeError, KeyError) as e:
         raise CheckpointError("state_dict", "(weights)", f"weights do not fit the declared network: {e}", source=src) from None
+    bad = [k for k, v in net.state_dict().items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    if bad:
+        raise CheckpointError(f"state_dict.{bad[0]}", "(weights)", "holds NaN or infinite weights (a diverged "
+                              "training run?); retrain, or use the shipped checkpoint", source=src)
     net.eval()
     for p in net.parameters():
         p.requires_grad_(False)

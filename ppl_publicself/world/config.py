@@ -34,6 +34,17 @@ __all__ = [
 #: The five actions of the paper, in the order of the action space.
 ACTIONS = ("forward", "backward", "turn_cw", "turn_ccw", "noop")
 FORWARD, BACKWARD, TURN_CW, TURN_CCW, NOOP = range(5)
+
+# Upper bounds on the world settings, so that a settings file cannot ask for unbounded work or
+# memory (a replay runs ``max_steps * substeps`` physics steps and casts ``n_rays`` rays per step).
+# They are generous: the paper's world is 7 x 25, 16 substeps, 64 rays, 200 steps.
+MAX_SIDE = 200
+MAX_FRUITS_PER_KIND = 16
+MAX_SUBSTEPS = 256
+MAX_RAYS = 1024
+MAX_VIEW_RANGE = 1000.0
+MAX_STEPS = 100_000
+MAX_WALLS = 1000
 #: Fruit kinds; index 0 is apple, index 1 is pear everywhere in the package.
 FRUIT_KINDS = ("apple", "pear")
 
@@ -241,10 +252,12 @@ class WorldConfig:
         def is_num(v):
             return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
 
-        need("rows", is_int(self.rows) and self.rows >= 1, "use a positive integer")
-        need("cols", is_int(self.cols) and self.cols >= 1, "use a positive integer")
-        need("n_apples", is_int(self.n_apples) and self.n_apples >= 0, "use a non-negative integer")
-        need("n_pears", is_int(self.n_pears) and self.n_pears >= 0, "use a non-negative integer")
+        need("rows", is_int(self.rows) and 1 <= self.rows <= MAX_SIDE, f"use a whole number of rows from 1 to {MAX_SIDE}")
+        need("cols", is_int(self.cols) and 1 <= self.cols <= MAX_SIDE, f"use a whole number of columns from 1 to {MAX_SIDE}")
+        need("n_apples", is_int(self.n_apples) and 0 <= self.n_apples <= MAX_FRUITS_PER_KIND,
+             f"use a whole number of apples from 0 to {MAX_FRUITS_PER_KIND}")
+        need("n_pears", is_int(self.n_pears) and 0 <= self.n_pears <= MAX_FRUITS_PER_KIND,
+             f"use a whole number of pears from 0 to {MAX_FRUITS_PER_KIND}")
         need("n_apples", self.n_apples + self.n_pears + 1 <= self.rows * self.cols, "too many objects for the grid")
         for name in ("actor_radius", "fruit_radius"):
             need(name, is_num(getattr(self, name)) and 0 < getattr(self, name) < 0.5, "use a number in (0, 0.5) cells")
@@ -253,10 +266,13 @@ class WorldConfig:
         need("speed", self.speed <= 2.0, "at most 2 cells per step, or the actor skips past fruits")
         need("inertia", is_num(self.inertia) and 0 <= self.inertia < 1, "use a number in [0, 1)")
         need("turn_deg", is_num(self.turn_deg) and 0 < self.turn_deg <= 180, "use degrees in (0, 180]")
-        need("substeps", is_int(self.substeps) and self.substeps >= 1, "use a positive integer")
+        need("substeps", is_int(self.substeps) and 1 <= self.substeps <= MAX_SUBSTEPS,
+             f"use a whole number of physics substeps from 1 to {MAX_SUBSTEPS}")
         need("fov_deg", is_num(self.fov_deg) and 0 < self.fov_deg < 360, "use degrees in (0, 360)")
-        need("n_rays", is_int(self.n_rays) and self.n_rays >= 2, "use an integer >= 2")
-        need("max_steps", is_int(self.max_steps) and self.max_steps >= 1, "use a positive integer")
+        need("view_range", self.view_range <= MAX_VIEW_RANGE, f"at most {MAX_VIEW_RANGE:g} cells")
+        need("n_rays", is_int(self.n_rays) and 2 <= self.n_rays <= MAX_RAYS, f"use a whole number of rays from 2 to {MAX_RAYS}")
+        need("max_steps", is_int(self.max_steps) and 1 <= self.max_steps <= MAX_STEPS,
+             f"use a whole number of steps from 1 to {MAX_STEPS:,}")
         if self.assumed_fov_deg is not None:
             need("assumed_fov_deg", is_num(self.assumed_fov_deg) and 0 < self.assumed_fov_deg < 360, "use degrees in (0, 360) or null")
         if self.assumed_range is not None:
@@ -271,6 +287,8 @@ class WorldConfig:
             r0, r1 = self.observer_area.rows
             if not (0 <= r0 <= r1 < self.rows):
                 raise ConfigError("observer_area.rows", [r0, r1], f"need 0 <= first <= last <= {self.rows - 1}")
+        if len(self.walls) > MAX_WALLS:
+            raise ConfigError("walls", f"{len(self.walls)} segments", f"at most {MAX_WALLS}; merge collinear segments")
         for i, seg in enumerate(self.walls):
             arr = np.asarray(seg, dtype=float)
             ok = arr.shape == (2, 2) and np.all(arr == np.round(arr))

@@ -198,10 +198,15 @@ class Episode:
                         f"does not match the replay of the actions ({theirs[k]!r}): the poses do not follow from the "
                         "actions in this scenario and world; re-record with `publicself simulate --scenario FILE "
                         "--actions EPISODE.json --out NEW.json`", source=source)
-        for k in ("touched", "terminated", "truncated", "length"):
+        for k in ("touched", "touched_kind", "terminated", "truncated", "length"):
             if self.outcome.get(k) != again.outcome[k]:
                 raise EpisodeError(f"outcome.{k}", self.outcome.get(k),
                                    f"does not match the replay ({again.outcome[k]!r})", source=source)
+        ret = self.outcome.get("return")
+        if ret is not None and not math.isclose(float(ret), again.outcome["return"], rel_tol=1e-9, abs_tol=1e-9):
+            raise EpisodeError("outcome.return", ret,
+                               f"does not match the replay ({again.outcome['return']!r} for target "
+                               f"{self.target!r}); fix the target or the return", source=source)
 
 
 def _record(env: FruitFieldEnv, info: dict[str, Any]) -> dict[str, Any]:

@@ -7,9 +7,10 @@ is what the model computes.
 
 from __future__ import annotations
 
+import itertools
 import os
 from pathlib import Path
-from typing import Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -218,15 +219,30 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 110) -> None:
         plt.close(fig)
 
 
-def save_gif(frames: Sequence[np.ndarray], path: str | os.PathLike, fps: float = 6.0) -> None:
-    """Write RGB frames as a looping GIF (through :mod:`ppl_publicself.output`)."""
-    from PIL import Image
+def save_gif(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: float = 6.0) -> None:
+    """Write RGB frames as a looping GIF (through :mod:`ppl_publicself.output`).
+
+    ``frames`` may be any iterable, a generator included. The file is streamed: each frame is
+    colour-quantised (its own palette of up to 256 colours) and written as it arrives, so memory
+    does not grow with the number of frames."""
+    from PIL import GifImagePlugin, Image
 
     from ..output import output_path
 
-    if len(frames) == 0:
-        raise ValueError("save_gif needs at least one frame")
-    images = [Image.fromarray(f) for f in frames]
-    with output_path(path) as tmp:
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                       duration=int(1000 / fps), loop=0)
+    ms = int(round(1000 / fps))
+    it = iter(frames)
+    try:
+        first = next(it)
+    except StopIteration:
+        raise ValueError("save_gif needs at least one frame") from None
+    with output_path(path) as tmp, open(tmp, "wb") as fh:
+        for i, f in enumerate(itertools.chain([first], it)):
+            im = Image.fromarray(np.ascontiguousarray(f, dtype=np.uint8)).convert("P", palette=Image.Palette.ADAPTIVE)
+            if i == 0:
+                header, _ = GifImagePlugin.getheader(im, info={"loop": 0, "duration": ms})
+                fh.write(b"".join(header))
+            elif im.size != size:
+                raise ValueError(f"save_gif: frame {i} is {im.size[0]}x{im.size[1]} pixels, frame 0 {size[0]}x{size[1]}")
+            size = im.size
+            fh.write(b"".join(GifImagePlugin.getdata(im, duration=ms, include_color_table=i > 0)))
+        fh.write(b";")  # GIF trailer

@@ -151,6 +151,10 @@ class Scenario:
             if kind not in FRUIT_KINDS:
                 raise err(f"fruits[{i}].kind", kind, "unknown fruit kind; use 'apple' or 'pear'")
             fruits.append(Fruit(kind, cell(f.get("cell"), f"fruits[{i}].cell")))
+            unknown = set(f) - {"kind", "cell"}
+            if unknown:
+                k = sorted(unknown, key=str)[0]
+                raise err(f"fruits[{i}].{k}", f[k], "allowed keys are 'kind' and 'cell'")
         for kind, want in (("apple", config.n_apples), ("pear", config.n_pears)):
             have = sum(f.kind == kind for f in fruits)
             if have != want:

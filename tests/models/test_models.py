@@ -140,7 +140,7 @@ def test_deterministic_matches_hand_forward_with_the_shipped_pi_meta(perspective
 
 def test_pi_meta_refuses_episodes_of_other_world_settings():
     ep = observed_episodes("small", n=1, min_observed=1, need_attributed=False)[0]
-    with pytest.raises(InputError, match="pi_meta.pt was trained on a 25x7 field"):
+    with pytest.raises(InputError, match=r"pi_meta.pt was trained with rows = 7 \(on a 25x7 field\)"):
         models.make("btom").condition(ep)
 
 
