@@ -2,11 +2,11 @@
 (every seed kept unless the observer never sees an action), probabilistic mode, all three
 perspectives, the heuristic likelihood at beta 1, 2 and 4.
 
-The stated tolerance: SIS with 2,000 particles (one population) within ``TOL`` of exact at every
-step. On the 20 medium-world episodes the largest gap is 0.0218 with these seeds (seed 25,
-beta 4, BToM; 0.087% of steps more than three reported s.e. from exact): the tolerance does not
-hold, so that case is an expected failure until the sampler improves (``resample="defensive"``
-halves the mean gap on that episode, 0.0043 against 0.0099 over six seeds).
+The stated tolerance: SIS with 2,000 particles (one population, the default defensive
+resampling) within ``TOL`` of exact at every step. On the 20 medium-world episodes the largest gap
+with these seeds is 0.0117 (seed 5, beta 2, PublicSelf); with the SIS seeds shifted by 1,000,
+2,000 and 3,000 it is 0.0124, 0.0191 and 0.0157 (``resample="posterior"``: 0.0218, 0.0259, 0.0341
+and 0.0159), so the tolerance holds with little room on the hardest episodes (seeds 5 and 25).
 The default run covers 10 small-world and 2 medium-world episodes; ``slow`` the issue's full
 set (50 small-world and 20 medium-world episodes).
 """
@@ -85,7 +85,8 @@ def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypa
     for every perspective where 100 particles are not exact, the mean reported standard error
     at the step where the root-mean-square error against exact enumeration over 12 seeds is
     largest (and above 0.001) lies between 0.4 and 3 times that error. (Measured: genealogy
-    0.7 to 2.0, islands 0.7 to 1.3, partial expansions 1.1 to 1.8, defensive 1.1 to 1.5.)"""
+    1.1 to 1.5, islands 0.7 to 1.1, partial expansions 1.1 to 2.5, and with
+    ``resample="posterior"`` 0.7 to 2.0.)"""
     from ppl_publicself.inference import engines
 
     partial_calls = []
