@@ -1,5 +1,6 @@
 """Reliability at the package's boundary: the output writer, the CLI's top-level handler, and
-validation of command-line arguments, JSON files and posterior CSVs (issue 13).
+validation of command-line arguments, JSON files and posterior CSVs (issue 13), and the Python
+API's parameters (numbers, likelihood outputs, errors raised inside Pyro traces).
 
 Each category is tested by several members, not only the issue's examples: special files as
 outputs, concurrent writers, interrupted folder writes, bad arguments, bad files, and a seeded fuzz.
@@ -8,7 +9,9 @@ outputs, concurrent writers, interrupted folder writes, bad arguments, bad files
 import errno
 import hashlib
 import json
+import math
 import os
+import pickle
 import random
 import re
 import signal
@@ -20,7 +23,9 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+import torch
 
 import ppl_publicself
 from ppl_publicself import output
@@ -761,3 +766,256 @@ def test_fuzz_bad_json_and_csv_files_never_traceback(tmp_path, capsys, minimal_s
         codes.append(rc)
     assert codes.count(2) > 0.8 * len(codes)  # the corruptions are almost all refused
     assert not any(p.name.startswith(".") for p in tmp_path.iterdir())  # no temporary files left
+
+
+# ---------------------------------------------------------------------- Python API boundary
+def _episode():
+    from ppl_publicself import Episode
+
+    return Episode.load(EPISODE)  # actions 2, 0, 0, ...: every step observed under btom
+
+
+def _heuristic():
+    from ppl_publicself.policies import HeuristicLikelihood
+
+    return HeuristicLikelihood()
+
+
+BAD_MODEL_NUMBERS = [
+    ("prior", (math.nan, 0.5)), ("prior", (math.inf, 0.5)), ("prior", (1.0, -math.inf)), ("prior", (1e308, 1e308)),
+    ("prior", (-0.5, 1.5)), ("prior", (0.0, 0.0)), ("prior", (0.5,)), ("prior", (0.2, 0.3, 0.5)), ("prior", (True, False)),
+    ("prior", "ab"), ("prior", 0.5), ("prior", np.array([[0.5, 0.5]])),
+    ("rationality", math.nan), ("rationality", math.inf), ("rationality", -1.0), ("rationality", True),
+    ("rationality", "2"), ("rationality", np.array([1.0])), ("rationality", np.float32("nan")),
+    ("p_detect", math.nan), ("p_detect", math.inf), ("p_detect", -0.1), ("p_detect", 1.5), ("p_detect", np.True_),
+    ("q_away", math.nan), ("q_away", -math.inf), ("q_away", 1.0 + 1e-9), ("q_away", None),
+]
+
+
+@pytest.mark.parametrize("name, value", BAD_MODEL_NUMBERS, ids=[f"{n}={v!r}" for n, v in BAD_MODEL_NUMBERS])
+def test_make_refuses_non_finite_and_out_of_range_numbers(name, value):
+    """Refused by ``models.make`` and by ``spec.replace`` alike, naming the field (a NaN or
+    infinite prior used to pass and fail later as a Pyro ``Simplex`` error)."""
+    from ppl_publicself import models
+
+    with pytest.raises(InputError) as e:
+        models.make("btom", likelihood="heuristic", **{name: value})
+    assert e.value.field == name and str(e.value).startswith(f"{name} = "), str(e.value)
+    with pytest.raises(InputError) as e:
+        models.make("btom", likelihood="heuristic").replace(**{name: value})
+    assert e.value.field == name
+
+
+def test_make_takes_numpy_numbers_and_gives_the_same_bits():
+    from ppl_publicself import inference, models
+
+    ep = _episode()
+    lik = _heuristic()
+    py = models.make("publicself", belief="probabilistic", likelihood=lik, rationality=2.0, prior=(1.0, 3.0),
+                     p_detect=0.5, q_away=0.25)
+    npy = models.make("publicself", belief="probabilistic", likelihood=lik, rationality=np.float32(2.0),
+                      prior=np.array([1, 3]), p_detect=np.float64(0.5), q_away=torch.tensor(0.25))
+    assert npy.settings == py.settings
+    assert all(type(v) is float for v in (npy.settings.rationality, npy.settings.p_detect, *npy.settings.prior))
+    a, b = (inference.infer(ep, m, inference.SIS(particles=40, seed=1)) for m in (py, npy))
+    np.testing.assert_array_equal(a.p_intention, b.p_intention)
+    np.testing.assert_array_equal(a.log_evidence, b.log_evidence)
+    np.testing.assert_array_equal(a.draws["known"], b.draws["known"])
+
+
+def test_an_input_error_raised_under_a_pyro_trace_keeps_its_field_value_and_hint():
+    """Pyro's trace re-raises a model's exception as ``type(e)(message + shapes) from e``: that
+    used to be ``TypeError: InputError.__init__() missing 2 required positional arguments``."""
+    from pyro import poutine
+
+    def model():
+        raise InputError("likelihood", "f", "fix it")
+
+    with pytest.raises(InputError) as e:
+        poutine.trace(model).get_trace()
+    err = e.value
+    assert (err.field, err.value, err.hint) == ("likelihood", "f", "fix it")
+    assert str(err).startswith("likelihood = 'f': fix it") and "Trace Shapes" in str(err)
+    assert err.original() is err.__cause__ and str(err.original()) == "likelihood = 'f': fix it"
+    plain = InputError("a finished message")  # how Pyro (or pickle) rebuilds one
+    assert str(plain) == "a finished message" and plain.field is None and plain.original() is plain
+    back = pickle.loads(pickle.dumps(InputError("cols", 3, "use 4..99", source="w.json")))
+    assert (back.field, back.value, back.hint, back.source, str(back)) == ("cols", 3, "use 4..99", "w.json",
+                                                                         "w.json: cols = 3: use 4..99")
+    with pytest.raises(TypeError):
+        InputError("cols", 3)  # a value without a hint is still a mistake
+
+
+def _wrong_shape(lik):
+    """Right on ``check_likelihood``'s (3, D) batch, flattened on the model's (2, N, D) batches."""
+    return lambda x, r=1.0: lik(x, r) if x.dim() == 2 else lik(x, r).reshape(-1, 5)
+
+
+@pytest.mark.parametrize("engine", ["enumerate", "sis"])
+def test_a_likelihood_error_inside_the_model_reaches_the_user_as_itself(engine):
+    """The model's own error (detected inside its step, under Pyro's trace) reaches ``infer``'s
+    caller as the InputError it is, without Pyro's shape table; under a user's own trace it
+    stays an InputError with the same field."""
+    from pyro import poutine
+
+    from ppl_publicself import inference, models
+
+    ep = _episode()
+    spec = models.make("btom", likelihood=_wrong_shape(_heuristic()))
+    eng = inference.Enumeration() if engine == "enumerate" else inference.SIS(particles=20)
+    with pytest.raises(InputError) as e:
+        inference.infer(ep, spec, eng)
+    msg = str(e.value)
+    assert e.value.field == "likelihood" and "Trace Shapes" not in msg
+    assert "at step 0 (actions[0] = 2) it returned shape (4, 5) for features of shape (2, 2, 30), expected (2, 2, 5)" in msg
+    model = spec.condition(ep)
+    state: dict = {}
+    with pytest.raises(InputError) as e:
+        poutine.trace(poutine.enum(lambda: (model.init(state, 2), model.step(state, 0)),
+                                   first_available_dim=-2)).get_trace()
+    assert e.value.field == "likelihood" and "actions[0]" in str(e.value)
+
+
+def _broken(kind):
+    lik = _heuristic()
+
+    def fn(x, r=1.0):
+        out = lik(x, r)
+        if x.dim() == 2:  # check_likelihood's batch: fine
+            return out
+        out = out.clone()
+        if kind == "nan_apple":  # every row of the apple intention
+            out[0] = math.nan
+        elif kind == "nan_known":  # only rows of hypotheses in which a target fruit is known
+            out = torch.where(x[..., 6:7] > 0, torch.full_like(out, math.nan), out)
+        elif kind == "plus_inf":
+            out[..., 0, 3] = math.inf
+        elif kind == "all_minus_inf":
+            out[..., 0, :] = -math.inf
+        return out
+
+    return fn
+
+
+BROKEN = [("nan_apple", r"\d+ of \d+ rows hold NaN"), ("nan_known", r"\d+ of \d+ rows hold NaN"),
+          ("plus_inf", r"\d+ of \d+ rows hold \+inf"), ("all_minus_inf", r"\d+ of \d+ rows are -inf for every action")]
+
+
+@pytest.mark.parametrize("kind, words", BROKEN, ids=[k for k, _ in BROKEN])
+@pytest.mark.parametrize("engine", ["sis_no_draws", "sis", "enumerate"])
+def test_a_likelihood_giving_nan_or_plus_inf_is_refused_naming_it_and_the_step(kind, words, engine):
+    """It used to give P(apple) = NaN silently (SIS, draws=0), an "invalid multinomial
+    distribution" error (with draws), or a silently wrong answer (NaN rows dropped as impossible)."""
+    from ppl_publicself import inference, models
+
+    eng = {"sis_no_draws": inference.SIS(particles=30, draws=0), "sis": inference.SIS(particles=30),
+           "enumerate": inference.Enumeration()}[engine]
+    fn = _broken(kind)
+    with pytest.raises(InputError) as e:
+        inference.infer(_episode(), models.make("btom", belief="probabilistic", likelihood=fn), eng)
+    assert e.value.field == "likelihood" and e.value.value is fn
+    assert re.search(r"^likelihood = <function .*: at step \d+ \(actions\[\d+\] = [0-4]\) its log-probabilities are "
+                     r"not usable: " + words, str(e.value)), str(e.value)
+
+
+def test_minus_inf_for_an_impossible_action_is_still_allowed():
+    from ppl_publicself import inference, models
+
+    lik = _heuristic()
+
+    def no_backing_up(x, r=1.0):  # the episode never backs up (action 1)
+        return torch.log_softmax(lik(x, r) + torch.tensor([0.0, -math.inf, 0.0, 0.0, 0.0]), -1)
+
+    for eng in (inference.Enumeration(), inference.SIS(particles=30, draws=0)):
+        post = inference.infer(_episode(), models.make("btom", likelihood=no_backing_up), eng)
+        assert np.isfinite(post.p_apple).all()
+
+
+def test_engines_take_numpy_integers_and_give_the_same_bits():
+    from ppl_publicself import inference, models
+
+    ep = _episode()
+    spec = models.make("publicself", belief="probabilistic", likelihood="heuristic")
+    py = dict(particles=40, islands=2, seed=3, draws=5, max_candidates=400, site_values=3, expand_factor=2)
+    a = inference.infer(ep, spec, inference.SIS(**py))
+    b = inference.infer(ep, spec, inference.SIS(**{k: np.int64(v) if k != "draws" else np.uint8(v) for k, v in py.items()}))
+    np.testing.assert_array_equal(a.p_intention, b.p_intention)
+    np.testing.assert_array_equal(a.draws["intention"], b.draws["intention"])
+    assert b.meta["settings"] == a.meta["settings"]
+    assert all(type(v) is int for k, v in b.meta["settings"].items() if k in py)
+    spec = models.make("btom", likelihood="heuristic")
+    py = dict(max_states=10**6, draws=5, seed=2, candidate_factor=8)
+    a = inference.infer(ep, spec, inference.Enumeration(**py))
+    b = inference.infer(ep, spec, inference.Enumeration(**{k: np.int32(v) for k, v in py.items()}))
+    np.testing.assert_array_equal(a.p_intention, b.p_intention)
+    np.testing.assert_array_equal(a.draws["known"], b.draws["known"])
+
+
+BAD_ENGINE_SETTINGS = [
+    ("sis", "particles", True), ("sis", "particles", 50.0), ("sis", "particles", np.float64(50)), ("sis", "particles", 0),
+    ("sis", "islands", True), ("sis", "islands", 51), ("sis", "seed", -1), ("sis", "seed", np.int64(-1)),
+    ("sis", "seed", 2**64), ("sis", "seed", 1.5), ("sis", "seed", True), ("sis", "draws", -1), ("sis", "draws", 2.5),
+    ("sis", "draws", False), ("sis", "max_candidates", 10), ("sis", "max_candidates", 500.0),
+    ("sis", "site_values", 1), ("sis", "site_values", np.int64(1)), ("sis", "expand_factor", -1),
+    ("sis", "expand_factor", 2.5), ("sis", "resample", "prior"),
+    ("enumerate", "max_states", 0), ("enumerate", "max_states", True), ("enumerate", "max_states", 1e6),
+    ("enumerate", "seed", -1), ("enumerate", "seed", "0"), ("enumerate", "draws", -1),
+    ("enumerate", "candidate_factor", 0), ("enumerate", "candidate_factor", -2), ("enumerate", "candidate_factor", 1.5),
+]
+
+
+@pytest.mark.parametrize("engine, name, value", BAD_ENGINE_SETTINGS,
+                         ids=[f"{e}-{n}={v!r}" for e, n, v in BAD_ENGINE_SETTINGS])
+def test_engines_refuse_bools_floats_and_out_of_range_settings(engine, name, value):
+    """Before any work, naming the setting (negative seeds and draws used to reach torch or
+    numpy, a float seed gave torch's ``manual_seed expected a long``)."""
+    from ppl_publicself import inference, models
+
+    cls = inference.SIS if engine == "sis" else inference.Enumeration
+    kw = {"particles": 50} if engine == "sis" else {}
+    t0 = time.perf_counter()
+    with pytest.raises(InputError) as e:
+        inference.infer(_episode(), models.make("btom", likelihood="heuristic"), cls(**{**kw, name: value}))
+    assert e.value.field == name and str(e.value).startswith(f"{name} = "), str(e.value)
+    assert time.perf_counter() - t0 < 2
+
+
+def test_the_largest_seed_torch_takes_is_taken():
+    from ppl_publicself import inference, models
+
+    post = inference.infer(_episode(), models.make("btom", likelihood="heuristic"),
+                           inference.SIS(particles=20, seed=2**64 - 1, draws=2))
+    assert np.isfinite(post.p_apple).all()
+
+
+def test_other_public_numbers_and_arguments_are_checked():
+    from ppl_publicself import inference, models
+    from ppl_publicself.policies import BeliefActor, HeuristicLikelihood, RandomPolicy, evaluate
+
+    for beta in (math.nan, math.inf, -1.0, True, "4"):
+        with pytest.raises(InputError, match=r"^beta = "):
+            HeuristicLikelihood(beta)
+    x = torch.rand(4, 30)
+    assert torch.equal(HeuristicLikelihood(np.float32(2.0))(x), HeuristicLikelihood(2.0)(x))
+    for r in (math.nan, -0.5, False):
+        with pytest.raises(InputError, match=r"^rationality = "):
+            BeliefActor(_heuristic(), rationality=r)
+    for kw, field in ((dict(seed=-1), "seed"), (dict(seed=0.5), "seed"), (dict(episodes=True), "--episodes"),
+                      (dict(episodes=2.0), "--episodes")):
+        with pytest.raises(InputError) as e:
+            evaluate(RandomPolicy(), **{"episodes": 1, **kw})
+        assert e.value.field == field
+    ep = _episode()
+    spec = models.make("btom", likelihood="heuristic")
+    with pytest.raises(InputError, match=r"^engine = <class .*SIS'>: an engine instance"):
+        inference.infer(ep, spec, inference.SIS)
+    with pytest.raises(InputError, match=r"^model = 'btom': a model from models.make"):
+        inference.infer(ep, "btom")
+    with pytest.raises(InputError, match=r"^config = 'full': a WorldConfig"):
+        models.make("btom", likelihood="heuristic", config="full")
+    post = inference.infer(ep, spec)
+    for z in (math.nan, -1.0, math.inf):
+        with pytest.raises(InputError, match=r"^z = "):
+            post.interval(z)
+    lo, hi = post.interval(np.float64(3.0))
+    assert (lo <= post.p_apple).all() and (post.p_apple <= hi).all()

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+from ..errors import InputError
 from .engines import SIS, Enumeration, InferenceError
 from .results import Posterior, read_posterior_csv
 
@@ -16,6 +17,10 @@ __all__ = ["infer", "Enumeration", "SIS", "Posterior", "InferenceError", "read_p
 def infer(episode, model, engine=None, *, progress: bool = False) -> Posterior:
     """Run ``engine`` (default :class:`Enumeration`) on ``model`` (a :func:`ppl_publicself.models.make`
     spec, or an already conditioned model) for ``episode``."""
-    engine = engine or Enumeration()
-    conditioned = model.condition(episode) if hasattr(model, "condition") else model
+    engine = Enumeration() if engine is None else engine
+    if isinstance(engine, type) or not callable(getattr(engine, "run", None)):
+        raise InputError("engine", engine, "an engine instance: inference.Enumeration() or inference.SIS(particles=...)")
+    conditioned = model.condition(episode) if not isinstance(model, type) and hasattr(model, "condition") else model
+    if isinstance(conditioned, type) or not hasattr(conditioned, "substeps"):
+        raise InputError("model", model, "a model from models.make(...) (or one conditioned on an episode)")
     return engine.run(conditioned, progress=progress)

@@ -33,7 +33,7 @@ Pyro's own ``SMCFilter`` is not used: it does not support enumeration, and under
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import pyro.distributions as dist
 import torch
@@ -41,6 +41,7 @@ from pyro import poutine
 from pyro.infer import config_enumerate
 from pyro.poutine.messenger import Messenger
 
+from .._checks import SEED_MAX, whole
 from ..errors import InputError
 from .results import Posterior
 
@@ -125,10 +126,16 @@ def _fc_values(probs: torch.Tensor, M: int, gen: torch.Generator):
 
 
 def _trace(fn, first_dim: int, partial: "_PartialExpand | None" = None):
-    if partial is None:
-        return poutine.trace(poutine.enum(config_enumerate(fn, default="parallel"), first_available_dim=first_dim)).get_trace()
-    partial.corrections = {}
-    return poutine.trace(partial(fn)).get_trace()
+    try:
+        if partial is None:
+            return poutine.trace(poutine.enum(config_enumerate(fn, default="parallel"),
+                                              first_available_dim=first_dim)).get_trace()
+        partial.corrections = {}
+        return poutine.trace(partial(fn)).get_trace()
+    except InputError as e:
+        # Pyro re-raises a model's error rebuilt from its message (with the trace's shapes appended):
+        # the user gets the model's own error
+        raise e.original() from None
 
 
 def _site_logs(trace, corrections: dict | None = None) -> torch.Tensor:
@@ -606,7 +613,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     rec = {"p_intention": [], "p_known": [], "p_kind_side": [], "ess": [], "log_evidence": [], "resampled": [],
            "se": [], "states": []}
     draws = {"intention": [], "known": []}
-    n_draws = int(engine.draws)
+    n_draws = engine.draws
     partial = None if site_values is None else _PartialExpand(site_values, -3, gen)
     lost = False  # some hypothesis of positive probability was dropped (SIS only)
     lineage = None if exact or n_islands > 1 else _Lineage()
@@ -697,11 +704,17 @@ class Enumeration:
     name = "enumerate"
 
     def run(self, model, progress: bool = False) -> Posterior:
-        if isinstance(self.max_states, bool) or not isinstance(self.max_states, int) or self.max_states < 1:
-            raise InputError("max_states", self.max_states, "a positive integer")
-        gen = torch.Generator().manual_seed(self.seed)
-        return _run(self, model, progress, exact=True, n_islands=1, per_island=None, max_candidates=self.max_states,
-                    max_expand=self.max_states * int(self.candidate_factor), gen=gen)
+        eng = self.checked()
+        gen = torch.Generator().manual_seed(eng.seed)
+        return _run(eng, model, progress, exact=True, n_islands=1, per_island=None, max_candidates=eng.max_states,
+                    max_expand=eng.max_states * eng.candidate_factor, gen=gen)
+
+    def checked(self) -> "Enumeration":
+        """This engine with its settings checked, as plain ints (numpy integers are accepted)."""
+        return replace(self, max_states=whole("max_states", self.max_states, "a whole number >= 1 of states", lo=1),
+                       draws=_draws(self.draws), seed=_seed(self.seed),
+                       candidate_factor=whole("candidate_factor", self.candidate_factor, "a whole number >= 1 "
+                                              "(successors allowed within a step, in units of max_states)", lo=1))
 
 
 @dataclass
@@ -751,21 +764,36 @@ class SIS:
     name = "sis"
 
     def run(self, model, progress: bool = False) -> Posterior:
-        if isinstance(self.particles, bool) or not isinstance(self.particles, int) or self.particles < 1:
-            raise InputError("particles", self.particles, "a whole number of particles >= 1")
-        if isinstance(self.islands, bool) or not isinstance(self.islands, int) or not 1 <= self.islands <= self.particles:
-            raise InputError("islands", self.islands, f"a whole number of islands in 1..particles ({self.particles}) "
-                             "(1: one population, the default)")
-        cap = self.max_candidates if self.max_candidates is not None else 16 * self.particles
-        if isinstance(cap, bool) or not isinstance(cap, int) or cap < self.particles:
-            raise InputError("max_candidates", self.max_candidates, "a whole number >= particles (or None)")
-        if isinstance(self.site_values, bool) or not isinstance(self.site_values, int) or self.site_values < 2:
-            raise InputError("site_values", self.site_values, "a whole number >= 2 of values to expand each site into")
+        eng = self.checked()
+        cap = eng.max_candidates if eng.max_candidates is not None else 16 * eng.particles
+        gen = torch.Generator().manual_seed(eng.seed)
+        return _run(eng, model, progress, exact=False, n_islands=eng.islands,
+                    per_island=eng.particles // eng.islands, max_candidates=cap, max_expand=max(16 * cap, 1 << 20),
+                    gen=gen, site_values=eng.site_values, expand_budget=eng.expand_factor * cap,
+                    defensive=eng.resample == "defensive")
+
+    def checked(self) -> "SIS":
+        """This engine with its settings checked, as plain ints (numpy integers are accepted)."""
+        n = whole("particles", self.particles, "a whole number of particles >= 1", lo=1)
+        islands = whole("islands", self.islands, f"a whole number of islands in 1..particles ({n}) "
+                        "(1: one population, the default)", lo=1, hi=n)
+        cap = None if self.max_candidates is None else \
+            whole("max_candidates", self.max_candidates, f"a whole number >= particles ({n}), or None", lo=n)
+        site_values = whole("site_values", self.site_values, "a whole number >= 2 of values to expand each site into",
+                            lo=2)
+        expand = whole("expand_factor", self.expand_factor, "a whole number >= 0 (a site is expanded into all its "
+                       "values while the successors fit in expand_factor * max_candidates)", lo=0)
         if self.resample not in ("posterior", "defensive"):
             raise InputError("resample", self.resample, "'defensive' (keep states by the mean of the intentions' own "
                              "posteriors, the default) or 'posterior' (by their posterior weight)")
-        gen = torch.Generator().manual_seed(self.seed)
-        return _run(self, model, progress, exact=False, n_islands=self.islands,
-                    per_island=self.particles // self.islands, max_candidates=cap, max_expand=max(16 * cap, 1 << 20),
-                    gen=gen, site_values=self.site_values, expand_budget=int(self.expand_factor) * cap,
-                    defensive=self.resample == "defensive")
+        return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
+                       max_candidates=cap, site_values=site_values, expand_factor=expand)
+
+
+def _seed(seed) -> int:
+    return whole("seed", seed, f"a whole number in 0..{SEED_MAX} (2**64 - 1, what torch.Generator takes)", lo=0,
+                 hi=SEED_MAX)
+
+
+def _draws(draws) -> int:
+    return whole("draws", draws, "a whole number >= 0 of equal-weight samples kept per step (0: none)", lo=0)

@@ -93,6 +93,9 @@ class Posterior:
 
     def interval(self, z: float = 3.0) -> tuple[np.ndarray, np.ndarray]:
         """``P(apple) -/+ z * se``, clipped to [0, 1] (exact answers give a zero-width interval)."""
+        from .._checks import real
+
+        z = real("z", z, "a finite number >= 0 of standard errors", lo=0.0)
         se = np.nan_to_num(self.mc_se, nan=0.0)
         return np.clip(self.p_apple - z * se, 0, 1), np.clip(self.p_apple + z * se, 0, 1)
 

@@ -10,14 +10,13 @@ Models never import inference; engines in :mod:`ppl_publicself.inference` run th
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 from ..errors import InputError
 from ..policies.likelihood import MetaLikelihood, get_likelihood
 from ..world.config import WorldConfig
 from .evidence import PERSPECTIVES, Evidence, build_evidence
-from .tom import BELIEF_MODES, INTENTIONS, ModelSettings, TheoryOfMindModel
+from .tom import BELIEF_MODES, INTENTIONS, ModelSettings, TheoryOfMindModel, _check_numbers
 
 __all__ = ["make", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
            "PERSPECTIVES", "BELIEF_MODES", "INTENTIONS"]
@@ -71,10 +70,10 @@ def make(perspective: str, *, belief: str = "deterministic", likelihood="pi_meta
     likelihood : ``"pi_meta"``, ``"heuristic"``, a checkpoint path, or a callable
         The action likelihood ``(features, rationality) -> log-probs``.
     rationality : float
-        Scales the likelihood's logits.
+        Scales the likelihood's logits: finite, >= 0 (0 makes every action equally likely).
     prior : (float, float)
-        Prior over (apple, pear).
-    p_detect, q_away : float
+        Prior over (apple, pear): finite, >= 0, with a positive sum (normalised).
+    p_detect, q_away : float in [0, 1]
         Probabilistic mode: chance of noticing a fruit in the cone at a step; chance of having
         noticed a fruit on the side where the actor was out of the observer's sight.
     config : WorldConfig, optional
@@ -84,19 +83,8 @@ def make(perspective: str, *, belief: str = "deterministic", likelihood="pi_meta
         raise InputError("perspective", perspective, f"use one of {', '.join(PERSPECTIVES)}")
     if belief not in BELIEF_MODES:
         raise InputError("belief", belief, f"use one of {', '.join(BELIEF_MODES)}")
-    for name, v in (("rationality", rationality), ("p_detect", p_detect), ("q_away", q_away)):
-        if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-            raise InputError(name, v, "a finite number >= 0")
-    for name, v in (("p_detect", p_detect), ("q_away", q_away)):
-        if v > 1:
-            raise InputError(name, v, "a probability in [0, 1]")
-    try:
-        pr = tuple(float(x) for x in prior)
-    except (TypeError, ValueError):
-        raise InputError("prior", prior, "two non-negative numbers (apple, pear)") from None
-    if len(pr) != 2 or min(pr) < 0 or sum(pr) <= 0:
-        raise InputError("prior", prior, "two non-negative numbers (apple, pear) with a positive sum")
-    lik = get_likelihood(likelihood)
-    settings = ModelSettings(perspective, belief, lik, float(rationality), pr, float(p_detect), float(q_away),
-                             name=f"{perspective}/{belief}")
+    if config is not None and not isinstance(config, WorldConfig):
+        raise InputError("config", config, "a WorldConfig (the world settings episodes must match) or None")
+    nums = _check_numbers(rationality, prior, p_detect, q_away)
+    settings = ModelSettings(perspective, belief, get_likelihood(likelihood), **nums, name=f"{perspective}/{belief}")
     return ModelSpec(settings, config)

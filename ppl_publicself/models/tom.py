@@ -43,6 +43,7 @@ are ordinary ``pyro.sample`` statements that an engine enumerates. This module i
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -50,10 +51,11 @@ import pyro
 import pyro.distributions as dist
 import torch
 
+from .._checks import real
 from ..errors import InputError
 from ..policies.features import phi
 from ..world import geometry
-from .evidence import Evidence
+from .evidence import PERSPECTIVES, Evidence
 
 __all__ = ["ModelSettings", "TheoryOfMindModel", "Substep", "BELIEF_MODES", "INTENTIONS"]
 
@@ -64,7 +66,8 @@ _FAR = -1.0e3  # where a fruit "elsewhere" is put: never in any cone, never read
 
 @dataclass(frozen=True)
 class ModelSettings:
-    """Settings of a theory-of-mind model (everything but the episode)."""
+    """Settings of a theory-of-mind model (everything but the episode), checked when made (also by
+    ``dataclasses.replace``): the numbers become plain floats, or an :class:`InputError` is raised."""
 
     perspective: str
     """``privateself``, ``btom`` or ``publicself``."""
@@ -82,6 +85,53 @@ class ModelSettings:
     """Probabilistic mode: chance the actor noticed an unknown fruit on the side where it was
     out of the observer's sight, judged when it comes back into view."""
     name: str = field(default="", compare=False)
+
+    def __post_init__(self):
+        if self.perspective not in PERSPECTIVES:
+            raise InputError("perspective", self.perspective, f"use one of {', '.join(PERSPECTIVES)}")
+        if self.belief not in BELIEF_MODES:
+            raise InputError("belief", self.belief, f"use one of {', '.join(BELIEF_MODES)}")
+        for name, value in _check_numbers(self.rationality, self.prior, self.p_detect, self.q_away).items():
+            object.__setattr__(self, name, value)
+
+
+def _check_numbers(rationality, prior, p_detect, q_away) -> dict:
+    """The numeric settings as plain floats (``prior`` a pair), or an :class:`InputError`."""
+    out = {"rationality": real("rationality", rationality, "a finite number >= 0 (0: uniform actions, larger: "
+                               "greedier)", lo=0.0)}
+    hint = "two finite numbers >= 0 (apple, pear) with a positive sum, e.g. (0.5, 0.5)"
+    try:
+        pr = tuple(real("prior", x, hint, lo=0.0) for x in prior)
+    except (TypeError, InputError):
+        raise InputError("prior", prior, hint) from None
+    if len(pr) != 2 or not 0 < sum(pr) < math.inf:
+        raise InputError("prior", prior, hint)
+    out["prior"] = pr
+    for name, v in (("p_detect", p_detect), ("q_away", q_away)):
+        out[name] = real(name, v, "a probability in [0, 1]", lo=0.0, hi=1.0)
+    return out
+
+
+def _check_log_probs(logp, feats, likelihood, t: int, action) -> None:
+    """Refuse what a likelihood returned at step ``t`` unless it is a tensor of shape ``(*batch, 5)``
+    whose rows have a finite maximum (no NaN, no +inf, not every action impossible); -inf alone
+    (an impossible action) is allowed. One reduction per step."""
+    want = tuple(feats.shape[:-1]) + (5,)
+    if isinstance(logp, torch.Tensor) and tuple(logp.shape) == want and bool(torch.isfinite(logp.amax(-1)).all()):
+        return
+    if not isinstance(logp, torch.Tensor) or tuple(logp.shape) != want:
+        got = f"shape {tuple(logp.shape)}" if isinstance(logp, torch.Tensor) else f"a {type(logp).__name__}"
+        what = f"it returned {got} for features of shape {tuple(feats.shape)}, expected {want}"
+    else:
+        top = logp.amax(-1)
+        counts = (("hold NaN", torch.isnan(logp).any(-1).sum()), ("hold +inf", (logp == math.inf).any(-1).sum()),
+                  ("are -inf for every action", (top == -math.inf).sum()))
+        what = "its log-probabilities are not usable: " + ", ".join(
+            f"{int(n)} of {top.numel()} rows {name}" for name, n in counts if int(n))
+    raise InputError("likelihood", likelihood,
+                     f"at step {t} (actions[{t}] = {int(action)}) {what}; an action likelihood returns "
+                     "log-probabilities of shape (..., 5) for features of shape (..., D), each finite or -inf (an "
+                     "impossible action), not -inf for all 5 (torch.log_softmax of finite logits is one)")
 
 
 @dataclass(frozen=True)
@@ -287,8 +337,7 @@ class TheoryOfMindModel:
         feats = phi(self.poses32[t], self.velocities32[t], (xy, ev.kinds, known), state["iota"],
                     field=self.field, speed=self.speed, view_range=self.view_range)
         logp = s.likelihood(feats, s.rationality)
-        if logp.shape[-1] != 5:
-            raise InputError("likelihood", tuple(logp.shape), "must return log-probabilities of the 5 actions")
+        _check_log_probs(logp, feats, s.likelihood, t, ev.actions[t])
         with pyro.plate("particles", cell.shape[-2], dim=-1):
             pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=ev.actions[t])
 

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from .._checks import real
 from ..errors import InputError
 from ..world.config import FRUIT_KINDS, WorldConfig
 from .base import get_actor_policy, register_actor_policy
@@ -71,7 +72,8 @@ class BeliefActor:
         self.intention = intention
         self.config = config or WorldConfig()
         self.name = name or getattr(likelihood, "name", "belief_actor")
-        self.rationality = rationality
+        self.rationality = real("rationality", rationality, "a finite number >= 0 (0: uniform actions, larger: "
+                                "greedier)", lo=0.0)
         self.greedy = greedy
         self.reset(None)
 

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import whole
 from ..errors import InputError
 from ..world.config import FRUIT_KINDS, WorldConfig
 from ..world.env import FruitFieldEnv
@@ -27,8 +28,8 @@ def evaluate(policy, *, episodes: int = 500, seed: int = 0, target: str = "apple
     first), ``timeout_rate`` (step limit), ``median_steps`` (median length of the successful
     episodes; NaN if none) and ``episodes``.
     """
-    if not isinstance(episodes, int) or episodes < 1:
-        raise InputError("--episodes", episodes, "a positive number of episodes")
+    episodes = whole("--episodes", episodes, "a positive number of episodes", lo=1)
+    seed = whole("seed", seed, "a whole number >= 0", lo=0)
     if target not in FRUIT_KINDS:
         raise InputError("--target", target, "use 'apple' or 'pear'")
     from tqdm.auto import tqdm

@@ -16,7 +16,6 @@ A user-written function with the same signature can be passed wherever a likelih
 
 from __future__ import annotations
 
-import math
 import os
 from importlib import resources
 from pathlib import Path
@@ -24,6 +23,7 @@ from typing import Callable, Protocol, runtime_checkable
 
 import torch
 
+from .._checks import real
 from ..errors import InputError
 from .features import N_SELF, SLOT_FEATURES, feature_dim
 from .networks import load_checkpoint
@@ -80,9 +80,7 @@ class HeuristicLikelihood:
     name = "heuristic"
 
     def __init__(self, beta: float = 4.0):
-        if not (isinstance(beta, (int, float)) and math.isfinite(beta) and beta >= 0):
-            raise InputError("beta", beta, "a finite rationality >= 0")
-        self.beta = float(beta)
+        self.beta = real("beta", beta, "a finite rationality >= 0", lo=0.0)
 
     def values(self, features: torch.Tensor) -> torch.Tensor:
         """The hand-made action values ``Q`` ``(..., 5)``."""
