@@ -397,6 +397,48 @@ def test_sigint_to_reproduce_over_an_earlier_result(tmp_path):
     assert sorted(x.name for x in tmp_path.iterdir()) == ["job.py", "reproduction"]
 
 
+_INTERRUPTIBLE_TRAIN = textwrap.dedent("""
+    import signal, sys
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # as at a terminal, even if pytest ignores SIGINT
+    import stable_baselines3
+    from ppl_publicself.cli import main
+
+    learn = stable_baselines3.PPO.learn
+
+    def announced_learn(self, *a, **k):  # the real training, announced once it starts
+        print("ready", flush=True)
+        return learn(self, *a, **k)
+
+    stable_baselines3.PPO.learn = announced_learn
+    sys.exit(main(["train", "meta", "--steps", "10000000", "--envs", "1", "--out", sys.argv[1]]))
+""")
+
+
+def test_sigint_to_train_keeps_the_earlier_checkpoint(tmp_path):
+    """A real Ctrl-C in the middle of ``publicself train``: exit code 130, one line, the earlier
+    checkpoint at ``--out`` byte-identical, and nothing else left in its folder."""
+    from ppl_publicself.policies.likelihood import shipped_checkpoint
+
+    folder = tmp_path / "policies"
+    folder.mkdir()
+    ckpt = folder / "pi_meta.pt"
+    ckpt.write_bytes(shipped_checkpoint("pi_meta").read_bytes())
+    before = _hashes(folder)
+    script = tmp_path / "job.py"
+    script.write_text(_INTERRUPTIBLE_TRAIN)
+    p = subprocess.Popen([sys.executable, str(script), str(ckpt)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=_subprocess_env())
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(1.0)  # into the PPO updates
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "Warning" not in err
+    lines = [ln for ln in re.split(r"[\r\n]+", err.strip()) if ln.strip() and not ln.startswith("train meta:")]
+    assert lines == ["publicself train: interrupted (no output file was left half-written)"], err  # beside the progress bar
+    assert _hashes(folder) == before
+
+
 def test_sigint_during_the_swap_is_held_until_it_is_done(tmp_path, monkeypatch):
     folder = tmp_path / "r"
     _earlier_result(folder)

@@ -168,6 +168,8 @@ def train(role: str, *, intention: str = "apple", steps: int = 1_000_000, seed: 
     check_writable(curve, "curve")
     config = config or WorldConfig()
     params = {**PPO_DEFAULTS, **ppo_kwargs}
+    if "batch_size" not in ppo_kwargs:  # a minibatch never larger than one rollout (few --envs)
+        params["batch_size"] = min(params["batch_size"], params["n_steps"] * n_envs)
     target = "apple" if role == "meta" else intention  # pi_meta serves both intentions by construction
     venv = DummyVecEnv([_make_env(role, target, config, shaping, params["gamma"]) for _ in range(n_envs)])
     venv.seed(seed)
