@@ -16,9 +16,10 @@ from ..errors import InputError
 from ..policies.likelihood import MetaLikelihood, get_likelihood
 from ..world.config import WorldConfig
 from .evidence import PERSPECTIVES, Evidence, build_evidence
+from .program import EpisodeProgram, program
 from .tom import BELIEF_MODES, INTENTIONS, ModelSettings, TheoryOfMindModel, _check_numbers
 
-__all__ = ["make", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
+__all__ = ["make", "program", "EpisodeProgram", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
            "PERSPECTIVES", "BELIEF_MODES", "INTENTIONS"]
 
 

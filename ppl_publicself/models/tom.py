@@ -183,44 +183,64 @@ class TheoryOfMindModel:
         tot = prior.sum(-1, keepdim=True)
         w = torch.where(tot > 0, prior / torch.where(tot > 0, tot, torch.ones_like(tot)), prior)
         g = torch.cat([ev.view_factor.to(f64), torch.ones(T, F, 1, dtype=f64)], 2)
-        # Forward recursion, per fruit, for particles where the fruit is not known yet:
-        #   w[t]      its cell's distribution before step t (given the subject's views before t and
-        #             no notice before t),
-        #   logz[t]   log P(the subject's view at t | not known), the view factor of those particles,
-        #   pi[t]     the chance to notice it at t (0 at unwitnessed steps), and wq[t] where
-        #             (unnormalised: w times q_t, the chance that a fruit at a cell is noticed at t).
         self.log_g = torch.log(g)
         self.view_informative = (g[:, :, :C] != 1.0).flatten(1).any(1)
-        self.w = torch.zeros(T + 1, F, C + 1, dtype=f64)
-        self.logz = torch.zeros(T, F, dtype=f64)
-        self.pi = torch.zeros(T, F, dtype=f64)
-        self.wq = torch.zeros(T, F, C + 1, dtype=f64)
-        cone = self._cone_cells()
-        for t in range(T):
-            self.w[t] = w
-            u = w * g[t]
-            z = u.sum(-1, keepdim=True)
-            self.logz[t] = torch.log(z[:, 0])
-            w = torch.where(z > 0, u / torch.where(z > 0, z, torch.ones_like(z)), w)
-            if bool(ev.witnessed[t]):
-                if settings.belief == "deterministic":
-                    q = (cone[t] & self.visible_cell).to(f64)
-                else:
-                    q = cone[t].to(f64) * settings.p_detect
-                    side = int(ev.reentry_side[t])
-                    if side >= 0:
-                        away = (self.side_of_cell == side).to(f64) * settings.q_away
-                        q = 1.0 - (1.0 - q) * (1.0 - away)
-                self.wq[t] = w * q
-                self.pi[t] = self.wq[t].sum(-1).clamp(0.0, 1.0)
-                rest = w * (1.0 - q)
-                tot = rest.sum(-1, keepdim=True)
-                w = torch.where(tot > 0, rest / torch.where(tot > 0, tot, torch.ones_like(tot)), w)
-        self.w[T] = w
+        self._prior_w, self._g = w, g
+        self._cone = self._cone_cells()
+        tables = self.forward_tables(settings.p_detect, settings.q_away)
+        self.w, self.logz, self.pi, self.wq = tables["w"], tables["logz"], tables["pi"], tables["wq"]
         self._tables: dict = {}  # (t, f) -> the notice distribution, see _notice_table
         self.classes = self._exchangeable_classes()
         self._side_onehot = torch.stack([(self.side_of_cell == sd) for sd in (0, 1)], -1).to(f64)  # (C + 1, 2)
         self._kind_idx = [torch.nonzero(ev.kinds == k).flatten().tolist() for k in range(2)]
+
+    def forward_tables(self, p_detect, q_away) -> dict[str, torch.Tensor]:
+        """The forward recursion, per fruit, for hypotheses where the fruit is not known yet:
+
+        * ``w[t]`` (T + 1, F, C + 1): its cell's distribution before step ``t`` (given the subject's
+          views before ``t`` and no notice before ``t``);
+        * ``logz[t]`` (T, F): log P(the subject's view at ``t`` | not known), the view factor of
+          those hypotheses;
+        * ``pi[t]`` (T, F): the chance to notice it at ``t`` (0 at unwitnessed steps), and
+          ``wq[t]`` (T, F, C + 1) where (unnormalised: ``w`` times ``q_t``, the chance that a fruit
+          at a cell is noticed at ``t``).
+
+        Row ``t`` is built from evidence rows up to ``t``. ``p_detect`` and ``q_away`` may be
+        tensors (the whole-episode program's ``pyro.param`` or sample sites): the tables are then
+        differentiable in them."""
+        ev, f64 = self.evidence, torch.float64
+        T, F, C1 = ev.n_steps, ev.n_fruits, self.cells_xy.shape[0]
+        g, w = self._g, self._prior_w
+        ws, logz, pis, wqs = [], [], [], []
+        zero = torch.zeros(F, C1, dtype=f64)
+        for t in range(T):
+            ws.append(w)
+            u = w * g[t]
+            z = u.sum(-1, keepdim=True)
+            logz.append(torch.log(z[:, 0]))
+            w = torch.where(z > 0, u / torch.where(z > 0, z, torch.ones_like(z)), w)
+            if bool(ev.witnessed[t]):
+                if self.settings.belief == "deterministic":
+                    q = (self._cone[t] & self.visible_cell).to(f64)
+                else:
+                    q = self._cone[t].to(f64) * p_detect
+                    side = int(ev.reentry_side[t])
+                    if side >= 0:
+                        away = (self.side_of_cell == side).to(f64) * q_away
+                        q = 1.0 - (1.0 - q) * (1.0 - away)
+                wq = w * q
+                wqs.append(wq)
+                pis.append(wq.sum(-1).clamp(0.0, 1.0))
+                rest = w * (1.0 - q)
+                tot = rest.sum(-1, keepdim=True)
+                w = torch.where(tot > 0, rest / torch.where(tot > 0, tot, torch.ones_like(tot)), w)
+            else:
+                wqs.append(zero)
+                pis.append(zero[:, 0])
+        ws.append(w)
+        stack = (lambda xs, shape: torch.stack(xs) if xs else torch.zeros(shape, dtype=f64))
+        return {"w": torch.stack(ws), "logz": stack(logz, (0, F)), "pi": stack(pis, (0, F)),
+                "wq": stack(wqs, (0, F, C1))}
 
     def _exchangeable_classes(self) -> torch.Tensor:
         """(T, F) long: ``classes[t, f]`` is the smallest index of the fruits the program treats
@@ -304,15 +324,32 @@ class TheoryOfMindModel:
         for sub in self.substeps(t):
             sub.fn(state)
 
-    def _view(self, state: dict, t: int) -> None:
-        """The subject's own view at ``t`` as evidence on the layout (PublicSelf: the actor's view)."""
-        cell = state["cell"]
+    def view_log_factor(self, cell: torch.Tensor, t: int, logz: torch.Tensor | None = None) -> torch.Tensor:
+        """log of the subject's own view at ``t`` given the cells ``cell`` (..., F) known before
+        ``t`` (fruits not known: their view factor ``logz``)."""
         known = cell != self.bucket
         lg = self.log_g[t].gather(-1, cell.movedim(-1, 0).reshape(cell.shape[-1], -1)).reshape(
             (cell.shape[-1],) + cell.shape[:-1]).movedim(0, -1)
-        logf = torch.where(known, lg, self.logz[t].expand_as(lg)).sum(-1)
+        logz = self.logz if logz is None else logz
+        return torch.where(known, lg, logz[t].expand_as(lg)).sum(-1)
+
+    def action_logits(self, cell: torch.Tensor, iota, t: int, rationality=None) -> torch.Tensor:
+        """Log-probabilities (..., 5) of the actor's actions at ``t`` given the known cells
+        ``cell`` (..., F) and the intention ``iota``: the likelihood on ``phi``."""
+        ev, s = self.evidence, self.settings
+        known = cell != self.bucket
+        xy = self.cells_xy32[cell]
+        feats = phi(self.poses32[t], self.velocities32[t], (xy, ev.kinds, known), iota,
+                    field=self.field, speed=self.speed, view_range=self.view_range)
+        logp = s.likelihood(feats, s.rationality if rationality is None else rationality)
+        _check_log_probs(logp, feats, s.likelihood, t, ev.actions[t])
+        return logp
+
+    def _view(self, state: dict, t: int) -> None:
+        """The subject's own view at ``t`` as evidence on the layout (PublicSelf: the actor's view)."""
+        cell = state["cell"]
         with pyro.plate("particles", cell.shape[-2], dim=-1):
-            pyro.factor(f"view_{t}", logf)
+            pyro.factor(f"view_{t}", self.view_log_factor(cell, t))
 
     def _notice(self, state: dict, t: int, f: int) -> None:
         """``notice_{t,f}``: 0 = not noticed (or already known), ``k`` = noticed now at ``support[k-1]``."""
@@ -330,16 +367,10 @@ class TheoryOfMindModel:
 
     def _act(self, state: dict, t: int) -> None:
         """``action_t ~ Categorical(likelihood(phi(pose_t, b_t), iota))``, observed."""
-        ev, s = self.evidence, self.settings
         cell = state["cell"]
-        known = cell != self.bucket
-        xy = self.cells_xy32[cell]
-        feats = phi(self.poses32[t], self.velocities32[t], (xy, ev.kinds, known), state["iota"],
-                    field=self.field, speed=self.speed, view_range=self.view_range)
-        logp = s.likelihood(feats, s.rationality)
-        _check_log_probs(logp, feats, s.likelihood, t, ev.actions[t])
+        logp = self.action_logits(cell, state["iota"], t)
         with pyro.plate("particles", cell.shape[-2], dim=-1):
-            pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=ev.actions[t])
+            pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=self.evidence.actions[t])
 
     # ------------------------------------------------------------------ summaries
     def summaries(self, state: dict, t: int) -> dict[str, torch.Tensor]:

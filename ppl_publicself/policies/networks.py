@@ -58,13 +58,15 @@ class PolicyNet(nn.Module):
         """Logits ``(..., 5)``."""
         return self.action_net(self.policy_net(x))
 
-    @torch.no_grad()
     def log_probs(self, x: torch.Tensor, rationality: float = 1.0) -> torch.Tensor:
-        """Log-probabilities of the 5 actions, with the logits scaled by ``rationality``."""
+        """Log-probabilities of the 5 actions, with the logits scaled by ``rationality`` (which may
+        be a tensor that requires grad: the network itself runs without autograd)."""
         if x.shape[-1] != self.obs_dim:
             raise InputError("features", tuple(x.shape), f"expected a last dimension of {self.obs_dim}")
         x = x.to(self.action_net.weight.dtype)
-        z = self.forward(x) * rationality
+        with torch.no_grad():
+            z = self.forward(x)
+        z = z * rationality
         return z - torch.logsumexp(z, -1, keepdim=True)  # log_softmax, 3x faster on CPU for 5 actions
 
 

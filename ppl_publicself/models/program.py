@@ -1,0 +1,197 @@
+"""The whole-episode program: one Pyro model of a subject's view of one or more episodes, for
+Pyro's own tools (``poutine.trace``, ``Predictive``, ``infer_discrete``, ``TraceEnum_ELBO``).
+
+It is the story of :mod:`ppl_publicself.models.tom` with the steps in sequence: the same tables
+(:meth:`TheoryOfMindModel.forward_tables`), the same view factor
+(:meth:`~TheoryOfMindModel.view_log_factor`) and the same action likelihood
+(:meth:`~TheoryOfMindModel.action_logits`). Only the encoding of the notice sites differs. The
+engines draw ``notice_{t,f}`` (0: not noticed, ``k``: noticed now at the ``k``-th cell that can be
+noticed at ``t``) and carry the cells themselves. Here each fruit's state is a site
+``cell_{t}_{f}`` at every step, in ``0 .. C`` (its cell once the subject attributes knowledge
+of it; ``C``: not known yet). Its transition is the notice distribution for a fruit not known,
+and the identity for one already known. The states form a Markov chain (``pyro.markov``), so
+enumeration needs dimensions for two steps only.
+
+``program(spec, episode)()`` runs it. Each setting (``rationality``, ``p_detect``, ``q_away``,
+``prior``) is the spec's number by default. It may instead be ``"param"`` (a ``pyro.param``,
+initialised at the spec's value, with its constraint) or a Pyro distribution (a sample site of
+that name). Actions are observed (``observe=True``), sampled (``observe=False``), or observed
+before step ``k`` and sampled from ``k`` on (``observe=k``): what the subject expects the actor
+to do next.
+"""
+
+from __future__ import annotations
+
+import operator
+from typing import Any, Sequence
+
+import pyro
+import pyro.distributions as dist
+import torch
+from torch.distributions import constraints
+
+from ..errors import InputError
+from .tom import TheoryOfMindModel
+
+__all__ = ["program", "EpisodeProgram", "SETTINGS"]
+
+#: the continuous settings a program can read from ``pyro.param`` or sample sites, with their constraints
+SETTINGS = {"rationality": constraints.positive, "p_detect": constraints.unit_interval,
+            "q_away": constraints.unit_interval, "prior": constraints.simplex}
+
+
+class _ActionCategorical(dist.Categorical):
+    """The action's Categorical, normalised in the likelihood's precision (as the engines'
+    action site is) with log-probabilities widened to float64 for the enumerated sums."""
+
+    def log_prob(self, value):
+        return super().log_prob(value).to(torch.float64)
+
+
+class EpisodeProgram:
+    """A Pyro model (callable with no arguments) of one subject's view of ``episodes``.
+
+    ``max_plate_nesting`` is 0: the program has no plates, and Pyro's enumerating tools put
+    the discrete sites in dimensions from -1 on. Sites, for episode prefix ``p`` (empty for one
+    episode, ``"e{i}/"`` for several): ``p + "iota"`` (intention, 0 apple, 1 pear), ``p +
+    "cell_{t}_{f}"`` (fruit ``f``'s attributed state after step ``t``), factors ``p + "view_{t}"``,
+    and ``p + "action_{t}"`` at the steps the subject sees an action. Settings are global sites
+    or params named as in :data:`SETTINGS`."""
+
+    max_plate_nesting = 0
+
+    def __init__(self, models: Sequence[TheoryOfMindModel], *, observe=True, settings: dict | None = None):
+        self.models = list(models)
+        self.observe = observe
+        self.settings = dict(settings or {})
+        self.prefixes = [""] if len(self.models) == 1 else [f"e{i}/" for i in range(len(self.models))]
+        self._kernels: list[dict] = [{} for _ in self.models]
+
+    # ------------------------------------------------------------------ settings
+    def _value(self, name: str, default):
+        how = self.settings.get(name)
+        if how is None:
+            return default
+        if isinstance(how, str):  # "param"
+            init = torch.as_tensor(default, dtype=torch.float64)
+            return pyro.param(name, init.clone(), constraint=SETTINGS[name])
+        if isinstance(how, dist.Distribution):
+            return pyro.sample(name, how)
+        return how
+
+    def _settings(self) -> dict[str, Any]:
+        s = self.models[0].settings
+        return {"rationality": self._value("rationality", s.rationality),
+                "p_detect": self._value("p_detect", s.p_detect),
+                "q_away": self._value("q_away", s.q_away),
+                "prior": self._value("prior", self.models[0].intention_probs)}
+
+    # ------------------------------------------------------------------ the program
+    def __call__(self):
+        vals = self._settings()
+        prior = torch.as_tensor(vals["prior"], dtype=torch.float64)
+        prior = prior / prior.sum(-1, keepdim=True)
+        for i, (m, pre) in enumerate(zip(self.models, self.prefixes)):
+            self._episode(i, m, pre, vals, prior)
+
+    def _tables(self, m: TheoryOfMindModel, vals: dict) -> dict:
+        s = m.settings
+        fixed = not isinstance(vals["p_detect"], torch.Tensor) and not isinstance(vals["q_away"], torch.Tensor)
+        if fixed and float(vals["p_detect"]) == s.p_detect and float(vals["q_away"]) == s.q_away:
+            return {"logz": m.logz, "pi": m.pi, "wq": m.wq, "cached": True}
+        return {**m.forward_tables(vals["p_detect"], vals["q_away"]), "cached": False}
+
+    def kernel(self, m: TheoryOfMindModel, tables: dict, t: int, f: int) -> torch.Tensor:
+        """(C + 1, C + 1): row ``c`` is the distribution of fruit ``f``'s state after step ``t``
+        given ``c`` before it: the identity for a known fruit; for one not known (row ``C``), noticed
+        at cell ``c'`` with ``wq[t, f, c']`` or still not known with ``1 - pi[t, f]``."""
+        C1 = m.state_radix
+        eye = torch.eye(C1, dtype=torch.float64)
+        row = tables["wq"][t, f].clone()
+        row[m.bucket] = row[m.bucket] + (1.0 - tables["pi"][t, f])
+        return torch.cat([eye[:m.bucket], row[None]], 0)
+
+    def _observed(self, t: int) -> bool:
+        if self.observe is True or self.observe is False:
+            return bool(self.observe)
+        return t < self.observe
+
+    def _episode(self, i: int, m: TheoryOfMindModel, pre: str, vals: dict, prior: torch.Tensor) -> None:
+        ev = m.evidence
+        F, T = ev.n_fruits, ev.n_steps
+        tables = self._tables(m, vals)
+        cache = self._kernels[i] if tables["cached"] else {}
+        iota = pyro.sample(f"{pre}iota", dist.Categorical(probs=prior), infer={"enumerate": "parallel"})
+        cells = [torch.tensor(m.bucket) for _ in range(F)]
+        for t in pyro.markov(range(T)):
+            if bool(m.view_informative[t]):
+                cell = torch.stack(torch.broadcast_tensors(*cells), -1)
+                pyro.factor(f"{pre}view_{t}", m.view_log_factor(cell, t, tables["logz"]))
+            for f in range(F):
+                if bool(ev.witnessed[t]):
+                    K = cache.get((t, f))
+                    if K is None:
+                        K = self.kernel(m, tables, t, f)
+                        if tables["cached"]:
+                            cache[(t, f)] = K
+                else:
+                    K = cache.get("eye")
+                    if K is None:
+                        K = cache["eye"] = torch.eye(m.state_radix, dtype=torch.float64)
+                # a site at every step, even where the state cannot change: under pyro.markov an
+                # enumerated state must be re-sampled at each step to keep its dimension
+                cells[f] = pyro.sample(f"{pre}cell_{t}_{f}", dist.Categorical(probs=K[cells[f]]),
+                                       infer={"enumerate": "parallel"})
+            if bool(ev.action_observed[t]):
+                # one row per joint state, as the engines lay out their states
+                joint = torch.broadcast_tensors(iota, *cells)
+                shape = joint[0].shape
+                cell = torch.stack([c.reshape(-1) for c in joint[1:]], -1)
+                logp = m.action_logits(cell, joint[0].reshape(-1), t, vals["rationality"]).reshape(shape + (-1,))
+                obs = ev.actions[t] if self._observed(t) else None
+                pyro.sample(f"{pre}action_{t}", _ActionCategorical(logits=logp), obs=obs)
+
+    # ------------------------------------------------------------------ reading traces
+    def notice_history(self, trace, episode: int = 0) -> list[tuple[int, int, int]]:
+        """``(t, f, cell)`` for every fruit's first step in the trace's states with a known cell:
+        when the subject attributes knowledge of it, and where (cells index ``Evidence.cells_xy``)."""
+        m, pre = self.models[episode], self.prefixes[episode]
+        out, seen = [], set()
+        for t in range(m.evidence.n_steps):
+            for f in range(m.evidence.n_fruits):
+                c = int(trace.nodes[f"{pre}cell_{t}_{f}"]["value"])
+                if c != m.bucket and f not in seen:
+                    seen.add(f)
+                    out.append((t, f, c))
+        return out
+
+
+def program(spec, episodes, *, observe=True, **settings) -> EpisodeProgram:
+    """The whole-episode Pyro model of ``spec`` (from :func:`ppl_publicself.models.make`) on one
+    episode or a sequence of them (independent, sharing the settings).
+
+    ``observe``: ``True`` (actions observed), ``False`` (sampled), or a step ``k`` (observed
+    before ``k``, sampled from ``k`` on). ``settings``: for each of ``rationality``,
+    ``p_detect``, ``q_away``, ``prior``, a number (or pair for ``prior``) in place of the
+    spec's, ``"param"`` (a ``pyro.param`` initialised at the spec's value) or a Pyro
+    distribution (a sample site)."""
+    from ..world import Episode
+
+    eps = [episodes] if isinstance(episodes, Episode) else list(episodes)
+    if not eps or not all(isinstance(e, Episode) for e in eps):
+        raise InputError("episodes", episodes, "an Episode or a non-empty sequence of them")
+    for k, v in settings.items():
+        if k not in SETTINGS:
+            raise InputError(k, v, f"settings a program can take: {', '.join(SETTINGS)}")
+        if isinstance(v, str) and v != "param":
+            raise InputError(k, v, "a number, 'param' (a pyro.param) or a Pyro distribution (a sample site)")
+        if not isinstance(v, (str, dist.Distribution)):
+            spec = spec.replace(**{k: v})  # checked by the spec
+            settings = {**settings, k: None}
+    if not isinstance(observe, bool):
+        try:
+            observe = operator.index(observe)
+        except TypeError:
+            raise InputError("observe", observe, "True, False, or a step k (observe the actions before k)") from None
+    models = [spec.condition(e) for e in eps]
+    return EpisodeProgram(models, observe=observe, settings={k: v for k, v in settings.items() if v is not None})
