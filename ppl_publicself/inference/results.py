@@ -9,9 +9,12 @@ from typing import Any
 
 import numpy as np
 
+from ..world.config import ACTIONS
+
 __all__ = ["Posterior", "read_posterior_csv"]
 
 SIDES = ("left", "right")
+INTENTIONS = ("apple", "pear")
 
 
 @dataclass
@@ -26,6 +29,9 @@ class Posterior:
     kind ``k`` lies on side ``s`` (0 left, 1 right) outside the observer's area, in the subject's
     model of the layout. ``ess`` is the effective sample size before any resampling at that step
     (NaN for exact enumeration); ``log_evidence`` the log marginal likelihood of the actions seen so far.
+    ``actions[t]`` is the episode's action ``t`` (the subject saw it where ``action_observed[t]``).
+    ``meta`` records the engine, its settings, the model's settings, the steps where the sampler
+    resampled and, from :func:`~ppl_publicself.inference.infer`, the episode (``meta["episode"]``).
     """
 
     perspective: str
@@ -43,6 +49,7 @@ class Posterior:
     states: np.ndarray | None = None
     draws: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    actions: np.ndarray | None = None
 
     @classmethod
     def from_records(cls, model, engine, rec, draws) -> "Posterior":
@@ -57,13 +64,14 @@ class Posterior:
         meta = {"engine": getattr(engine, "name", type(engine).__name__),
                 "settings": {k: v for k, v in vars(engine).items() if not k.startswith("_")},
                 "likelihood": repr(model.settings.likelihood), "rationality": model.settings.rationality,
+                "prior": tuple(model.settings.prior),
                 "p_detect": model.settings.p_detect, "q_away": model.settings.q_away,
                 "resampled": rec["resampled"]}
         return cls(model.settings.perspective, model.settings.belief, meta["engine"],
                    torch.stack(rec["p_intention"]).numpy(), torch.stack(rec["p_known"]).numpy(),
                    torch.stack(rec["p_kind_side"]).numpy(), np.array(rec["ess"]), np.array(rec["log_evidence"]),
                    ev.action_observed.numpy(), ev.witnessed.numpy(), kinds, np.array(rec["se"]),
-                   np.array(rec["states"]), d, meta)
+                   np.array(rec["states"]), d, meta, ev.actions.numpy())
 
     # ------------------------------------------------------------------ views
     @property
@@ -121,21 +129,185 @@ class Posterior:
 
         write_text(path, self.to_dataframe().to_csv(index=False, float_format="%.9g"))
 
-    def to_inference_data(self):
-        """ArviZ ``InferenceData``: equal-weight draws of the intention (0 apple, 1 pear) and of the
-        attributed knowledge at every step, in the ``posterior`` group (one chain)."""
+    def summary(self):
+        """P(intention) per step as a pandas DataFrame in :func:`arviz.summary`'s layout (rows
+        ``p_intention[t, apple]``, ``p_intention[t, pear]``) with the sampler's own diagnostics.
+
+        ``mean`` is the posterior probability (exact for enumeration, the weighted estimate for
+        SIS), the value ``az.summary(self.to_inference_data(), var_names=["p_intention"],
+        kind="stats")`` reports as ``mean``; ``mcse_mean`` its Monte Carlo standard error
+        (:attr:`mc_se`; 0 where exact); ``ess`` the sampler's effective sample size at the step
+        (:attr:`ess`, before any resampling; NaN for exact enumeration), ``states`` the weighted
+        states held, ``resampled`` whether the sampler resampled at the step and ``observed``
+        whether the subject saw the step's action. ArviZ's own ``sd``, ``hdi``, ``mcse``,
+        ``ess_bulk`` and ``r_hat`` describe a sample of draws and have nothing to describe in an
+        export that holds each probability once (see :meth:`to_inference_data`)."""
+        import pandas as pd
+
+        T = len(self)
+        resampled = self.meta.get("resampled")
+        rs = np.asarray(resampled, dtype=bool) if resampled is not None and len(resampled) == T else None
+        rows = {"mean": self.p_intention.reshape(-1),
+                "mcse_mean": np.repeat(self.mc_se, 2), "ess": np.repeat(self.ess, 2),
+                "states": np.repeat(self.n_states, 2)}
+        if rs is not None:
+            rows["resampled"] = np.repeat(rs, 2)
+        rows["observed"] = np.repeat(self.action_observed.astype(bool), 2)
+        index = [f"p_intention[{t}, {i}]" for t in range(T) for i in INTENTIONS]
+        return pd.DataFrame(rows, index=index)
+
+    def to_inference_data(self, *, draws: bool = True, predictive=None):
+        """The posterior as an ArviZ ``InferenceData``, without loss (coordinates ``step`` 0..T-1,
+        ``intention`` apple/pear, ``fruit`` ``<f>_<kind>``, ``kind`` apple/pear, ``side`` left/right).
+
+        * ``posterior`` (one chain, one draw): ``p_intention`` (step, intention), the posterior
+          probabilities themselves, ``p_known`` (step, fruit) and ``p_kind_side`` (step, kind,
+          side). Each is one number, not a sample: ``az.summary(idata, var_names=["p_intention"],
+          kind="stats")`` gives the probability as ``mean`` (and the number itself as both ends
+          of the HDI, NaN as ``sd``); ArviZ's diagnostics (``mcse_*``, ``ess_*``, ``r_hat``) are
+          NaN, as they need draws. The sampler's own are in ``sample_stats`` and in
+          :meth:`summary`.
+        * ``sample_stats`` (one chain, one draw; step): ``ess`` (the sampler's effective sample size
+          before any resampling, NaN exact), ``mc_se`` (the Monte Carlo standard error of
+          P(apple), and of P(pear); 0 exact), ``log_evidence`` (log marginal likelihood of what
+          the subject saw up to the step) and ``log_evidence_increment`` (that of the step alone),
+          ``states`` and ``resampled`` (where the posterior records them). The engines keep no
+          particle weights per step (``ess`` summarises them), so none are exported.
+        * ``observed_data`` (step): ``action`` (the action the subject saw, -1 where it did not),
+          ``action_observed`` and ``witnessed`` (the subject saw the actor's pose).
+        * ``posterior_draws`` (one chain, ``draw`` = the posterior's draws; only with ``draws``
+          and where the engine kept draws): equal-weight resampled draws, ``intention_draw``
+          (step, intention) one-hot and ``known_draw`` (step, fruit) 0/1. ArviZ's ESS of these
+          counts draws taken independently from the sampler's weighted states, not the sampler's
+          precision: use ``sample_stats.ess`` and ``sample_stats.mc_se``.
+        * ``posterior_predictive``: only when ``predictive`` is given, an array of action indices
+          (``draws, steps`` or ``chains, draws, steps``) simulated elsewhere, stored as ``action``.
+          The engines do not simulate actions themselves (``predictive=True`` says so).
+
+        ``attrs`` name the model (perspective, belief, likelihood, rationality, prior, p_detect,
+        q_away), the engine, its settings (JSON) and seed, the episode where known (name, policy,
+        seed, target, type) and the package version (``inference_library_version``)."""
         import warnings
 
         with warnings.catch_warnings():  # ArviZ 0.23 announces its 1.0 refactor on import
             warnings.simplefilter("ignore", FutureWarning)
             import arviz as az
 
-        if not self.draws:
-            raise ValueError("this posterior kept no draws (run the engine with draws > 0)")
-        post = {"intention": self.draws["intention"][None], "known": self.draws["known"][None].astype(np.int8)}
-        return az.from_dict(posterior=post, dims={"intention": ["step"], "known": ["step", "fruit"]},
-                            coords={"step": self.t, "fruit": [f"{f}_{k}" for f, k in enumerate(self.fruit_kinds)]},
-                            attrs={"perspective": self.perspective, "belief": self.belief, "engine": self.engine})
+        T = len(self)
+        coords = {"step": self.t, "intention": list(INTENTIONS),
+                  "fruit": [f"{f}_{k}" for f, k in enumerate(self.fruit_kinds)], "kind": list(INTENTIONS),
+                  "side": list(SIDES)}
+        attrs = self._attrs()
+
+        def ds(data, dims, desc, default_dims=None, group_attrs=None):
+            out = az.dict_to_dataset(data, coords=coords, dims=dims, default_dims=default_dims,
+                                     attrs={**attrs, **(group_attrs or {})})
+            for k, d in desc.items():
+                out[k].attrs["description"] = d
+            return out
+
+        one = (1, 1)  # one chain, one draw
+        posterior = ds(
+            {"p_intention": self.p_intention.reshape(one + self.p_intention.shape),
+             "p_known": self.p_known.reshape(one + self.p_known.shape),
+             "p_kind_side": self.p_kind_side.reshape(one + self.p_kind_side.shape)},
+            {"p_intention": ["step", "intention"], "p_known": ["step", "fruit"],
+             "p_kind_side": ["step", "kind", "side"]},
+            {"p_intention": "P(intention | what the subject saw up to the step), the posterior probability itself",
+             "p_known": "P(the actor knows fruit f) in the belief the model attributes",
+             "p_kind_side": "P(some fruit of the kind lies on the side, outside the observer's area)"},
+            group_attrs={"description": "posterior probabilities, one value each (one chain, one draw, not a "
+                         "sample); the sampler's ESS and Monte Carlo error are in sample_stats"})
+        lz = np.asarray(self.log_evidence, dtype=float)
+        stats = {"ess": self.ess, "mc_se": self.mc_se, "log_evidence": lz,
+                 "log_evidence_increment": np.diff(lz, prepend=0.0)}
+        desc = {"ess": "the sampler's effective sample size at the step, before any resampling (NaN: exact)",
+                "mc_se": "Monte Carlo standard error of P(apple) (and of P(pear)) at the step (0: exact)",
+                "log_evidence": "log marginal likelihood of what the subject saw up to the step",
+                "log_evidence_increment": "log marginal likelihood of what the subject saw at the step, given "
+                                          "what it saw before"}
+        if self.states is not None:
+            stats["states"] = np.asarray(self.states, dtype=np.int64)
+            desc["states"] = "number of distinct weighted states held at the step"
+        resampled = self.meta.get("resampled")
+        if resampled is not None and len(resampled) == T:
+            stats["resampled"] = np.asarray(resampled, dtype=bool)
+            desc["resampled"] = "whether the sampler resampled (or pruned) its states at the step"
+        sample_stats = ds({k: np.asarray(v).reshape(one + (T,)) for k, v in stats.items()},
+                          {k: ["step"] for k in stats}, desc)
+        seen = self.action_observed.astype(bool)
+        obs = {"action_observed": seen, "witnessed": self.witnessed.astype(bool)}
+        odesc = {"action_observed": "whether the subject saw the step's action (the actor seen before and after it)",
+                 "witnessed": "whether the subject saw the actor's pose at the step"}
+        if self.actions is not None:
+            obs = {"action": np.where(seen, np.asarray(self.actions, dtype=np.int64), -1), **obs}
+            odesc["action"] = f"the action the subject saw ({', '.join(f'{i} {a}' for i, a in enumerate(ACTIONS))}); " \
+                              "-1 where it did not see it"
+        groups = {"posterior": posterior, "sample_stats": sample_stats,
+                  "observed_data": ds(obs, {k: ["step"] for k in obs}, odesc, default_dims=[])}
+        if predictive is not None:
+            groups["posterior_predictive"] = ds(
+                {"action": self._predictive(predictive)}, {"action": ["step"]},
+                {"action": f"simulated actions ({', '.join(f'{i} {a}' for i, a in enumerate(ACTIONS))})"})
+        if draws and self.draws:
+            n = self.draws["intention"].shape[0]
+            groups["posterior_draws"] = ds(
+                {"intention_draw": np.eye(2, dtype=np.int8)[self.draws["intention"]][None],
+                 "known_draw": self.draws["known"][None].astype(np.int8)},
+                {"intention_draw": ["step", "intention"], "known_draw": ["step", "fruit"]},
+                {"intention_draw": "1 for the drawn intention, 0 for the other",
+                 "known_draw": "1 where the draw has the actor know fruit f"},
+                group_attrs={"description": f"{n} equal-weight draws per step, resampled from the sampler's "
+                             "weighted states: ArviZ's ess and mcse of these count the draws, not the sampler's "
+                             "precision; that is sample_stats.ess and sample_stats.mc_se"})
+        return az.InferenceData(attrs=attrs, **groups)
+
+    def _attrs(self) -> dict:
+        """The ``attrs`` of :meth:`to_inference_data`: plain strings and numbers (netCDF attributes)."""
+        import json
+
+        from .._version import __version__
+
+        m = self.meta
+        out: dict[str, Any] = {"inference_library": "ppl_publicself", "inference_library_version": __version__,
+                               "perspective": self.perspective, "belief": self.belief, "engine": self.engine}
+        for k in ("likelihood", "rationality", "p_detect", "q_away"):
+            if m.get(k) is not None:
+                out[k] = m[k]
+        if m.get("prior") is not None:
+            out["prior"] = [float(x) for x in m["prior"]]
+        settings = m.get("settings")
+        if isinstance(settings, dict):
+            out["engine_settings"] = json.dumps(settings, sort_keys=True, default=repr)
+            if settings.get("seed") is not None:
+                out["seed"] = int(settings["seed"])
+        for k, v in (m.get("episode") or {}).items():
+            if v is not None:
+                out[f"episode_{k}"] = v if isinstance(v, (int, float, str)) and not isinstance(v, bool) else repr(v)
+        return out
+
+    def _predictive(self, predictive) -> np.ndarray:
+        """``predictive`` as ``(chains, draws, steps)`` action indices, or an :class:`InputError`."""
+        from ..errors import InputError
+
+        T, hint = len(self), (f"an array of action indices 0..{len(ACTIONS) - 1} shaped (draws, {len(self)}) or "
+                              f"(chains, draws, {len(self)}), simulated elsewhere; or None")
+        if predictive is True:
+            raise InputError("predictive", predictive, "the engines do not simulate posterior-predictive actions "
+                             f"yet; pass {hint}")
+        try:
+            a = np.asarray(predictive)
+        except Exception:  # noqa: BLE001 - anything numpy cannot read is the caller's to fix
+            raise InputError("predictive", type(predictive).__name__, hint) from None
+        if a.ndim not in (2, 3) or a.shape[-1] != T or 0 in a.shape:
+            raise InputError("predictive", f"shape {a.shape}", hint)
+        if a.ndim == 2:
+            a = a[None]
+        if a.dtype.kind not in "iu":
+            raise InputError("predictive", f"dtype {a.dtype}", hint)
+        if a.min() < 0 or a.max() >= len(ACTIONS):
+            raise InputError("predictive", f"values {a.min()}..{a.max()}", hint)
+        return a.astype(np.int64)
 
     def plot(self, ax=None, label: str | None = None, **kw):
         """Draw P(apple) and P(pear) against the step, with a band of three Monte Carlo standard

@@ -157,10 +157,13 @@ def shipped_episode_names() -> list[str]:
 
 
 def shipped_episode(name: str) -> Episode:
-    """Load a shipped episode by name (``simple_pi_a``, ``blind_pi_p``, ...)."""
+    """Load a shipped episode by name (``simple_pi_a``, ``blind_pi_p``, ...); ``meta["name"]``
+    records the name (posteriors and their ArviZ export carry it)."""
     if name not in SHIPPED:
         raise InputError("episode", name, f"use one of {', '.join(SHIPPED)}")
-    return Episode.load(episodes_dir() / f"{name}.json")
+    ep = Episode.load(episodes_dir() / f"{name}.json")
+    ep.meta.setdefault("name", name)
+    return ep
 
 
 def search_all(progress: bool = True) -> dict[str, Episode]:
