@@ -6,6 +6,8 @@
     publicself simulate --seed 3 --policy random --out episode.json
     publicself simulate --scenario scenario.json --policy random --seed 0 --out episode.json
     publicself simulate --scenario edited.json --actions episode.json --out counterfactual.json
+    publicself simulate --seed 3 --policy model.zip --out episode.json     # a stable-baselines3 model
+    publicself import-policy model.zip --out policy.pt
     publicself render episode.json --out episode.gif
     publicself demo --out demo_out
 """
@@ -294,6 +296,24 @@ def _cmd_train(args) -> int:
     return 0
 
 
+def _cmd_import_policy(args) -> int:
+    check_writable(args.out, "--out")
+    if not str(args.out).endswith(".pt"):
+        raise InputError("--out", args.out, "write a .pt checkpoint (the suffix by which --policy and --likelihood "
+                         "recognise one)")
+    from .policies.sb3 import import_sb3_policy
+
+    cmd = "publicself import-policy " + " ".join(sys.argv[2:]) if sys.argv[1:2] == ["import-policy"] else None
+    res = import_sb3_policy(args.model, args.out, role=args.role, intention=args.intention, command=cmd)
+    strips = f"{res['frame_stack']} stacked image strips" if res["frame_stack"] > 1 else "the image strip"
+    what = ("pi_meta-style policy on belief features phi" if res["role"] == "meta" else
+            f"actor policy for {res['intention']} on {strips}")
+    print(f"wrote {args.out}: {what}, hidden layers {res['hidden']}, from {res['algorithm']} {args.model} "
+          f"({res['steps']} steps, seed {res['seed']}); action probabilities agree with the model's to "
+          f"{res['max_abs_diff']:.1e} on 512 observations")
+    return 0
+
+
 def _cmd_evaluate(args) -> int:
     import json
 
@@ -391,7 +411,10 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="roll out a policy, or replay recorded actions, and write an episode")
     s.add_argument("--scenario", help="scenario JSON file (default: a random one from --seed)")
     s.add_argument("--seed", type=SEED, help="seed of the random scenario and of the policy")
-    s.add_argument("--policy", default="random", help="pi_a, pi_p, pi_meta, heuristic, random (default) or a .pt checkpoint")
+    s.add_argument("--policy", default="random",
+                   help="pi_a, pi_p, pi_meta, heuristic, random (default), a .pt checkpoint, or a stable-baselines3 "
+                        ".zip model trained on this package's environment (trusted files only: loading a .zip "
+                        "unpickles code)")
     s.add_argument("--target", choices=["apple", "pear"], help="the actor's target kind (default: the policy's, else apple)")
     s.add_argument("--actions", help="episode file whose actions to replay in --scenario (a counterfactual)")
     s.add_argument("--max-steps", type=whole_number(1, MAX_STEPS, "a step limit"),
@@ -421,12 +444,26 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_train)
 
     s = sub.add_parser("evaluate", help="success, wrong-fruit and timeout rates of a policy on random scenarios")
-    s.add_argument("policy", help="pi_meta, pi_a, pi_p, heuristic, random, or a checkpoint path")
+    s.add_argument("policy", help="pi_meta, pi_a, pi_p, heuristic, random, a .pt checkpoint, or a "
+                                  "stable-baselines3 .zip model (trusted files only)")
     s.add_argument("--intention", choices=["apple", "pear"], help="target (default: the policy's own, apple for pi_meta)")
     s.add_argument("--episodes", type=whole_number(1, MAX_EPISODES, "a number of episodes"), default=500)
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--json", action="store_true", help="print only one JSON object")
     s.set_defaults(func=_cmd_evaluate)
+
+    s = sub.add_parser("import-policy", help="convert a stable-baselines3 PPO/A2C MlpPolicy .zip to a .pt checkpoint",
+                       description="Convert a stable-baselines3 model trained on this package's environment "
+                                   "(PPO or A2C, MlpPolicy with tanh layers: their default) to the package's "
+                                   "plain-torch checkpoint. A .zip is trusted code: loading it unpickles objects.")
+    s.add_argument("model", help="the stable-baselines3 .zip (written by model.save)")
+    s.add_argument("--out", required=True, help="checkpoint .pt to write")
+    s.add_argument("--role", choices=["actor", "meta"],
+                   help="actor (image strips) or meta (belief features phi); default: what the model's "
+                        "observation space says (checked)")
+    s.add_argument("--intention", choices=["apple", "pear"],
+                   help="actor only: the target it was trained for (default apple; a .zip does not record it)")
+    s.set_defaults(func=_cmd_import_policy)
 
     s = sub.add_parser("infer", help="posterior over the intention, step by step, for an episode")
     s.add_argument("episode")

@@ -6,7 +6,9 @@
   heuristic; any callable with the signature ``(features, rationality) -> log_probs`` works);
 * an *actor policy* drives rollouts: any object with ``reset(seed)`` and
   ``act(observation, info) -> int``; :func:`load_actor` builds the shipped ones by name
-  (``pi_a`` and ``pi_p`` on first-person images, ``pi_meta``, ``heuristic``, ``random``).
+  (``pi_a`` and ``pi_p`` on first-person images, ``pi_meta``, ``heuristic``, ``random``), and a
+  stable-baselines3 ``.zip`` trained on the environment as an :class:`SB3Actor`
+  (:func:`load_sb3_model`; :func:`import_sb3_policy` converts a PPO ``MlpPolicy`` to a checkpoint).
 """
 
 from .actors import BeliefActor, ImageActor, default_target, load_actor
@@ -15,7 +17,8 @@ from .evaluate import evaluate
 from .features import KnownFruits, feature_dim, feature_names, phi
 from .likelihood import (ActionLikelihood, HeuristicLikelihood, MetaLikelihood, check_likelihood, get_likelihood,
                          shipped_checkpoint)
-from .networks import CheckpointError, PolicyNet, load_checkpoint, save_checkpoint
+from .networks import CheckpointError, PolicyNet, load_checkpoint, policy_net_from_sb3, save_checkpoint
+from .sb3 import SB3Actor, SB3Model, import_sb3_policy, load_sb3_model
 
 __all__ = [
     "phi", "KnownFruits", "feature_dim", "feature_names",
@@ -24,4 +27,5 @@ __all__ = [
     "ActorPolicy", "RandomPolicy", "ImageActor", "BeliefActor", "load_actor", "default_target",
     "get_actor_policy", "actor_policy_names", "register_actor_policy",
     "evaluate", "PolicyNet", "load_checkpoint", "save_checkpoint", "CheckpointError",
+    "SB3Actor", "SB3Model", "load_sb3_model", "import_sb3_policy", "policy_net_from_sb3",
 ]

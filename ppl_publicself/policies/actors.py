@@ -20,7 +20,7 @@ from .likelihood import HeuristicLikelihood, MetaLikelihood, shipped_checkpoint
 from .networks import load_checkpoint
 from .training import meta_features_from_info
 
-__all__ = ["ImageActor", "BeliefActor", "load_actor"]
+__all__ = ["ImageActor", "BeliefActor", "FrameStack", "load_actor", "is_sb3_path"]
 
 
 def _sample(logp: torch.Tensor, rng: np.random.Generator, greedy: bool) -> int:
@@ -28,6 +28,31 @@ def _sample(logp: torch.Tensor, rng: np.random.Generator, greedy: bool) -> int:
     if greedy:
         return int(np.argmax(p))
     return int(rng.choice(len(p), p=p / p.sum()))
+
+
+class FrameStack:
+    """The last ``frames`` image strips as one vector of ``obs_dim`` values, oldest first, zeros
+    before the episode starts: what stable-baselines3's ``VecFrameStack`` gives a policy."""
+
+    def __init__(self, frames: int, obs_dim: int, name: str):
+        self.frames, self.obs_dim, self.name = frames, obs_dim, name
+        self.reset()
+
+    def reset(self) -> None:
+        self._stack: np.ndarray | None = None
+
+    def push(self, observation, info) -> np.ndarray:
+        """Add one observation (a new episode starts at ``info["t"] == 0``); the stacked vector."""
+        obs = np.asarray(observation, dtype=np.float32).ravel()
+        frame = obs.size
+        if frame * self.frames != self.obs_dim:
+            raise InputError("observation", obs.shape, f"{self.name} expects {self.obs_dim // self.frames} "
+                             "values per frame; the world settings differ from those it was trained in")
+        if self._stack is None or info.get("t", 1) == 0:
+            self._stack = np.zeros(self.obs_dim, dtype=np.float32)
+        self._stack = np.roll(self._stack, -frame)
+        self._stack[-frame:] = obs
+        return self._stack
 
 
 class ImageActor:
@@ -41,23 +66,15 @@ class ImageActor:
         self.intention = self.net.meta.get("intention")
         self.name = name or self.path.stem
         self.greedy = greedy
+        self._frames = FrameStack(self.frame_stack, self.net.obs_dim, self.name)
         self.reset(None)
 
     def reset(self, seed: int | None = None) -> None:
         self._rng = np.random.default_rng(seed)
-        self._stack: np.ndarray | None = None
+        self._frames.reset()
 
     def act(self, observation, info) -> int:
-        obs = np.asarray(observation, dtype=np.float32).ravel()
-        frame = obs.size
-        if frame * self.frame_stack != self.net.obs_dim:
-            raise InputError("observation", obs.shape, f"{self.name} expects {self.net.obs_dim // self.frame_stack} "
-                             "values per frame; the world settings differ from those it was trained in")
-        if self._stack is None or info.get("t", 1) == 0:
-            self._stack = np.zeros(self.net.obs_dim, dtype=np.float32)
-        self._stack = np.roll(self._stack, -frame)
-        self._stack[-frame:] = obs
-        logp = self.net.log_probs(torch.from_numpy(self._stack))
+        logp = self.net.log_probs(torch.from_numpy(self._frames.push(observation, info)))
         return _sample(logp, self._rng, self.greedy)
 
 
@@ -86,9 +103,21 @@ class BeliefActor:
         return _sample(logp, self._rng, self.greedy)
 
 
+def is_sb3_path(spec) -> bool:
+    """Whether ``spec`` names a stable-baselines3 model file (``.zip``) rather than a policy name or ``.pt``."""
+    return str(spec).lower().endswith(".zip")
+
+
 def load_actor(spec: str, *, target: str | None = None, config: WorldConfig | None = None):
-    """An actor policy by name (``pi_a``, ``pi_p``, ``pi_meta``, ``heuristic``, ``random``) or
-    checkpoint path. ``target`` sets the intention of ``pi_meta``/``heuristic`` (default apple)."""
+    """An actor policy by name (``pi_a``, ``pi_p``, ``pi_meta``, ``heuristic``, ``random``), a
+    ``.pt`` checkpoint path, or a stable-baselines3 ``.zip`` model trained on this package's
+    environment (:class:`~ppl_publicself.policies.sb3.SB3Actor`; a ``.zip`` is trusted code, like
+    any pickle). ``target`` sets the intention of ``pi_meta``/``heuristic``/belief-feature models
+    (default apple)."""
+    if is_sb3_path(spec):
+        from .sb3 import SB3Actor
+
+        return SB3Actor(spec, target=target or "apple", config=config)
     if str(spec).endswith(".pt"):
         net = load_checkpoint(spec)
         if net.meta.get("role") == "meta":
@@ -98,7 +127,8 @@ def load_actor(spec: str, *, target: str | None = None, config: WorldConfig | No
 
 
 def default_target(spec: str) -> str:
-    """The target a policy is for: pear for ``pi_p`` (or a pear actor checkpoint), apple otherwise."""
+    """The target a policy is for: pear for ``pi_p`` (or a pear actor checkpoint), apple otherwise
+    (a stable-baselines3 ``.zip`` does not record the target it was trained for: give ``--target``)."""
     if spec == "pi_p":
         return "pear"
     if str(spec).endswith(".pt") and Path(spec).is_file():

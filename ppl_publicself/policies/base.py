@@ -55,5 +55,5 @@ def get_actor_policy(name: str, *, target: str | None = None, config=None) -> Ac
     """Build a named actor policy (``"random"``, ``"pi_a"``, ...) for ``target`` in ``config``."""
     if name not in _REGISTRY:
         raise InputError("policy", name, f"unknown policy; choose one of {', '.join(actor_policy_names())} "
-                         "or give a .pt checkpoint path")
+                         "or give a .pt checkpoint or a stable-baselines3 .zip model path")
     return _REGISTRY[name](target=target, config=config)

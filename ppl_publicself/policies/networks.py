@@ -12,7 +12,9 @@ A trained policy is shipped as a small ``.pt`` file holding a dict (no pickled c
 ``state_dict``    the weights
 ``training``      how it was trained (algorithm, steps, seed, wall time, command)
 
-Loading needs torch only; stable-baselines3 is used for training alone.
+Loading needs torch only; stable-baselines3 is used for training, and by
+:func:`policy_net_from_sb3` to convert a trained SB3 ``MlpPolicy`` (``publicself train`` and
+``publicself import-policy`` both write their checkpoints through it).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from torch import nn
 
 from ..errors import InputError
 
-__all__ = ["PolicyNet", "save_checkpoint", "load_checkpoint", "CheckpointError", "N_ACTIONS"]
+__all__ = ["PolicyNet", "save_checkpoint", "load_checkpoint", "policy_net_from_sb3", "CheckpointError", "N_ACTIONS"]
 
 N_ACTIONS = 5
 FORMAT = "ppl-publicself-policy"
@@ -66,6 +68,53 @@ class PolicyNet(nn.Module):
         x = x.to(self.action_net.weight.dtype)
         z = self.forward(x) * rationality
         return z - torch.logsumexp(z, -1, keepdim=True)  # log_softmax, 3x faster on CPU for 5 actions
+
+
+def policy_net_from_sb3(policy, meta: dict[str, Any] | None = None, *, source: str | None = None) -> PolicyNet:
+    """The :class:`PolicyNet` with the weights of a stable-baselines3 actor-critic ``MlpPolicy``'s
+    action head (``mlp_extractor.policy_net`` then ``action_net``; the value head is dropped).
+
+    Converts what ``PPO("MlpPolicy", env)`` and ``A2C("MlpPolicy", env)`` build on a 1-D
+    observation: a flattening feature extractor, linear layers with tanh activations (SB3's default
+    for these algorithms), a categorical distribution over the 5 actions. Anything else (another
+    algorithm's policy, a CNN or custom feature extractor, another activation) is refused with a
+    :class:`CheckpointError` naming it; such a model can still act through its ``.zip``
+    (``--policy model.zip``)."""
+    from stable_baselines3.common.distributions import CategoricalDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    use_zip = "; use the .zip itself with --policy model.zip"
+    if not isinstance(policy, ActorCriticPolicy):
+        raise CheckpointError("policy_class", type(policy).__name__, "only an actor-critic MlpPolicy (PPO, A2C) "
+                              "converts to a PolicyNet" + use_zip, source=source)
+    for name in ("features_extractor", "pi_features_extractor"):
+        fx = getattr(policy, name, None)
+        if fx is not None and type(fx) is not FlattenExtractor:
+            raise CheckpointError(name, type(fx).__name__, "only MlpPolicy's FlattenExtractor converts to a PolicyNet "
+                                  "(train with policy 'MlpPolicy' and no features_extractor_class)" + use_zip,
+                                  source=source)
+    if not isinstance(policy.action_dist, CategoricalDistribution) or policy.action_net.out_features != N_ACTIONS:
+        raise CheckpointError("action_dist", type(policy.action_dist).__name__,
+                              f"expected a categorical distribution over {N_ACTIONS} actions" + use_zip, source=source)
+    layers = list(policy.mlp_extractor.policy_net)
+    hidden: list[int] = []
+    d = int(policy.features_dim)
+    for i in range(0, len(layers), 2):
+        lin, act = layers[i], layers[i + 1] if i + 1 < len(layers) else None
+        if type(lin) is not nn.Linear or lin.in_features != d:
+            raise CheckpointError(f"mlp_extractor.policy_net[{i}]", type(lin).__name__, "expected linear layers, each "
+                                  "followed by an activation (net_arch=dict(pi=[64, 64]))" + use_zip, source=source)
+        if type(act) is not nn.Tanh:
+            raise CheckpointError("activation_fn", type(act).__name__ if act is not None else None,
+                                  "PolicyNet has tanh layers; train with policy_kwargs=dict(activation_fn=torch.nn.Tanh) "
+                                  "(the default of PPO and A2C)" + use_zip, source=source)
+        hidden.append(lin.out_features)
+        d = lin.out_features
+    net = PolicyNet(int(policy.features_dim), tuple(hidden), meta)
+    net.policy_net.load_state_dict(policy.mlp_extractor.policy_net.state_dict())
+    net.action_net.load_state_dict(policy.action_net.state_dict())
+    return net
 
 
 def save_checkpoint(net: PolicyNet, path: str | os.PathLike) -> None:

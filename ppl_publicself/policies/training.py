@@ -28,7 +28,7 @@ from ..errors import InputError
 from ..world.config import FRUIT_KINDS, WorldConfig
 from ..world.env import FruitFieldEnv
 from .features import feature_dim, phi
-from .networks import PolicyNet, save_checkpoint
+from .networks import policy_net_from_sb3, save_checkpoint
 
 __all__ = ["MetaFeatureWrapper", "ShapingWrapper", "train", "meta_features_from_info"]
 
@@ -211,11 +211,7 @@ def train(role: str, *, intention: str = "apple", steps: int = 1_000_000, seed: 
     model.learn(total_timesteps=steps, callback=_Progress())
     wall = time.perf_counter() - t0
 
-    obs_dim = int(np.prod(venv.observation_space.shape))
-    pol = model.policy
-    net = PolicyNet(obs_dim, hidden)
-    net.policy_net.load_state_dict(pol.mlp_extractor.policy_net.state_dict())
-    net.action_net.load_state_dict(pol.action_net.state_dict())
+    net = policy_net_from_sb3(model.policy)
     last = history[-200:]
     summary = {"algorithm": "PPO (stable-baselines3)", "steps": int(model.num_timesteps), "seed": seed,
                "n_envs": n_envs, "wall_time_s": round(wall, 1), "shaping": shaping,

@@ -119,7 +119,7 @@ def test_image_actor_stacks_frames_like_stable_baselines3():
     actor.reset(0)
     for _ in range(6):
         a = actor.act(obs, info)
-        np.testing.assert_array_equal(actor._stack, stacked[0])
+        np.testing.assert_array_equal(actor._frames._stack, stacked[0])
         stacked, *_ = venv.step(np.array([a]))
         obs, _, term, trunc, info = env.step(a)
         if term or trunc:
