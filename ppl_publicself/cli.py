@@ -367,6 +367,45 @@ def _cmd_infer(args) -> int:
     return 0
 
 
+def _cmd_fit(args) -> int:
+    from . import models
+    from .output import write_json
+    from .world import Episode
+
+    if args.out:
+        check_writable(args.out, "--out")
+    if args.grid is not None:
+        lo, hi, n = args.grid
+        if len(args.learn) != 1:
+            raise InputError("--grid", args.grid, "a profile needs exactly one --learn setting")
+        if not (n == int(n) and 2 <= n <= 1000 and lo < hi):
+            raise InputError("--grid", args.grid, "LO < HI and a whole number N of values from 2 to 1,000")
+    eps = [Episode.load(p) for p in args.episodes]
+    spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
+    res = models.fit(spec, eps, args.learn, progress=True)
+    out = {"estimate": res.estimate, "se": res.se, "log_likelihood": res.log_likelihood,
+           "n_episodes": res.n_episodes, "n_actions": res.n_actions, "iterations": res.iterations,
+           "seconds": res.seconds, "converged": res.converged, "method": res.method,
+           "model": {"perspective": args.model, "belief": args.belief, "likelihood": args.likelihood,
+                     "rationality": args.rationality}, "episodes": [str(p) for p in args.episodes]}
+    if args.grid is not None:
+        import numpy as np
+
+        lo, hi, n = args.grid
+        values = np.linspace(lo, hi, int(n))
+        out["profile"] = {"values": values.tolist(),
+                          "log_likelihood": models.profile(spec, eps, args.learn[0], values).tolist()}
+    if args.out:
+        write_json(args.out, out)
+    for k, v in res.estimate.items():
+        print(f"{k} = {v:.4f} (s.e. {res.se[k]:.4f})")
+    print(f"log likelihood {res.log_likelihood:.4f} over {res.n_actions} actions in {res.n_episodes} episodes; "
+          f"{res.iterations} evaluations, {res.seconds:.1f} s" + (f"; wrote {args.out}" if args.out else ""))
+    if not res.converged:
+        print("warning: the optimiser stopped before the gradient vanished (a setting at its bound?)", file=sys.stderr)
+    return 0
+
+
 def _cmd_plot(args) -> int:
     import matplotlib
 
@@ -484,6 +523,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--out", required=True, help="posterior CSV to write")
     s.set_defaults(func=_cmd_infer)
+
+    s = sub.add_parser("fit", help="fit a model's settings (rationality, p_detect, ...) to episodes by exact "
+                                   "maximum likelihood (small worlds)")
+    s.add_argument("episodes", nargs="+")
+    s.add_argument("--model", choices=["privateself", "btom", "publicself"], default="btom")
+    s.add_argument("--belief", choices=["deterministic", "probabilistic"], default="probabilistic")
+    s.add_argument("--likelihood", default="heuristic", help="heuristic (default), pi_meta, or a pi_meta checkpoint")
+    s.add_argument("--rationality", type=finite_number(0.0, MAX_RATIONALITY, f"a number from 0 to {MAX_RATIONALITY:g}"),
+                   default=1.0, help="the starting value, or the fixed value when it is not learned")
+    s.add_argument("--learn", nargs="+", choices=["rationality", "p_detect", "q_away", "p_apple"],
+                   default=["rationality"])
+    s.add_argument("--grid", nargs=3, type=finite_number(-1e6, 1e6, "a number"), metavar=("LO", "HI", "N"),
+                   help="also profile the one learned setting on N values from LO to HI (the grid search)")
+    s.add_argument("--out", help="JSON with the estimates, standard errors and (with --grid) the profile")
+    s.set_defaults(func=_cmd_fit)
 
     s = sub.add_parser("plot", help="plot posterior CSVs (probability curves) to a PNG")
     s.add_argument("posterior", nargs="+")

@@ -16,10 +16,11 @@ from ..errors import InputError
 from ..policies.likelihood import MetaLikelihood, get_likelihood
 from ..world.config import WorldConfig
 from .evidence import PERSPECTIVES, Evidence, build_evidence
+from .fit import FitResult, fit, log_likelihood, profile
 from .program import EpisodeProgram, program
 from .tom import BELIEF_MODES, INTENTIONS, ModelSettings, TheoryOfMindModel, _check_numbers
 
-__all__ = ["make", "program", "EpisodeProgram", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
+__all__ = ["make", "program", "EpisodeProgram", "fit", "profile", "log_likelihood", "FitResult", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
            "PERSPECTIVES", "BELIEF_MODES", "INTENTIONS"]
 
 

@@ -7,9 +7,10 @@ It is the story of :mod:`ppl_publicself.models.tom` with the steps in sequence: 
 (:meth:`~TheoryOfMindModel.action_logits`). Only the encoding of the notice sites differs. The
 engines draw ``notice_{t,f}`` (0: not noticed, ``k``: noticed now at the ``k``-th cell that can be
 noticed at ``t``) and carry the cells themselves. Here each fruit's state is a site
-``cell_{t}_{f}`` at every step, in ``0 .. C`` (its cell once the subject attributes knowledge
-of it; ``C``: not known yet). Its transition is the notice distribution for a fruit not known,
-and the identity for one already known. The states form a Markov chain (``pyro.markov``), so
+``state_{t}_{f}`` at every step: an index into ``program.support[e][f]``, the cells the fruit
+can be in under the subject's prior followed by "not known yet" (the model's bucket ``C``).
+Its transition is the notice distribution for a fruit not known, and the identity for one
+already known. The states form a Markov chain (``pyro.markov``), so
 enumeration needs dimensions for two steps only.
 
 ``program(spec, episode)()`` runs it. Each setting (``rationality``, ``p_detect``, ``q_away``,
@@ -54,7 +55,8 @@ class EpisodeProgram:
     ``max_plate_nesting`` is 0: the program has no plates, and Pyro's enumerating tools put
     the discrete sites in dimensions from -1 on. Sites, for episode prefix ``p`` (empty for one
     episode, ``"e{i}/"`` for several): ``p + "iota"`` (intention, 0 apple, 1 pear), ``p +
-    "cell_{t}_{f}"`` (fruit ``f``'s attributed state after step ``t``), factors ``p + "view_{t}"``,
+    "state_{t}_{f}"`` (fruit ``f``'s attributed state after step ``t``: ``support[e][f][k]`` is
+    its cell, the last entry "not known"), factors ``p + "view_{t}"``,
     and ``p + "action_{t}"`` at the steps the subject sees an action. Settings are global sites
     or params named as in :data:`SETTINGS`."""
 
@@ -66,6 +68,11 @@ class EpisodeProgram:
         self.settings = dict(settings or {})
         self.prefixes = [""] if len(self.models) == 1 else [f"e{i}/" for i in range(len(self.models))]
         self._kernels: list[dict] = [{} for _ in self.models]
+        #: per episode and fruit, the cells a state index stands for (the prior's support, then
+        #: the bucket "not known"): enumeration runs over these only
+        self.support = [[torch.cat([torch.nonzero(m._prior_w[f, :m.bucket] > 0).flatten(),
+                                    torch.tensor([m.bucket])]) for f in range(m.evidence.n_fruits)]
+                        for m in self.models]
 
     # ------------------------------------------------------------------ settings
     def _value(self, name: str, default):
@@ -101,15 +108,16 @@ class EpisodeProgram:
             return {"logz": m.logz, "pi": m.pi, "wq": m.wq, "cached": True}
         return {**m.forward_tables(vals["p_detect"], vals["q_away"]), "cached": False}
 
-    def kernel(self, m: TheoryOfMindModel, tables: dict, t: int, f: int) -> torch.Tensor:
-        """(C + 1, C + 1): row ``c`` is the distribution of fruit ``f``'s state after step ``t``
-        given ``c`` before it: the identity for a known fruit; for one not known (row ``C``), noticed
-        at cell ``c'`` with ``wq[t, f, c']`` or still not known with ``1 - pi[t, f]``."""
-        C1 = m.state_radix
-        eye = torch.eye(C1, dtype=torch.float64)
-        row = tables["wq"][t, f].clone()
-        row[m.bucket] = row[m.bucket] + (1.0 - tables["pi"][t, f])
-        return torch.cat([eye[:m.bucket], row[None]], 0)
+    def kernel(self, m: TheoryOfMindModel, tables: dict, t: int, f: int, support: torch.Tensor) -> torch.Tensor:
+        """(S, S) over the indices of ``support`` (cells, then the bucket): row ``k`` is the
+        distribution of fruit ``f``'s state after step ``t`` given ``k`` before it: the identity
+        for a known fruit; for one not known (the last row), noticed at cell ``c`` with
+        ``wq[t, f, c]`` or still not known with ``1 - pi[t, f]``."""
+        S = len(support)
+        eye = torch.eye(S, dtype=torch.float64)
+        row = tables["wq"][t, f][support]
+        row = torch.cat([row[:-1], (row[-1] + (1.0 - tables["pi"][t, f])).reshape(1)])
+        return torch.cat([eye[:-1], row[None]], 0)
 
     def _observed(self, t: int) -> bool:
         if self.observe is True or self.observe is False:
@@ -122,29 +130,27 @@ class EpisodeProgram:
         tables = self._tables(m, vals)
         cache = self._kernels[i] if tables["cached"] else {}
         iota = pyro.sample(f"{pre}iota", dist.Categorical(probs=prior), infer={"enumerate": "parallel"})
-        cells = [torch.tensor(m.bucket) for _ in range(F)]
+        support = self.support[i]
+        idx = [torch.tensor(len(support[f]) - 1) for f in range(F)]  # "not known"
         for t in pyro.markov(range(T)):
             if bool(m.view_informative[t]):
-                cell = torch.stack(torch.broadcast_tensors(*cells), -1)
+                cell = torch.stack(torch.broadcast_tensors(*[support[f][idx[f]] for f in range(F)]), -1)
                 pyro.factor(f"{pre}view_{t}", m.view_log_factor(cell, t, tables["logz"]))
             for f in range(F):
-                if bool(ev.witnessed[t]):
-                    K = cache.get((t, f))
-                    if K is None:
-                        K = self.kernel(m, tables, t, f)
-                        if tables["cached"]:
-                            cache[(t, f)] = K
-                else:
-                    K = cache.get("eye")
-                    if K is None:
-                        K = cache["eye"] = torch.eye(m.state_radix, dtype=torch.float64)
+                key = (t, f) if bool(ev.witnessed[t]) else ("eye", f)
+                K = cache.get(key)
+                if K is None:
+                    K = (self.kernel(m, tables, t, f, support[f]) if bool(ev.witnessed[t])
+                         else torch.eye(len(support[f]), dtype=torch.float64))
+                    if tables["cached"] or not bool(ev.witnessed[t]):
+                        cache[key] = K
                 # a site at every step, even where the state cannot change: under pyro.markov an
                 # enumerated state must be re-sampled at each step to keep its dimension
-                cells[f] = pyro.sample(f"{pre}cell_{t}_{f}", dist.Categorical(probs=K[cells[f]]),
-                                       infer={"enumerate": "parallel"})
+                idx[f] = pyro.sample(f"{pre}state_{t}_{f}", dist.Categorical(probs=K[idx[f]]),
+                                     infer={"enumerate": "parallel"})
             if bool(ev.action_observed[t]):
                 # one row per joint state, as the engines lay out their states
-                joint = torch.broadcast_tensors(iota, *cells)
+                joint = torch.broadcast_tensors(iota, *[support[f][idx[f]] for f in range(F)])
                 shape = joint[0].shape
                 cell = torch.stack([c.reshape(-1) for c in joint[1:]], -1)
                 logp = m.action_logits(cell, joint[0].reshape(-1), t, vals["rationality"]).reshape(shape + (-1,))
@@ -152,14 +158,21 @@ class EpisodeProgram:
                 pyro.sample(f"{pre}action_{t}", _ActionCategorical(logits=logp), obs=obs)
 
     # ------------------------------------------------------------------ reading traces
+    def cells(self, trace, t: int, episode: int = 0) -> torch.Tensor:
+        """The fruits' cells after step ``t`` in ``trace`` (the model's bucket ``C`` for a fruit
+        not known): the state sites decoded through :attr:`support`."""
+        pre, sup = self.prefixes[episode], self.support[episode]
+        return torch.stack([sup[f][trace.nodes[f"{pre}state_{t}_{f}"]["value"]] for f in range(len(sup))], -1)
+
     def notice_history(self, trace, episode: int = 0) -> list[tuple[int, int, int]]:
         """``(t, f, cell)`` for every fruit's first step in the trace's states with a known cell:
         when the subject attributes knowledge of it, and where (cells index ``Evidence.cells_xy``)."""
-        m, pre = self.models[episode], self.prefixes[episode]
+        m = self.models[episode]
         out, seen = [], set()
         for t in range(m.evidence.n_steps):
+            cells = self.cells(trace, t, episode)
             for f in range(m.evidence.n_fruits):
-                c = int(trace.nodes[f"{pre}cell_{t}_{f}"]["value"])
+                c = int(cells[f])
                 if c != m.bucket and f not in seen:
                     seen.add(f)
                     out.append((t, f, c))
@@ -173,8 +186,8 @@ def program(spec, episodes, *, observe=True, **settings) -> EpisodeProgram:
     ``observe``: ``True`` (actions observed), ``False`` (sampled), or a step ``k`` (observed
     before ``k``, sampled from ``k`` on). ``settings``: for each of ``rationality``,
     ``p_detect``, ``q_away``, ``prior``, a number (or pair for ``prior``) in place of the
-    spec's, ``"param"`` (a ``pyro.param`` initialised at the spec's value) or a Pyro
-    distribution (a sample site)."""
+    spec's, ``"param"`` (a ``pyro.param`` initialised at the spec's value), a Pyro
+    distribution (a sample site), or a tensor that requires grad (used as it is)."""
     from ..world import Episode
 
     eps = [episodes] if isinstance(episodes, Episode) else list(episodes)
@@ -185,6 +198,8 @@ def program(spec, episodes, *, observe=True, **settings) -> EpisodeProgram:
             raise InputError(k, v, f"settings a program can take: {', '.join(SETTINGS)}")
         if isinstance(v, str) and v != "param":
             raise InputError(k, v, "a number, 'param' (a pyro.param) or a Pyro distribution (a sample site)")
+        if isinstance(v, torch.Tensor) and v.requires_grad:
+            continue  # a value to differentiate through (models.fit), used as given
         if not isinstance(v, (str, dist.Distribution)):
             spec = spec.replace(**{k: v})  # checked by the spec
             settings = {**settings, k: None}

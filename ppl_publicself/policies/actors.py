@@ -79,10 +79,17 @@ class ImageActor:
 
 
 class BeliefActor:
-    """Acts by sampling an action likelihood (``pi_meta`` or the heuristic) on ``phi`` of its own memory."""
+    """Acts by sampling an action likelihood (``pi_meta`` or the heuristic) on ``phi`` of its own
+    memory, with the likelihood's logits scaled by ``rationality``.
+
+    ``p_detect`` below 1 makes the actor the probabilistic model's story of itself: a fruit in its
+    view that it does not know yet is noticed with chance ``p_detect`` at each step (from its own
+    seeded generator), and it acts on the fruits it has noticed. With 1 (the default) it knows
+    every fruit it has seen (the environment's ``memory``). For simulation studies, e.g. fitting
+    ``p_detect`` (:func:`ppl_publicself.models.fit`)."""
 
     def __init__(self, likelihood, intention: str = "apple", config: WorldConfig | None = None,
-                 name: str | None = None, rationality: float = 1.0, greedy: bool = False):
+                 name: str | None = None, rationality: float = 1.0, greedy: bool = False, p_detect: float = 1.0):
         if intention not in FRUIT_KINDS:
             raise InputError("intention", intention, "use 'apple' or 'pear'")
         self.likelihood = likelihood
@@ -92,12 +99,21 @@ class BeliefActor:
         self.rationality = real("rationality", rationality, "a finite number >= 0 (0: uniform actions, larger: "
                                 "greedier)", lo=0.0)
         self.greedy = greedy
+        self.p_detect = real("p_detect", p_detect, "a probability in [0, 1] of noticing a fruit in view at a step",
+                             lo=0.0, hi=1.0)
         self.reset(None)
 
     def reset(self, seed: int | None = None) -> None:
         self._rng = np.random.default_rng(seed)
+        self._known = None
 
     def act(self, observation, info) -> int:
+        if self.p_detect < 1.0:
+            sees = np.asarray(info["actor_sees"], bool)
+            if self._known is None or int(info.get("t", 1)) == 0:
+                self._known = np.zeros(len(sees), bool)
+            self._known |= sees & (self._rng.random(len(sees)) < self.p_detect)
+            info = {**info, "memory": self._known.copy()}
         f = meta_features_from_info(info, FRUIT_KINDS.index(self.intention), self.config)
         logp = self.likelihood(torch.from_numpy(f), self.rationality)
         return _sample(logp, self._rng, self.greedy)

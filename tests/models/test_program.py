@@ -48,7 +48,7 @@ def test_enum_elbo_log_evidence_equals_the_exact_engine(perspective, belief):
     """On seeded small-world episodes, to 1e-9 with the single- and the double-precision
     likelihood; and the intention's posterior from conditioning ``iota`` agrees with the
     engine's at the last step."""
-    for ep in small():
+    for ep in small(3):
         for lik, tol in ((lik64, 1e-9), (H, 1e-9)):
             spec = models.make(perspective, belief=belief, likelihood=lik)
             exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
@@ -73,7 +73,7 @@ def test_trace_has_the_story_sites_on_the_full_world(perspective, belief):
     names = [n for n, s in tr.nodes.items() if s["type"] == "sample"]
     T, F = len(ep), ep.config.n_fruits
     assert names[0] == "iota"
-    assert {f"cell_{t}_{f}" for t in range(T) for f in range(F)} <= set(names)
+    assert {f"state_{t}_{f}" for t in range(T) for f in range(F)} <= set(names)
     acts = [n for n in names if n.startswith("action_")]
     assert acts == [f"action_{t}" for t in range(T) if ev.action_observed[t]]
     for n in acts:
@@ -98,12 +98,13 @@ def _all_histories(prog):
     combos = list(itertools.product(range(2), *per_fruit))
     values = {"iota": torch.tensor([c[0] for c in combos])}
     for f in range(F):
+        index = {int(c): k for k, c in enumerate(prog.support[0][f])}  # cell -> state value
         for t in range(T):
             col = []
             for c in combos:
                 o = c[1 + f]
-                col.append(m.bucket if o is None or t < o[0] else o[1])
-            values[f"cell_{t}_{f}"] = torch.tensor(col)
+                col.append(index[m.bucket if o is None or t < o[0] else o[1]])
+            values[f"state_{t}_{f}"] = torch.tensor(col)
     return values, len(combos)
 
 
@@ -159,7 +160,7 @@ def test_infer_discrete_samples_follow_the_posterior():
         tr = poutine.trace(infer_discrete(batched, first_available_dim=-2, temperature=1)).get_trace()
         values = {k: s["value"].reshape(n) for k, s in tr.nodes.items()
                   if s["type"] == "sample" and not s["is_observed"] and k != "samples"}
-        assert set(values) == {"iota"} | {f"cell_{t}_{f}" for t in range(len(ep)) for f in range(ep.config.n_fruits)}
+        assert set(values) == {"iota"} | {f"state_{t}_{f}" for t in range(len(ep)) for f in range(ep.config.n_fruits)}
         frac = float((values["iota"] == 0).double().mean())
         se = math.sqrt(max(exact * (1 - exact), 1e-4) / n)
         assert abs(frac - exact) < 4 * se, (ep.seed, frac, exact)
@@ -180,9 +181,9 @@ def test_predictive_action_frequencies_match_the_likelihood(perspective):
     steps = [t for t in range(len(ep)) if m.evidence.action_observed[t]]
     t = steps[len(steps) // 2]
     F = ep.config.n_fruits
-    sites = ["iota", f"action_{t}"] + [f"cell_{t}_{f}" for f in range(F)]
+    sites = ["iota", f"action_{t}"] + [f"state_{t}_{f}" for f in range(F)]
     draws = Predictive(prog, num_samples=10_000, return_sites=sites, parallel=True)()
-    cell = torch.stack([draws[f"cell_{t}_{f}"].reshape(-1) for f in range(F)], -1)
+    cell = torch.stack([prog.support[0][f][draws[f"state_{t}_{f}"].reshape(-1)] for f in range(F)], -1)
     probs = torch.exp(m.action_logits(cell, draws["iota"].reshape(-1), t)).double()
     counts = torch.bincount(draws[f"action_{t}"].reshape(-1), minlength=5).double()
     expected = probs.sum(0)
@@ -237,7 +238,7 @@ def test_settings_as_sample_sites_and_several_episodes():
     assert elbo == pytest.approx(log_evidence(models.program(spec, eps[0])), abs=1e-9)
     assert poutine.trace(as_site).get_trace().nodes["rationality"]["value"] == r
     tr = poutine.trace(models.program(spec, eps)).get_trace()
-    assert "e1/iota" in tr.nodes and "e0/cell_0_0" in tr.nodes
+    assert "e1/iota" in tr.nodes and "e0/state_0_0" in tr.nodes
 
 
 def test_bad_program_arguments_are_refused():
