@@ -250,3 +250,23 @@ def test_bad_program_arguments_are_refused():
             models.program(spec, ep, **kwargs)
     with pytest.raises(InputError, match="^episodes = "):
         models.program(spec, [])
+
+
+@pytest.mark.parametrize("belief", BELIEFS)
+@pytest.mark.parametrize("perspective", PERSPECTIVES)
+def test_render_model_shows_the_story_dependencies(perspective, belief):
+    """``pyro.render_model`` draws the program (graphviz, a dev dependency) and Pyro's own
+    provenance tracking finds the story's edges: the action at t depends on the intention and on
+    every fruit's state at t; a fruit's state at t on its state at t - 1 alone."""
+    ep = small(1)[0]
+    prog = models.program(models.make(perspective, belief=belief, likelihood=H), ep)
+    g = pyro.render_model(prog, render_distributions=True)
+    assert "iota" in g.source and "state_0_0" in g.source
+    rel = pyro.infer.inspect.get_model_relations(prog)["sample_sample"]
+    F = ep.config.n_fruits
+    steps = [t for t in range(len(ep)) if prog.models[0].evidence.action_observed[t]]
+    for t in steps:
+        assert set(rel[f"action_{t}"]) == {"iota"} | {f"state_{t}_{f}" for f in range(F)}
+    for t in range(1, len(ep)):
+        for f in range(F):
+            assert rel[f"state_{t}_{f}"] == [f"state_{t - 1}_{f}"]
