@@ -440,6 +440,10 @@ def build_parser() -> argparse.ArgumentParser:
     from ._version import __version__
 
     p.add_argument("--version", action="version", version=f"ppl-publicself {__version__}")
+    p.add_argument("--plugin", action="append", default=[], metavar="FILE.py",
+                   help="a Python file to run first, which may register perspectives, likelihoods and actor policies "
+                        "(models.register_perspective, policies.register_likelihood, policies.register_actor_policy); "
+                        "installed packages do so through entry points without it")
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("scenario", help="write a random scenario file")
@@ -506,7 +510,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("infer", help="posterior over the intention, step by step, for an episode")
     s.add_argument("episode")
-    s.add_argument("--model", choices=["privateself", "btom", "publicself"], default="publicself")
+    s.add_argument("--model", default="publicself", type=perspective_name,
+                   help="privateself, btom, publicself (default), or a registered perspective (see --plugin)")
     s.add_argument("--belief", choices=["deterministic", "probabilistic"], default="deterministic")
     s.add_argument("--engine", choices=["enumerate", "sis"], default=None,
                    help="default: enumerate for deterministic beliefs, sis for probabilistic")
@@ -527,7 +532,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("fit", help="fit a model's settings (rationality, p_detect, ...) to episodes by exact "
                                    "maximum likelihood (small worlds)")
     s.add_argument("episodes", nargs="+")
-    s.add_argument("--model", choices=["privateself", "btom", "publicself"], default="btom")
+    s.add_argument("--model", default="btom", type=perspective_name,
+                   help="privateself, btom (default), publicself, or a registered perspective (see --plugin)")
     s.add_argument("--belief", choices=["deterministic", "probabilistic"], default="probabilistic")
     s.add_argument("--likelihood", default="heuristic", help="heuristic (default), pi_meta, or a pi_meta checkpoint")
     s.add_argument("--rationality", type=finite_number(0.0, MAX_RATIONALITY, f"a number from 0 to {MAX_RATIONALITY:g}"),
@@ -590,6 +596,45 @@ def _say(message: str) -> None:
     print(message, file=sys.stderr)
 
 
+def perspective_name(text: str) -> str:
+    """An argparse ``type=``: a built-in, registered (``--plugin``) or installed perspective."""
+    from .models.evidence import perspective_names
+
+    names = perspective_names()
+    if text not in names:
+        raise argparse.ArgumentTypeError(f"= {text!r}: unknown perspective; use one of {', '.join(names)} "
+                                         "(or register one in a file given with --plugin)")
+    return text
+
+
+def _plugins_first(argv) -> None:
+    """Run the ``--plugin`` files before the command line is parsed, so that what they register
+    is known to its checks (a malformed ``--plugin`` is left to the full parser to report)."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--plugin", action="append", default=[])
+    try:
+        known, _ = pre.parse_known_args(argv)
+    except SystemExit:
+        return
+    for path in known.plugin:
+        _load_plugin(path)
+
+
+def _load_plugin(path: str) -> None:
+    """Run a user's plugin file (it registers what it defines); its errors are the user's input."""
+    import runpy
+
+    p = Path(path)
+    if p.suffix != ".py" or not p.is_file():
+        raise InputError("--plugin", path, "a Python file (.py) that registers perspectives, likelihoods or policies")
+    try:
+        runpy.run_path(str(p), run_name=f"publicself_plugin_{p.stem}")
+    except InputError as e:
+        raise InputError("--plugin", path, f"it raised: {e}") from None
+    except Exception as e:  # a user's file: any failure is reported in one line
+        raise InputError("--plugin", path, f"running it failed: {type(e).__name__}: {e}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``publicself`` command line; returns the exit code.
 
@@ -599,6 +644,7 @@ def main(argv: list[str] | None = None) -> int:
     traceback."""
     command = "publicself"
     try:
+        _plugins_first(sys.argv[1:] if argv is None else argv)
         parser = build_parser()
         try:
             args = parser.parse_args(argv)

@@ -15,13 +15,15 @@ from dataclasses import dataclass, replace
 from ..errors import InputError
 from ..policies.likelihood import MetaLikelihood, get_likelihood
 from ..world.config import WorldConfig
-from .evidence import PERSPECTIVES, Evidence, build_evidence
+from .evidence import (PERSPECTIVES, Evidence, Perspective, build_evidence, get_perspective, perspective_names,
+                       register_perspective)
 from .fit import FitResult, fit, log_likelihood, profile
 from .program import EpisodeProgram, program
 from .tom import BELIEF_MODES, INTENTIONS, ModelSettings, TheoryOfMindModel, _check_numbers
 
 __all__ = ["make", "program", "EpisodeProgram", "fit", "profile", "log_likelihood", "FitResult", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
-           "PERSPECTIVES", "BELIEF_MODES", "INTENTIONS"]
+           "PERSPECTIVES", "BELIEF_MODES", "INTENTIONS", "Perspective", "register_perspective", "get_perspective",
+           "perspective_names"]
 
 
 @dataclass(frozen=True)
@@ -85,7 +87,7 @@ def make(perspective: str, *, belief: str = "deterministic", likelihood="pi_meta
 
     Parameters
     ----------
-    perspective : ``"privateself"``, ``"btom"`` or ``"publicself"``
+    perspective : ``"privateself"``, ``"btom"``, ``"publicself"`` or a registered :class:`Perspective`'s name
         Whose inference: the actor introspecting (``iota0``), the observer (``iota1``), or the
         actor inferring what the observer attributes to it (``iota2``).
     belief : ``"deterministic"`` or ``"probabilistic"``
@@ -102,8 +104,7 @@ def make(perspective: str, *, belief: str = "deterministic", likelihood="pi_meta
     config : WorldConfig, optional
         If given, episodes from other world settings are refused.
     """
-    if perspective not in PERSPECTIVES:
-        raise InputError("perspective", perspective, f"use one of {', '.join(PERSPECTIVES)}")
+    get_perspective(perspective)  # a built-in, registered or installed perspective, or an InputError
     if belief not in BELIEF_MODES:
         raise InputError("belief", belief, f"use one of {', '.join(BELIEF_MODES)}")
     if config is not None and not isinstance(config, WorldConfig):

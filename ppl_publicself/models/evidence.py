@@ -29,12 +29,98 @@ import torch
 
 from ..errors import InputError
 from ..world import geometry
-from ..world.config import WorldConfig
+from ..world.config import ObserverArea, WorldConfig
 from ..world.episode import Episode
 
-__all__ = ["Evidence", "PERSPECTIVES", "build_evidence"]
+__all__ = ["Evidence", "PERSPECTIVES", "Perspective", "build_evidence", "register_perspective", "get_perspective",
+           "perspective_names"]
 
-PERSPECTIVES = ("privateself", "btom", "publicself")
+PERSPECTIVES = ("privateself", "btom", "publicself")  # the built-in perspectives
+
+ENTRY_POINT_GROUP = "ppl_publicself.perspectives"
+
+
+@dataclass(frozen=True)
+class Perspective:
+    """A subject's perspective from a few choices (the three built-ins are such choices):
+
+    * ``actor``: when the subject sees the actor's pose and actions: ``"always"`` (the actor
+      itself) or ``"in_area"`` (while the actor is inside the observer's area);
+    * ``fruits``: what it knows of the layout: ``"all"`` (every fruit's cell from the start; a
+      fruit matters once it enters the cone), ``"in_area"`` (the fruits inside the area from the
+      start, the others somewhere outside on a free cell it cannot see) or ``"own_view"`` (nothing
+      at the start; the actor's own view enters as evidence at the step it sees, PublicSelf);
+    * ``cone``: the view cone the subject attributes to the actor: ``"true"`` or ``"assumed"``
+      (the world's ``assumed_fov_deg`` and ``assumed_range``);
+    * ``area``: the observer's area this subject reasons with (``None``: the world's), e.g. an
+      observer who sees more of the field than the one in the episode.
+
+    Register one under a name with :func:`register_perspective` (or a Python entry point in the
+    group ``ppl_publicself.perspectives``); :func:`ppl_publicself.models.make` and
+    ``publicself infer --model`` then take the name."""
+
+    actor: str = "in_area"
+    fruits: str = "in_area"
+    cone: str = "assumed"
+    area: ObserverArea | None = None
+    description: str = ""
+
+    def __post_init__(self):
+        for name, allowed in (("actor", ("always", "in_area")), ("fruits", ("all", "in_area", "own_view")),
+                              ("cone", ("true", "assumed"))):
+            if getattr(self, name) not in allowed:
+                raise InputError(name, getattr(self, name), f"use one of {', '.join(map(repr, allowed))}")
+        if self.area is not None and not isinstance(self.area, ObserverArea):
+            raise InputError("area", self.area, "an ObserverArea (e.g. ObserverArea(cols=(4, 20))) or None")
+        if self.fruits == "own_view" and self.actor == "always":
+            raise InputError("fruits", self.fruits, "'own_view' is the actor modelling an observer: use actor='in_area'")
+
+
+_BUILT_IN = {
+    "privateself": Perspective("always", "all", "true", description="the actor, introspecting"),
+    "btom": Perspective("in_area", "in_area", "assumed", description="the observer"),
+    "publicself": Perspective("in_area", "own_view", "assumed", description="the actor, modelling the observer"),
+}
+_REGISTERED: dict[str, Perspective] = {}
+
+
+def register_perspective(name: str, perspective: Perspective) -> None:
+    """Make ``perspective`` available under ``name`` (to :func:`ppl_publicself.models.make`, the
+    engines, the whole-episode program and ``publicself infer --model``)."""
+    if not isinstance(name, str) or not name.isidentifier():
+        raise InputError("name", name, "a perspective name is an identifier, e.g. 'wide_btom'")
+    if name in _BUILT_IN:
+        raise InputError("name", name, f"{', '.join(_BUILT_IN)} are built in; choose another name")
+    if not isinstance(perspective, Perspective):
+        raise InputError("perspective", perspective, "a models.Perspective(actor=..., fruits=..., cone=..., area=...)")
+    _REGISTERED[name] = perspective
+
+
+def _entry_points():
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def perspective_names() -> list[str]:
+    """The built-in perspectives, then those registered or installed as entry points."""
+    extra = sorted((set(_REGISTERED) | set(_entry_points())) - set(_BUILT_IN))
+    return list(_BUILT_IN) + extra
+
+
+def get_perspective(name: str) -> Perspective:
+    """The :class:`Perspective` called ``name`` (an entry point is loaded on first use)."""
+    if name in _BUILT_IN:
+        return _BUILT_IN[name]
+    if name not in _REGISTERED:
+        eps = _entry_points() if isinstance(name, str) else {}
+        if name not in eps:
+            raise InputError("perspective", name, f"use one of {', '.join(perspective_names())}, or register one "
+                             "(models.register_perspective)")
+        obj = eps[name].load()
+        obj = obj() if callable(obj) and not isinstance(obj, Perspective) else obj
+        register_perspective(name, obj)
+    return _REGISTERED[name]
 
 
 @dataclass(frozen=True)
@@ -97,8 +183,7 @@ def _cell_index(config: WorldConfig, rc) -> int:
 
 def build_evidence(episode: Episode, perspective: str, config: WorldConfig | None = None) -> Evidence:
     """Extract what ``perspective`` observes of ``episode`` (see the module docstring)."""
-    if perspective not in PERSPECTIVES:
-        raise InputError("perspective", perspective, f"use one of {', '.join(PERSPECTIVES)}")
+    view = get_perspective(perspective)
     if not isinstance(episode, Episode):
         raise InputError("episode", type(episode).__name__, "pass an Episode (ppl_publicself.Episode.load(path))")
     cfg = episode.config
@@ -120,43 +205,55 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
     true_cells = np.array([_cell_index(cfg, f.cell) for f in sc.fruits], dtype=int)
     cells_xy = cfg.cell_centers().reshape(-1, 2)
     C = cells_xy.shape[0]
-    bx0, bx1, by0, by1 = cfg.area_bounds()
-    inside = np.asarray(geometry.in_area(cells_xy, cfg.area_bounds()), bool)
+    if view.area is not None:  # the subject reasons with another observer's area
+        try:
+            area_cfg = cfg.replace(observer_area=view.area)
+        except InputError as e:
+            raise InputError(f"{perspective}.area", view.area, f"does not fit this world: {e.hint}") from None
+        in_area = np.asarray(geometry.in_area(all_poses[:, :2], area_cfg.area_bounds()), bool)
+    else:
+        area_cfg = cfg
+    bx0, bx1, by0, by1 = area_cfg.area_bounds()
+    inside = np.asarray(geometry.in_area(cells_xy, area_cfg.area_bounds()), bool)
     side = np.where(inside, -1, np.where(cells_xy[:, 0] < bx0, 0, 1))
     actor_cell = _cell_index(cfg, sc.actor_cell)
     prior = np.zeros((F, C))
     factor = np.ones((T, F, C))
 
-    if perspective == "privateself":
+    if view.actor == "always":
         witnessed = np.ones(T, bool)
         observed = np.ones(T, bool)
-        prior[np.arange(F), true_cells] = 1.0  # the actor's own world: a fruit matters once it enters its cone
-        fov, rng_ = cfg.true_fov, cfg.view_range
-        obs_cell = np.ones(C, bool)
     else:
         witnessed = in_area[:T].copy()
         observed = in_area[:T] & in_area[1:T + 1]
+    if view.cone == "true":
+        fov, rng_ = cfg.true_fov, cfg.view_range
+    else:
         fov, rng_ = cfg.assumed_fov, cfg.assumed_view_range
+    free = np.ones(C, bool)
+    free[actor_cell] = False
+    if view.fruits == "all":
+        prior[np.arange(F), true_cells] = 1.0  # the actor's own world: a fruit matters once it enters its cone
+        obs_cell = np.ones(C, bool)
+    elif view.fruits == "in_area":
         obs_cell = inside
-        free = np.ones(C, bool)
-        free[actor_cell] = False
-        if perspective == "btom":
-            # the observer sees its area from the start: fruits there are where they are; the
-            # others are somewhere outside, on any free cell it cannot see
-            fruit_inside = inside[true_cells]
-            taken = ~free
-            taken[true_cells[fruit_inside]] = True
-            outside_free = ~inside & ~taken
-            for f in range(F):
-                if fruit_inside[f]:
-                    prior[f, true_cells[f]] = 1.0
-                elif outside_free.any():
-                    prior[f, outside_free] = 1.0 / outside_free.sum()
-                else:
-                    prior[f, ~taken] = 1.0 / max((~taken).sum(), 1)
-        else:
-            prior[:, free] = 1.0 / free.sum()
-            factor = _publicself_view_factors(cfg, episode, T, cells_xy, inside, free, true_cells)
+        # the observer sees its area from the start: fruits there are where they are; the
+        # others are somewhere outside, on any free cell it cannot see
+        fruit_inside = inside[true_cells]
+        taken = ~free
+        taken[true_cells[fruit_inside]] = True
+        outside_free = ~inside & ~taken
+        for f in range(F):
+            if fruit_inside[f]:
+                prior[f, true_cells[f]] = 1.0
+            elif outside_free.any():
+                prior[f, outside_free] = 1.0 / outside_free.sum()
+            else:
+                prior[f, ~taken] = 1.0 / max((~taken).sum(), 1)
+    else:  # own_view
+        obs_cell = inside
+        prior[:, free] = 1.0 / free.sum()
+        factor = _publicself_view_factors(cfg, episode, T, cells_xy, inside, free, true_cells)
     reentry = np.full(T, -1)
     last_side = None
     for t in range(T):

@@ -55,7 +55,7 @@ from .._checks import real
 from ..errors import InputError
 from ..policies.features import phi
 from ..world import geometry
-from .evidence import PERSPECTIVES, Evidence
+from .evidence import Evidence, get_perspective
 
 __all__ = ["ModelSettings", "TheoryOfMindModel", "Substep", "BELIEF_MODES", "INTENTIONS"]
 
@@ -87,8 +87,7 @@ class ModelSettings:
     name: str = field(default="", compare=False)
 
     def __post_init__(self):
-        if self.perspective not in PERSPECTIVES:
-            raise InputError("perspective", self.perspective, f"use one of {', '.join(PERSPECTIVES)}")
+        get_perspective(self.perspective)  # or an InputError naming the known ones
         if self.belief not in BELIEF_MODES:
             raise InputError("belief", self.belief, f"use one of {', '.join(BELIEF_MODES)}")
         for name, value in _check_numbers(self.rationality, self.prior, self.p_detect, self.q_away).items():

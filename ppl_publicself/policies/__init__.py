@@ -16,14 +16,14 @@ from .base import ActorPolicy, RandomPolicy, actor_policy_names, get_actor_polic
 from .evaluate import evaluate
 from .features import KnownFruits, feature_dim, feature_names, phi
 from .likelihood import (ActionLikelihood, HeuristicLikelihood, MetaLikelihood, check_likelihood, get_likelihood,
-                         shipped_checkpoint)
+                         likelihood_names, register_likelihood, shipped_checkpoint)
 from .networks import CheckpointError, PolicyNet, load_checkpoint, policy_net_from_sb3, save_checkpoint
 from .sb3 import SB3Actor, SB3Model, import_sb3_policy, load_sb3_model
 
 __all__ = [
     "phi", "KnownFruits", "feature_dim", "feature_names",
     "ActionLikelihood", "MetaLikelihood", "HeuristicLikelihood", "get_likelihood", "check_likelihood",
-    "shipped_checkpoint",
+    "shipped_checkpoint", "register_likelihood", "likelihood_names",
     "ActorPolicy", "RandomPolicy", "ImageActor", "BeliefActor", "load_actor", "default_target",
     "get_actor_policy", "actor_policy_names", "register_actor_policy",
     "evaluate", "PolicyNet", "load_checkpoint", "save_checkpoint", "CheckpointError",

@@ -123,8 +123,35 @@ def check_likelihood(fn: Callable, dim: int | None = None) -> Callable:
     return fn
 
 
+LIKELIHOOD_ENTRY_POINTS = "ppl_publicself.likelihoods"
+_LIKELIHOODS: dict[str, Callable] = {}
+
+
+def register_likelihood(name: str, factory: Callable[..., Callable]) -> None:
+    """Make ``factory(**kwargs)`` (returning an action likelihood) available under ``name`` to
+    :func:`get_likelihood`, :func:`ppl_publicself.models.make` and ``--likelihood`` of the CLI
+    (also through a Python entry point in the group ``ppl_publicself.likelihoods``)."""
+    if not isinstance(name, str) or not name.isidentifier() or name in ("pi_meta", "heuristic"):
+        raise InputError("name", name, "an identifier other than the built-in 'pi_meta' and 'heuristic'")
+    if not callable(factory):
+        raise InputError("factory", factory, "a callable returning an action likelihood")
+    _LIKELIHOODS[name] = factory
+
+
+def _likelihood_entry_points() -> dict:
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group=LIKELIHOOD_ENTRY_POINTS)}
+
+
+def likelihood_names() -> list[str]:
+    """The built-in likelihoods, then those registered or installed as entry points."""
+    return ["pi_meta", "heuristic"] + sorted((set(_LIKELIHOODS) | set(_likelihood_entry_points())) - {"pi_meta", "heuristic"})
+
+
 def get_likelihood(spec="pi_meta", **kwargs) -> Callable:
-    """``"pi_meta"``, ``"heuristic"``, a checkpoint path, or a callable (checked and returned)."""
+    """``"pi_meta"``, ``"heuristic"``, a registered name, a checkpoint path, or a callable
+    (checked and returned)."""
     if callable(spec):
         return check_likelihood(spec)
     if spec == "pi_meta":
@@ -133,4 +160,10 @@ def get_likelihood(spec="pi_meta", **kwargs) -> Callable:
         return HeuristicLikelihood(**kwargs)
     if isinstance(spec, (str, os.PathLike)) and Path(spec).suffix == ".pt":
         return MetaLikelihood(spec)
-    raise InputError("likelihood", spec, "use 'pi_meta', 'heuristic', a pi_meta checkpoint path, or a callable")
+    if isinstance(spec, str):
+        if spec not in _LIKELIHOODS and spec in (eps := _likelihood_entry_points()):
+            register_likelihood(spec, eps[spec].load())
+        if spec in _LIKELIHOODS:
+            return check_likelihood(_LIKELIHOODS[spec](**kwargs))
+    raise InputError("likelihood", spec, f"use one of {', '.join(likelihood_names())}, a pi_meta checkpoint path, "
+                     "or a callable (features, rationality) -> log-probabilities")
