@@ -34,7 +34,7 @@ from torch.distributions import constraints
 from ..errors import InputError
 from .tom import TheoryOfMindModel
 
-__all__ = ["program", "EpisodeProgram", "SETTINGS"]
+__all__ = ["program", "EpisodeProgram", "SETTINGS", "predict_action"]
 
 #: the continuous settings a program can read from ``pyro.param`` or sample sites, with their constraints
 SETTINGS = {"rationality": constraints.positive, "p_detect": constraints.unit_interval,
@@ -210,3 +210,30 @@ def program(spec, episodes, *, observe=True, **settings) -> EpisodeProgram:
             raise InputError("observe", observe, "True, False, or a step k (observe the actions before k)") from None
     models = [spec.condition(e) for e in eps]
     return EpisodeProgram(models, observe=observe, settings={k: v for k, v in settings.items() if v is not None})
+
+
+def predict_action(spec, episode, t: int):
+    """What the subject expects the actor to do at step ``t`` given the actions it saw before:
+    ``P(action_t = k | actions before t)`` for the 5 actions, exact (``TraceEnum_ELBO`` on the
+    program of the episode up to ``t``, each action in turn); ``t`` must be a step whose action
+    the subject sees. Small worlds (the enumeration holds every fruit's state)."""
+    import numpy as np
+    from pyro import poutine
+    from pyro.infer import TraceEnum_ELBO
+
+    try:
+        t = operator.index(t)
+    except TypeError:
+        raise InputError("t", t, "a step number") from None
+    if not 0 <= t < len(episode.actions):
+        raise InputError("t", t, f"a step of the episode, 0..{len(episode.actions) - 1}")
+    prog = program(spec, episode.prefix(t + 1), observe=t)
+    if not bool(prog.models[0].evidence.action_observed[t]):
+        raise InputError("t", t, "the subject does not see the action at this step; choose one it sees")
+    logs = []
+    with pyro.validation_enabled(False):
+        for k in range(5):
+            cond = poutine.condition(prog, {f"action_{t}": torch.tensor(k)})
+            logs.append(-TraceEnum_ELBO(max_plate_nesting=0).loss(cond, lambda: None))
+    logs = np.array(logs)
+    return np.exp(logs - np.logaddexp.reduce(logs))

@@ -270,3 +270,27 @@ def test_render_model_shows_the_story_dependencies(perspective, belief):
     for t in range(1, len(ep)):
         for f in range(F):
             assert rel[f"state_{t}_{f}"] == [f"state_{t - 1}_{f}"]
+
+
+@pytest.mark.parametrize("perspective", ["privateself", "btom"])
+def test_predict_action_gives_the_exact_engines_evidence_increment(perspective):
+    """What the subject expects at step t given what it saw before: five probabilities summing to
+    1, and, at steps where its own view adds nothing, the one of the action taken equals the exact
+    engine's evidence increment at t (``exp(log_evidence[t] - log_evidence[t - 1])``). PublicSelf
+    is not anchored this way: the actor's own view informs at every step it sees, and the
+    engine's increment then includes that view."""
+    checked = 0
+    for ep in small(4):
+        spec = models.make(perspective, belief="probabilistic", likelihood=lik64)
+        exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
+        m = spec.condition(ep)
+        steps = [t for t in range(1, len(ep)) if m.evidence.action_observed[t] and not m.view_informative[t]]
+        for t in steps[:2]:
+            p = models.predict_action(spec, ep, t)
+            assert p.shape == (5,) and p.sum() == pytest.approx(1.0, abs=1e-12)
+            inc = math.exp(exact.log_evidence[t] - exact.log_evidence[t - 1])
+            assert p[ep.actions[t]] == pytest.approx(inc, rel=1e-9)
+            checked += 1
+    assert checked >= 2
+    with pytest.raises(InputError, match="^t = "):
+        models.predict_action(spec, ep, len(ep))
