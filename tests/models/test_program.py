@@ -118,13 +118,14 @@ def _joint_log_prob(prog, values, n):
     return sum(s["log_prob"] for s in tr.nodes.values() if s["type"] == "sample")
 
 
-@pytest.mark.parametrize("perspective", ["btom", "publicself"])
-def test_infer_discrete_map_history_is_the_most_probable_by_brute_force(perspective):
+@pytest.mark.parametrize("belief", BELIEFS)
+@pytest.mark.parametrize("perspective", PERSPECTIVES)
+def test_infer_discrete_map_history_is_the_most_probable_by_brute_force(perspective, belief):
     """MAP (temperature 0) notice history and intention from ``infer_discrete`` have the
     largest joint probability with the actions among all histories, enumerated by brute force."""
     checked = 0
     for ep in small(6):
-        spec = models.make(perspective, belief="probabilistic", likelihood=lik64)
+        spec = models.make(perspective, belief=belief, likelihood=lik64)
         prog = models.program(spec, ep)
         values, n = _all_histories(prog)
         if n > 60_000:
@@ -142,14 +143,18 @@ def test_infer_discrete_map_history_is_the_most_probable_by_brute_force(perspect
     assert checked >= 3
 
 
-def test_infer_discrete_samples_follow_the_posterior():
+@pytest.mark.parametrize("perspective, belief", [
+    ("btom", "probabilistic"),
+    *[pytest.param(p, b, marks=pytest.mark.slow) for p in PERSPECTIVES for b in BELIEFS
+      if (p, b) != ("btom", "probabilistic")]])
+def test_infer_discrete_samples_follow_the_posterior(perspective, belief):
     """Sampled histories (temperature 1, 2,000 at once under a plate): the fraction with
     intention apple is within 4 binomial standard errors of the exact P(apple), and every sampled
-    notice history has positive probability."""
+    notice history has positive probability (BToM probabilistic by default, the rest ``slow``)."""
     pyro.set_rng_seed(0)
     n = 2000
     for ep in small(2):
-        spec = models.make("btom", belief="probabilistic", likelihood=lik64)
+        spec = models.make(perspective, belief=belief, likelihood=lik64)
         exact = inference.infer(ep, spec, inference.Enumeration(draws=0)).p_apple[-1]
         prog = models.program(spec, ep)
 
@@ -167,15 +172,16 @@ def test_infer_discrete_samples_follow_the_posterior():
         assert torch.isfinite(_joint_log_prob(prog, values, n)).all()
 
 
+@pytest.mark.parametrize("belief", BELIEFS)
 @pytest.mark.parametrize("perspective", PERSPECTIVES)
-def test_predictive_action_frequencies_match_the_likelihood(perspective):
+def test_predictive_action_frequencies_match_the_likelihood(perspective, belief):
     """Actions simulated by ``Predictive`` (10,000 draws, vectorised) at a step: their counts
     against the likelihood's probabilities given each draw's intention and states, chi-square
     at level 0.001. The same counts against uniform probabilities are rejected (the test can
     fail)."""
     pyro.set_rng_seed(1)
     ep = small(1)[0]
-    spec = models.make(perspective, belief="probabilistic", likelihood=H)
+    spec = models.make(perspective, belief=belief, likelihood=H)
     prog = models.program(spec, ep, observe=False)
     m = prog.models[0]
     steps = [t for t in range(len(ep)) if m.evidence.action_observed[t]]
