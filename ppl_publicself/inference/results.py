@@ -181,8 +181,10 @@ class Posterior:
           counts draws taken independently from the sampler's weighted states, not the sampler's
           precision: use ``sample_stats.ess`` and ``sample_stats.mc_se``.
         * ``posterior_predictive``: only when ``predictive`` is given, an array of action indices
-          (``draws, steps`` or ``chains, draws, steps``) simulated elsewhere, stored as ``action``.
-          The engines do not simulate actions themselves (``predictive=True`` says so).
+          (``draws, steps`` or ``chains, draws, steps``; -1 at steps the subject does not see),
+          stored as ``action``: e.g. ``models.predictive_actions(spec, episode)[1]``, what the
+          subject expects the actor to do at each step given what it saw before (exact, small
+          worlds). The engines do not simulate actions themselves (``predictive=True`` says so).
 
         ``attrs`` name the model (perspective, belief, likelihood, rationality, prior, p_detect,
         q_away), the engine, its settings (JSON) and seed, the episode where known (name, policy,
@@ -290,11 +292,12 @@ class Posterior:
         """``predictive`` as ``(chains, draws, steps)`` action indices, or an :class:`InputError`."""
         from ..errors import InputError
 
-        T, hint = len(self), (f"an array of action indices 0..{len(ACTIONS) - 1} shaped (draws, {len(self)}) or "
-                              f"(chains, draws, {len(self)}), simulated elsewhere; or None")
+        T, hint = len(self), (f"an array of action indices 0..{len(ACTIONS) - 1} (-1: a step the subject does not "
+                              f"see) shaped (draws, {len(self)}) or (chains, draws, {len(self)}), e.g. "
+                              "models.predictive_actions(spec, episode)[1]; or None")
         if predictive is True:
-            raise InputError("predictive", predictive, "the engines do not simulate posterior-predictive actions "
-                             f"yet; pass {hint}")
+            raise InputError("predictive", predictive, "the engines do not simulate posterior-predictive actions; "
+                             f"pass {hint}")
         try:
             a = np.asarray(predictive)
         except Exception:  # noqa: BLE001 - anything numpy cannot read is the caller's to fix
@@ -305,7 +308,7 @@ class Posterior:
             a = a[None]
         if a.dtype.kind not in "iu":
             raise InputError("predictive", f"dtype {a.dtype}", hint)
-        if a.min() < 0 or a.max() >= len(ACTIONS):
+        if a.min() < -1 or a.max() >= len(ACTIONS):
             raise InputError("predictive", f"values {a.min()}..{a.max()}", hint)
         return a.astype(np.int64)
 

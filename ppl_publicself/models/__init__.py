@@ -18,10 +18,10 @@ from ..world.config import WorldConfig
 from .evidence import (PERSPECTIVES, Evidence, Perspective, build_evidence, get_perspective, perspective_names,
                        register_perspective)
 from .fit import FitResult, fit, log_likelihood, profile
-from .program import EpisodeProgram, predict_action, program
+from .program import EpisodeProgram, predict_action, predictive_actions, program
 from .tom import BELIEF_MODES, INTENTIONS, ModelSettings, TheoryOfMindModel, _check_numbers
 
-__all__ = ["make", "program", "EpisodeProgram", "predict_action", "fit", "profile", "log_likelihood", "FitResult", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
+__all__ = ["make", "program", "EpisodeProgram", "predict_action", "predictive_actions", "fit", "profile", "log_likelihood", "FitResult", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
            "PERSPECTIVES", "BELIEF_MODES", "INTENTIONS", "Perspective", "register_perspective", "get_perspective",
            "perspective_names"]
 

@@ -34,7 +34,7 @@ from torch.distributions import constraints
 from ..errors import InputError
 from .tom import TheoryOfMindModel
 
-__all__ = ["program", "EpisodeProgram", "SETTINGS", "predict_action"]
+__all__ = ["program", "EpisodeProgram", "SETTINGS", "predict_action", "predictive_actions"]
 
 #: the continuous settings a program can read from ``pyro.param`` or sample sites, with their constraints
 SETTINGS = {"rationality": constraints.positive, "p_detect": constraints.unit_interval,
@@ -237,3 +237,27 @@ def predict_action(spec, episode, t: int):
             logs.append(-TraceEnum_ELBO(max_plate_nesting=0).loss(cond, lambda: None))
     logs = np.array(logs)
     return np.exp(logs - np.logaddexp.reduce(logs))
+
+
+def predictive_actions(spec, episode, num_samples: int = 200, seed: int = 0):
+    """Posterior-predictive actions at every step: what the subject expects the actor to do at
+    ``t`` given what it saw before ``t`` (:func:`predict_action`), for each step whose action it
+    sees. Returns ``(probs, draws)``: ``probs`` (T, 5), NaN rows at steps it does not see, and
+    ``draws`` (num_samples, T) action indices sampled from those rows with a seeded generator
+    (-1 at unseen steps), ready for ``Posterior.to_inference_data(predictive=draws)``."""
+    import numpy as np
+
+    from .._checks import whole
+
+    n = whole("num_samples", num_samples, "a whole number of draws from 1 to 1,000,000", lo=1, hi=1_000_000)
+    seed = whole("seed", seed, "a whole number >= 0", lo=0)
+    T = len(episode.actions)
+    seen = spec.condition(episode).evidence.action_observed.numpy()
+    probs = np.full((T, 5), np.nan)
+    draws = np.full((n, T), -1, dtype=np.int64)
+    rng = np.random.default_rng(seed)
+    for t in range(T):
+        if seen[t]:
+            probs[t] = predict_action(spec, episode, t)
+            draws[:, t] = rng.choice(5, size=n, p=probs[t] / probs[t].sum())
+    return probs, draws

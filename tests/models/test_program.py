@@ -300,3 +300,24 @@ def test_predict_action_gives_the_exact_engines_evidence_increment(perspective):
     assert checked >= 2
     with pytest.raises(InputError, match="^t = "):
         models.predict_action(spec, ep, len(ep))
+
+
+def test_predictive_actions_feed_the_arviz_export():
+    """Posterior-predictive actions at every step the subject sees (exact next-action rows, -1
+    elsewhere): rows sum to 1, draws follow them (chi-square at 0.001 over 4,000 draws at the
+    busiest step), the same seed gives the same draws, and the ArviZ export stores them."""
+    ep = small(1)[0]
+    spec = models.make("btom", belief="probabilistic", likelihood=H)
+    probs, draws = models.predictive_actions(spec, ep, num_samples=4000, seed=5)
+    seen = spec.condition(ep).evidence.action_observed.numpy()
+    assert np.allclose(probs[seen].sum(1), 1.0) and np.isnan(probs[~seen]).all()
+    assert (draws[:, ~seen] == -1).all() and (draws[:, seen] >= 0).all()
+    t = int(np.flatnonzero(seen)[len(np.flatnonzero(seen)) // 2])
+    counts = np.bincount(draws[:, t], minlength=5)
+    expected = probs[t] * len(draws)
+    keep = expected > 5
+    assert stats.chi2.sf((((counts - expected) ** 2) / expected)[keep].sum(), int(keep.sum()) - 1) > 1e-3
+    assert np.array_equal(draws, models.predictive_actions(spec, ep, num_samples=4000, seed=5)[1])
+    post = inference.infer(ep, spec, inference.Enumeration(draws=0))
+    pp = post.to_inference_data(predictive=draws[:100]).posterior_predictive
+    assert pp["action"].shape == (1, 100, len(ep))
