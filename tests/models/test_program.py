@@ -64,7 +64,8 @@ def test_enum_elbo_log_evidence_equals_the_exact_engine(perspective, belief):
 def test_trace_has_the_story_sites_on_the_full_world(perspective, belief):
     """``poutine.trace`` runs the program on a shipped full-world episode with ``pi_meta``: one
     intention, a state site per fruit and step, a view factor where the subject's view
-    informs, the observed actions at the steps the subject sees; observe=False samples them."""
+    informs, the observed actions at the steps the subject sees; observe=False samples them,
+    and ``Predictive`` simulates them (vectorised)."""
     ep = shipped_episode("blind_pi_a")
     spec = models.make(perspective, belief=belief)
     prog = models.program(spec, ep)
@@ -81,6 +82,12 @@ def test_trace_has_the_story_sites_on_the_full_world(perspective, belief):
     assert np.isfinite(float(tr.log_prob_sum()))
     sim = poutine.trace(models.program(spec, ep, observe=False)).get_trace()
     assert not any(sim.nodes[n]["is_observed"] for n in acts)
+    # Predictive runs on the full world too (no enumeration): 200 vectorised simulations
+    pyro.set_rng_seed(0)
+    draws = Predictive(models.program(spec, ep, observe=False), num_samples=200, parallel=True,
+                       return_sites=acts[:3] + ["iota"])()
+    assert all(draws[n].shape == (200,) and int(draws[n].min()) >= 0 and int(draws[n].max()) < 5 for n in acts[:3])
+    assert 0 < float((draws["iota"] == 0).double().mean()) < 1
 
 
 def _all_histories(prog):
