@@ -379,19 +379,27 @@ _INTERRUPTIBLE_REPRODUCE = textwrap.dedent("""
 """)
 
 
+def _interrupt(tmp_path, script_text, arg, *, wait=0.0, timeout=30):
+    """Run ``script_text`` as ``job.py ARG`` in a subprocess, send it SIGINT once it prints
+    "ready" (and ``wait`` seconds more); its exit code and stderr."""
+    script = tmp_path / "job.py"
+    script.write_text(script_text)
+    p = subprocess.Popen([sys.executable, str(script), str(arg)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, env=_subprocess_env())
+    assert p.stdout.readline().strip() == "ready"
+    time.sleep(wait)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=timeout)
+    return p.returncode, err
+
+
 def test_sigint_to_reproduce_over_an_earlier_result(tmp_path):
     """Ctrl-C in ``publicself reproduce`` midway: exit code 130, one line, no traceback, and the
     earlier result folder byte-identical."""
     folder = tmp_path / "reproduction"
     before = _earlier_result(folder)
-    script = tmp_path / "job.py"
-    script.write_text(_INTERRUPTIBLE_REPRODUCE)
-    p = subprocess.Popen([sys.executable, str(script), str(folder)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=_subprocess_env())
-    assert p.stdout.readline().strip() == "ready"
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=30)
-    assert p.returncode == 130, err
+    rc, err = _interrupt(tmp_path, _INTERRUPTIBLE_REPRODUCE, folder)
+    assert rc == 130, err
     assert "Traceback" not in err and err.strip().splitlines() == [err.strip()] and "interrupted" in err
     assert _hashes(folder) == before
     assert sorted(x.name for x in tmp_path.iterdir()) == ["job.py", "reproduction"]
@@ -424,15 +432,8 @@ def test_sigint_to_train_keeps_the_earlier_checkpoint(tmp_path):
     ckpt = folder / "pi_meta.pt"
     ckpt.write_bytes(shipped_checkpoint("pi_meta").read_bytes())
     before = _hashes(folder)
-    script = tmp_path / "job.py"
-    script.write_text(_INTERRUPTIBLE_TRAIN)
-    p = subprocess.Popen([sys.executable, str(script), str(ckpt)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=_subprocess_env())
-    assert p.stdout.readline().strip() == "ready"
-    time.sleep(1.0)  # into the PPO updates
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
-    assert p.returncode == 130, err
+    rc, err = _interrupt(tmp_path, _INTERRUPTIBLE_TRAIN, ckpt, wait=1.0, timeout=60)  # into the PPO updates
+    assert rc == 130, err
     assert "Traceback" not in err and "Warning" not in err
     lines = [ln for ln in re.split(r"[\r\n]+", err.strip()) if ln.strip() and not ln.startswith("train meta:")]
     assert lines == ["publicself train: interrupted (no output file was left half-written)"], err  # beside the progress bar

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from .._plugins import installed
 from ..errors import InputError
 from ..world import geometry
 from ..world.config import ObserverArea, WorldConfig
@@ -96,15 +97,9 @@ def register_perspective(name: str, perspective: Perspective) -> None:
     _REGISTERED[name] = perspective
 
 
-def _entry_points():
-    from importlib.metadata import entry_points
-
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
-
-
 def perspective_names() -> list[str]:
     """The built-in perspectives, then those registered or installed as entry points."""
-    extra = sorted((set(_REGISTERED) | set(_entry_points())) - set(_BUILT_IN))
+    extra = sorted((set(_REGISTERED) | set(installed(ENTRY_POINT_GROUP))) - set(_BUILT_IN))
     return list(_BUILT_IN) + extra
 
 
@@ -113,7 +108,7 @@ def get_perspective(name: str) -> Perspective:
     if name in _BUILT_IN:
         return _BUILT_IN[name]
     if name not in _REGISTERED:
-        eps = _entry_points() if isinstance(name, str) else {}
+        eps = installed(ENTRY_POINT_GROUP) if isinstance(name, str) else {}
         if name not in eps:
             raise InputError("perspective", name, f"use one of {', '.join(perspective_names())}, or register one "
                              "(models.register_perspective)")

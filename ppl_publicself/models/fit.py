@@ -81,18 +81,30 @@ def _program_kwargs(values: dict[str, torch.Tensor]) -> dict:
     return kw
 
 
+def _log_likelihood_fn(spec, eps):
+    """The program of ``eps`` (each episode conditioned once) and a function of the settings'
+    values (numbers or tensors) giving its exact log likelihood, for repeated evaluation."""
+    from pyro.infer import TraceEnum_ELBO
+
+    prog = program(spec, eps)
+    elbo = TraceEnum_ELBO(max_plate_nesting=0)
+
+    def ll(values: dict) -> torch.Tensor:
+        vals = {k: torch.as_tensor(v, dtype=torch.float64) for k, v in values.items()}
+        for v in vals.values():
+            if not v.requires_grad:
+                v.requires_grad_(True)  # the program reads a tensor setting as it is
+        prog.settings = _program_kwargs(vals)
+        return -elbo.differentiable_loss(prog, lambda: None)
+
+    return prog, ll
+
+
 def log_likelihood(spec, episodes, **values) -> torch.Tensor:
     """``log p(actions | settings)`` summed over ``episodes``, exact (a differentiable scalar
     tensor): the values given (numbers or tensors; ``p_apple`` for the prior) replace the spec's."""
-    from pyro.infer import TraceEnum_ELBO
-
     eps, _ = _check(spec, episodes, tuple(values) or ("rationality",))
-    vals = {k: torch.as_tensor(v, dtype=torch.float64) for k, v in values.items()}
-    for v in vals.values():
-        if not v.requires_grad:
-            v.requires_grad_(True)  # kept as a tensor by the program
-    prog = program(spec, eps, **_program_kwargs(vals))
-    return -TraceEnum_ELBO(max_plate_nesting=0).differentiable_loss(prog, lambda: None)
+    return _log_likelihood_fn(spec, eps)[1](values)
 
 
 def _initial(spec, name: str, init: dict | None) -> float:
@@ -129,8 +141,10 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
                             tolerance_change=1e-10, line_search_fn="strong_wolfe")
     history: list[float] = []
 
+    prog, log_lik = _log_likelihood_fn(spec, eps)
+
     def objective(values):
-        ll = log_likelihood(spec, eps, **values)
+        ll = log_lik(values)
         for k, d in priors.items():
             ll = ll + d.log_prob(values[k]).sum()
         return ll
@@ -140,9 +154,9 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
         values = {k: transform_to(_CONSTRAINT[k])(x) for k, x in xs.items()}
         loss = -objective(values)
         loss.backward()
-        history.append(-float(loss))
+        history.append(-loss.item())
         if progress:
-            print(f"fit: {len(history)} evaluations, log likelihood {-float(loss):.6f}", flush=True)
+            print(f"fit: {len(history)} evaluations, log likelihood {history[-1]:.6f}", flush=True)
         return loss
 
     with pyro.validation_enabled(False):
@@ -163,7 +177,7 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
             se = {k: math.sqrt(float(cov[i, i])) for i, k in enumerate(learn)}
     except RuntimeError:
         pass
-    n_actions = int(sum(spec.condition(e).evidence.action_observed.sum() for e in eps))
+    n_actions = int(sum(m.evidence.action_observed.sum() for m in prog.models))
     return FitResult(est, se, ll, len(eps), n_actions, len(history), time.perf_counter() - t0,
                      converged=grad_norm < 1e-4, method="MAP" if priors else "ML", trace=history)
 
@@ -174,9 +188,10 @@ def profile(spec, episodes, name: str, values: Sequence[float]) -> np.ndarray:
     import pyro
 
     eps, _ = _check(spec, episodes, (name,))
+    _, log_lik = _log_likelihood_fn(spec, eps)
     out = []
     with pyro.validation_enabled(False):
         for v in values:
-            out.append(float(log_likelihood(spec, eps, **{name: float(v)})))
+            out.append(log_lik({name: float(v)}).item())
     return np.array(out)
 

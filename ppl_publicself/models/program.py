@@ -140,10 +140,8 @@ class EpisodeProgram:
                 key = (t, f) if bool(ev.witnessed[t]) else ("eye", f)
                 K = cache.get(key)
                 if K is None:
-                    K = (self.kernel(m, tables, t, f, support[f]) if bool(ev.witnessed[t])
-                         else torch.eye(len(support[f]), dtype=torch.float64))
-                    if tables["cached"] or not bool(ev.witnessed[t]):
-                        cache[key] = K
+                    K = cache[key] = (self.kernel(m, tables, t, f, support[f]) if bool(ev.witnessed[t])
+                                      else torch.eye(len(support[f]), dtype=torch.float64))
                 # a site at every step, even where the state cannot change: under pyro.markov an
                 # enumerated state must be re-sampled at each step to keep its dimension
                 idx[f] = pyro.sample(f"{pre}state_{t}_{f}", dist.Categorical(probs=K[idx[f]]),

@@ -6,6 +6,7 @@ from typing import Any, Callable, Protocol, runtime_checkable
 
 import numpy as np
 
+from .._plugins import installed
 from ..errors import InputError
 
 __all__ = ["ActorPolicy", "RandomPolicy", "get_actor_policy", "actor_policy_names", "register_actor_policy"]
@@ -50,21 +51,15 @@ def register_actor_policy(name: str, factory: Callable[..., ActorPolicy]) -> Non
 POLICY_ENTRY_POINTS = "ppl_publicself.policies"
 
 
-def _policy_entry_points() -> dict:
-    from importlib.metadata import entry_points
-
-    return {ep.name: ep for ep in entry_points(group=POLICY_ENTRY_POINTS)}
-
-
 def actor_policy_names() -> list[str]:
     """The named actor policies: built in, registered, or installed as entry points in the group
     ``ppl_publicself.policies`` (each a factory ``(target=..., config=...) -> ActorPolicy``)."""
-    return sorted(set(_REGISTRY) | set(_policy_entry_points()))
+    return sorted(set(_REGISTRY) | set(installed(POLICY_ENTRY_POINTS)))
 
 
 def get_actor_policy(name: str, *, target: str | None = None, config=None) -> ActorPolicy:
     """Build a named actor policy (``"random"``, ``"pi_a"``, ...) for ``target`` in ``config``."""
-    if name not in _REGISTRY and name in (eps := _policy_entry_points()):
+    if name not in _REGISTRY and name in (eps := installed(POLICY_ENTRY_POINTS)):
         register_actor_policy(name, eps[name].load())
     if name not in _REGISTRY:
         raise InputError("policy", name, f"unknown policy; choose one of {', '.join(actor_policy_names())} "

@@ -23,6 +23,7 @@ from typing import Callable, Protocol, runtime_checkable
 
 import torch
 
+from .._plugins import installed
 from .._checks import real
 from ..errors import InputError
 from .features import N_SELF, SLOT_FEATURES, feature_dim
@@ -138,15 +139,9 @@ def register_likelihood(name: str, factory: Callable[..., Callable]) -> None:
     _LIKELIHOODS[name] = factory
 
 
-def _likelihood_entry_points() -> dict:
-    from importlib.metadata import entry_points
-
-    return {ep.name: ep for ep in entry_points(group=LIKELIHOOD_ENTRY_POINTS)}
-
-
 def likelihood_names() -> list[str]:
     """The built-in likelihoods, then those registered or installed as entry points."""
-    return ["pi_meta", "heuristic"] + sorted((set(_LIKELIHOODS) | set(_likelihood_entry_points())) - {"pi_meta", "heuristic"})
+    return ["pi_meta", "heuristic"] + sorted((set(_LIKELIHOODS) | set(installed(LIKELIHOOD_ENTRY_POINTS))) - {"pi_meta", "heuristic"})
 
 
 def get_likelihood(spec="pi_meta", **kwargs) -> Callable:
@@ -161,7 +156,7 @@ def get_likelihood(spec="pi_meta", **kwargs) -> Callable:
     if isinstance(spec, (str, os.PathLike)) and Path(spec).suffix == ".pt":
         return MetaLikelihood(spec)
     if isinstance(spec, str):
-        if spec not in _LIKELIHOODS and spec in (eps := _likelihood_entry_points()):
+        if spec not in _LIKELIHOODS and spec in (eps := installed(LIKELIHOOD_ENTRY_POINTS)):
             register_likelihood(spec, eps[spec].load())
         if spec in _LIKELIHOODS:
             return check_likelihood(_LIKELIHOODS[spec](**kwargs))
