@@ -383,9 +383,9 @@ def _cmd_fit(args) -> int:
     eps = [Episode.load(p) for p in args.episodes]
     spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
     res = models.fit(spec, eps, args.learn, progress=True)
-    out = {"estimate": res.estimate, "se": res.se, "log_likelihood": res.log_likelihood,
-           "n_episodes": res.n_episodes, "n_actions": res.n_actions, "iterations": res.iterations,
-           "seconds": res.seconds, "converged": res.converged, "method": res.method,
+    import dataclasses
+
+    out = {**{k: v for k, v in dataclasses.asdict(res).items() if k != "trace"},
            "model": {"perspective": args.model, "belief": args.belief, "likelihood": args.likelihood,
                      "rationality": args.rationality}, "episodes": [str(p) for p in args.episodes]}
     if args.grid is not None:
