@@ -258,6 +258,23 @@ def _cmd_study(args) -> int:
     return 0
 
 
+def _cmd_foodtrucks(args) -> int:
+    from .paper.foodtrucks import FILES, run_foodtrucks, table_md
+    from .world.foodtrucks.data import load
+
+    data = load(args.data)  # a missing or malformed data file fails before anything is written
+    data.scenarios, data.human()
+    check_folder_writable(args.out, "--out", known=FILES)
+    res = run_foodtrucks(args.data, args.out, splits=args.splits, seed=args.seed)
+    print(table_md(res))
+    worst = max((a["max_abs_diff"] for a in res["agreement"]), default=float("nan"))
+    print(f"largest difference from Baker's shipped predictions (every beta): {worst:.2g}")
+    t = res["timing"]
+    print(f"{t['scenarios']} scenarios x {t['betas']} betas x {len(t['models'])} models in {t['seconds']:.1f} s")
+    print(f"wrote {args.out}/" + ", ".join(FILES))
+    return 0
+
+
 def _cmd_demo(args) -> int:
     """The main job: the paper's reproduction on shipped defaults, plus a picture of the world,
     written aside and swapped in whole (an interrupted demo leaves an earlier one as it was)."""
@@ -569,6 +586,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--out", default="study")
     s.set_defaults(func=_cmd_study)
+
+    s = sub.add_parser("foodtrucks", help="Baker et al. (2017) food trucks: BToM, PublicSelf and alternatives "
+                       "against people (data read from --data, never shipped)")
+    s.add_argument("--data", required=True, help="a clone of clbaker/BToM, or a folder holding its .mat files")
+    s.add_argument("--out", default="foodtrucks")
+    s.add_argument("--splits", type=whole_number(1, 100_000, "a number of cross-validation splits"), default=200)
+    s.add_argument("--seed", type=SEED, default=0, help="seed of the cross-validation splits")
+    s.set_defaults(func=_cmd_foodtrucks)
 
     s = sub.add_parser("demo", help="the main job on shipped defaults (the paper's reproduction)")
     s.add_argument("--out", default="demo_out")

@@ -1,0 +1,213 @@
+"""The food-truck world (Baker et al. 2017) against the original's files under ../shared/data/baker2017.
+
+The data are not shipped with the package; these tests read the copy beside the repository and
+are skipped only where that copy is absent (CI has it)."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ppl_publicself.errors import InputError
+from ppl_publicself.inference.foodtrucks import final, infer_scenario, sweep
+from ppl_publicself.models.foodtrucks import make_foodtrucks
+from ppl_publicself.policies.planning import BeliefGrid, PlannerSettings, brute_force_q, solve
+from ppl_publicself.world.foodtrucks import Campus, World, load, observation_table
+
+DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "baker2017"
+needs_data = pytest.mark.skipif(not (DATA / "stimuli.mat").is_file() and not os.environ.get("CI"),
+                                reason=f"Baker's data not found at {DATA}")
+
+
+@pytest.fixture(scope="module")
+def data():
+    return load(DATA)
+
+
+@needs_data
+def test_isovist_matches_the_original_observation_distributions(data):
+    orig = data.observation_distribution()
+    for m, campus in enumerate(data.campuses):
+        ok = campus.open_cells()
+        mine = observation_table(campus)
+        assert np.abs(mine[:, ok] - orig[m][:, ok]).max() < 1e-12
+        assert set(np.round(mine[:, ok, 3].ravel(), 6)) >= {0.0, 1.0}  # both seen and unseen cells exist
+
+
+def _tiny_campus() -> Campus:
+    worlds = tuple(World(4, 2, ((2, 1, 1, 1),), trucks) for trucks in
+                   (((1, 1), (4, 1), None), ((1, 1), None, (4, 1)), ((1, 1), None, None)))
+    return Campus(worlds)
+
+
+def test_value_iteration_equals_brute_force_recursion_on_a_tiny_map():
+    campus = _tiny_campus()
+    st = PlannerSettings(grid=2, iterations=4, discount=0.9, utilities=(0.0, 10.0))
+    sol = solve(campus, st)
+    rng = np.random.default_rng(0)
+    for g in rng.choice(len(sol.desires), 4, replace=False):
+        for i in range(len(sol.grid)):
+            for c in np.flatnonzero(campus.open_cells()[:-1]):
+                bf = brute_force_q(campus, st, sol.desires[g], sol.grid.points[i], int(c))
+                assert np.allclose(sol.Q[g, i, c], bf, atol=1e-10), (g, i, c)
+
+
+def test_belief_grid_interpolation_is_exact_at_corners_and_a_convex_mix_elsewhere():
+    grid = BeliefGrid(3, 6)
+    assert len(grid) == 28
+    assert np.allclose(grid.weights(grid.points), np.eye(28))
+    b = np.random.default_rng(1).dirichlet(np.ones(3), size=50)
+    W = grid.weights(b)
+    assert np.all(W >= 0) and np.allclose(W.sum(1), 1)
+    assert np.allclose(W @ grid.points, b)  # barycentric: the corners' mix is the belief
+    assert (W > 0).sum(1).max() <= 3
+
+
+@needs_data
+@pytest.mark.parametrize("number", [1, 3, 9, 33, 58])
+def test_btom_desire_and_belief_match_bakers_predictions(data, number):
+    bk = data.baker_predictions("btom")
+    sc = data.scenario(number)
+    for k, beta in ((4, 2.5), (0, 0.5), (19, 10.0)):
+        post = infer_scenario(make_foodtrucks("btom", beta), sc)
+        assert np.abs(post.final["desire"] - bk["desire"][k, number - 1]).max() < 1e-5
+        assert np.abs(post.final["belief"] - bk["belief"][k, number - 1]).max() < 1e-5
+
+
+@needs_data
+@pytest.mark.parametrize("model", ["truebelief", "nocost"])
+def test_alternatives_match_bakers_predictions(data, model):
+    bk = data.baker_predictions(model)
+    scen = [data.scenario(n) for n in (2, 17, 40, 61)]
+    r = sweep(make_foodtrucks(model), scen, [2.5, 7.0], progress=False)
+    for i, k in enumerate((4, 13)):
+        for j, sc in enumerate(scen):
+            assert np.abs(r["desire"][i, j] - bk["desire"][k, sc.number - 1]).max() < 1e-5
+            assert np.abs(r["belief"][i, j] - bk["belief"][k, sc.number - 1]).max() < 1e-5
+
+
+@needs_data
+def test_the_pyro_program_gives_the_forward_algorithms_evidence_and_marginals(data):
+    import pyro
+    import torch
+    from pyro.infer import TraceEnum_ELBO, infer_discrete
+
+    sc = data.scenario(76)  # a short path (3 cells)
+    spec = make_foodtrucks("btom", 2.5)
+    m = spec.condition(sc)
+    post = infer_scenario(spec, sc, model=m)
+    prog = m.program()
+    elbo = TraceEnum_ELBO(max_plate_nesting=0)
+    log_z = -elbo.loss(prog, lambda: None)
+    assert log_z == pytest.approx(post.log_evidence[-1], abs=1e-9)
+    # the posterior of a few desires: the program with the desire fixed, against the forward algorithm
+    pd = post.p_desire[-1]
+    for g in (int(np.argmax(pd)), int(np.argmin(pd)), 100):
+        fixed = pyro.poutine.condition(prog, data={"desire": torch.tensor(g)})
+        log_joint = -elbo.loss(fixed, lambda: None)
+        assert np.exp(log_joint - log_z) == pytest.approx(pd[g], rel=1e-8)
+    # infer_discrete's most probable desire is the forward algorithm's
+    tr = pyro.poutine.trace(infer_discrete(prog, first_available_dim=-1, temperature=0)).get_trace()
+    assert pd[int(tr.nodes["desire"]["value"])] == pytest.approx(pd.max(), rel=1e-9)
+    tr = pyro.poutine.trace(prog).get_trace()
+    assert {"desire", "belief_0", "action_0", "position_1", "sight_1", "belief_1"} <= set(tr.nodes)
+
+
+@needs_data
+def test_steps_use_nothing_after_them(data):
+    """Causality: the row for step t equals the last row on the path cut after t."""
+    sc = data.scenario(8)
+    spec = make_foodtrucks("btom", 2.0)
+    full = infer_scenario(spec, sc)
+    for t in (0, 3, 9, len(sc.path) - 2):
+        cut = infer_scenario(spec, dataclasses.replace(sc, path=sc.path[: t + 1]))
+        assert np.allclose(cut.desire[-1], full.desire[t], atol=1e-12)
+        assert np.allclose(cut.p_desire[-1], full.p_desire[t], atol=1e-12)
+        assert cut.log_evidence[-1] == pytest.approx(full.log_evidence[t], abs=1e-9)
+
+
+@needs_data
+def test_final_fast_path_equals_the_step_by_step_rows(data):
+    sc = data.scenario(20)
+    m = make_foodtrucks("btom").condition(sc)
+    post = infer_scenario(m.spec, sc, model=m, beta=4.0)
+    f = final(m, 4.0)
+    assert np.allclose(f["desire"], post.desire[-1], atol=1e-12)
+    assert np.allclose(f["belief"], post.belief[-1], atol=1e-12)
+
+
+@needs_data
+def test_publicself_equals_btom_when_the_observer_sees_everything(data):
+    """An identity here, not evidence: what the observer knows beyond the student (the far spot)
+    matters to the inference only through sights the student had too."""
+    scen = [data.scenario(n) for n in (3, 14, 44, 70)]
+    a = sweep(make_foodtrucks("publicself"), scen, [1.0, 5.0], progress=False)
+    b = sweep(make_foodtrucks("btom"), scen, [1.0, 5.0], progress=False)
+    assert np.abs(a["desire"] - b["desire"]).max() < 1e-9
+    assert np.abs(a["belief"] - b["belief"]).max() < 1e-9
+
+
+@needs_data
+def test_original_protocol_on_bakers_shipped_predictions_gives_the_papers_figures(data):
+    from ppl_publicself.paper.foodtrucks import protocol
+    from ppl_publicself.world.foodtrucks.data import EXCLUDED
+
+    human = data.human()
+    include = np.array([i for i in range(78) if i + 1 not in EXCLUDED])
+    res = protocol(data.baker_predictions("btom"), human, include)
+    assert res["beta"] == 2.5
+    assert round(res["r_desire"], 2) == 0.91 and round(res["r_belief"], 2) == 0.78
+
+
+def test_a_missing_data_path_names_the_field_and_the_fix(tmp_path):
+    with pytest.raises(InputError, match=r"--data .*no such folder.*clbaker/BToM"):
+        load(tmp_path / "nowhere")
+    with pytest.raises(InputError, match="holds no stimuli.mat"):
+        load(tmp_path)
+
+
+def test_a_malformed_file_is_named(tmp_path):
+    (tmp_path / "stimuli.mat").write_bytes(b"not a MATLAB file")
+    with pytest.raises(InputError, match=r"stimuli.mat.*not a readable MATLAB file"):
+        load(tmp_path).scenarios
+
+
+@needs_data
+def test_a_file_without_its_variables_is_named(tmp_path, data):
+    import scipy.io as sio
+
+    (tmp_path / "stimuli.mat").symlink_to(DATA / "stimuli.mat")
+    sio.savemat(tmp_path / "human_data.mat", {"something_else": np.zeros(3)})
+    with pytest.raises(InputError, match=r"human_data.mat.*no variable 'des_inf_mean'"):
+        load(tmp_path).human()
+
+
+@needs_data
+def test_cli_writes_predictions_and_the_comparison(tmp_path, data):
+    import csv
+
+    from ppl_publicself.paper.foodtrucks import run_foodtrucks
+
+    res = run_foodtrucks(DATA, tmp_path / "ft", models=("btom",), betas=(2.0, 2.5), splits=20, progress=False)
+    with open(tmp_path / "ft" / "predictions.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 1 * 78 * 6 * 2
+    assert rows[0].keys() == {"model", "scenario", "quantity", "option", "beta", "value"}
+    assert {r["option"] for r in rows if r["quantity"] == "belief"} == {"L", "M", "nothing"}
+    assert {int(r["scenario"]) for r in rows} == set(range(1, 79))
+    mine = next(m for m in res["models"] if m["source"] == "this package")
+    assert mine["original"]["beta"] == 2.5 and mine["original"]["r_desire"] > 0.9
+    assert max(a["max_abs_diff"] for a in res["agreement"]) < 1e-5
+    assert (tmp_path / "ft" / "scatter.png").stat().st_size > 10_000
+
+
+def test_cli_refuses_a_missing_data_path(tmp_path, capsys):
+    from ppl_publicself.cli import main
+
+    assert main(["foodtrucks", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "o")]) == 2
+    assert "--data" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
