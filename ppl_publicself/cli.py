@@ -10,6 +10,9 @@
     publicself import-policy model.zip --out policy.pt
     publicself render episode.json --out episode.gif
     publicself demo --out demo_out
+    publicself experiment build --out site                 # the paper's human study (section 5)
+    publicself experiment serve site --db study.sqlite --port 8000
+    publicself experiment export --db study.sqlite --out judgments.csv
 """
 
 from __future__ import annotations
@@ -435,6 +438,33 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _cmd_experiment_build(args) -> int:
+    from .study import build_site
+
+    m = build_site(args.out, args.episodes or (), shipped=not args.no_shipped)
+    names = ", ".join(e["name"] for e in m["episodes"])
+    print(f"wrote {args.out}: {len(m['episodes'])} episodes ({names}), {m['n_trials']} trials per participant, "
+          f"a practice episode of {m['practice']['n_steps']} frames; open {Path(args.out) / 'index.html'} offline "
+          f"or run `publicself experiment serve {args.out} --db study.sqlite`")
+    return 0
+
+
+def _cmd_experiment_serve(args) -> int:
+    from .study.server import serve
+
+    serve(args.site, args.db, args.port)
+    return 0
+
+
+def _cmd_experiment_export(args) -> int:
+    from .study import export_csv
+
+    n = export_csv(args.db, args.out, practice=args.practice)
+    what = "practice trials" if args.practice else "judgments"
+    print(f"wrote {args.out}: {n} {what} (participant, episode, step, p_apple, rt_ms, order, ...)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="publicself", description="Bayesian theory of mind for RL agents: the PublicSelf model.")
     from ._version import __version__
@@ -574,6 +604,28 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="demo_out")
     s.add_argument("--seed", type=SEED, default=0, help="seed of the SIS runs")
     s.set_defaults(func=_cmd_demo)
+
+    e = sub.add_parser("experiment", help="the paper's human study: build the browser experiment, serve it, export "
+                                          "the judgments",
+                       description="The paper's human study (section 5): participants watch episodes from the "
+                                   "observer's view and answer at every frame how likely the robot wants an apple.")
+    esub = e.add_subparsers(dest="experiment_command", required=True)
+    s = esub.add_parser("build", help="write the experiment site: frames, manifest, the jsPsych page")
+    s.add_argument("--out", required=True, help="folder to write (replaced whole if it holds an earlier site)")
+    s.add_argument("--episodes", nargs="+", metavar="FILE.json", help="episode files to show besides the six shipped ones")
+    s.add_argument("--no-shipped", action="store_true", help="show only the --episodes, not the six shipped episodes")
+    s.set_defaults(func=_cmd_experiment_build)
+    s = esub.add_parser("serve", help="serve a site on 127.0.0.1 and store every trial in SQLite")
+    s.add_argument("site", help="a folder written by `publicself experiment build`")
+    s.add_argument("--db", required=True, help="SQLite file to store the trials in (created if missing)")
+    s.add_argument("--port", type=whole_number(0, 65535, "a port number (0: any free port)"), default=8000,
+                   help="port on 127.0.0.1 (default 8000; 0 picks a free one and prints it)")
+    s.set_defaults(func=_cmd_experiment_serve)
+    s = esub.add_parser("export", help="write the stored judgments as a tidy CSV")
+    s.add_argument("--db", required=True, help="the SQLite file `serve` wrote")
+    s.add_argument("--out", required=True, help="CSV to write")
+    s.add_argument("--practice", action="store_true", help="write the practice trials instead (never mixed with the data)")
+    s.set_defaults(func=_cmd_experiment_export)
     return p
 
 
@@ -651,7 +703,7 @@ def main(argv: list[str] | None = None) -> int:
         except ArgumentRefused as e:
             print(f"{e.prog}: error: {_argument_message(e.message)} (see `{e.prog} --help`)", file=sys.stderr)
             return 2
-        command = f"publicself {args.command}"
+        command = f"publicself {args.command}" + (f" {args.experiment_command}" if args.command == "experiment" else "")
         if args.command == "infer":
             if args.engine is None:
                 args.engine = "enumerate" if args.belief == "deterministic" else "sis"

@@ -1,0 +1,235 @@
+"""The lab server of the human study: serves a built experiment site and stores judgments.
+
+``publicself experiment serve site/ --db study.sqlite [--port 8000]`` runs :class:`LabServer`:
+
+* ``GET /...`` serves the site's files (on ``127.0.0.1`` only: a lab machine, or a tunnel the
+  experimenter sets up; nothing is exposed to the network by this program).
+* ``GET /api/health`` answers ``{"ok": true, "episodes": [...], "n_trials": N}``; the page uses
+  it to tell a lab server (post every trial) from a static host or ``file://`` (save a CSV).
+* ``POST /api/trials`` takes one trial object or a list of them (see
+  :data:`ppl_publicself.study.store.FIELDS`), checks them against the site's manifest, and stores
+  them in one transaction before answering ``200 {"stored": n, "repeats": m}``. A bad request
+  gets a 4xx with ``{"error": message, "field": ..., "value": ...}`` and stores nothing: 400 for
+  malformed JSON, wrong types, values out of range, unknown episode or step; 409 for a trial
+  already stored with another answer; 411 without a Content-Length; 413 for a body over
+  :data:`MAX_BODY` bytes (not read); 415 for a body that is not UTF-8.
+
+Requests are handled in threads (several participants at once); the store serialises writes.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+from functools import partial
+from http import HTTPStatus
+from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+from ..errors import InputError
+from .stimuli import load_manifest, steps_by_episode
+from .store import TrialError, TrialStore, validate_trials
+
+__all__ = ["LabServer", "MAX_BODY", "HOST"]
+
+HOST = "127.0.0.1"
+MAX_BODY = 1_000_000  # bytes of one POST body
+DRAIN = 16 * MAX_BODY  # an oversized body up to this is read and dropped before the 413; a larger one is not read
+
+
+class _Handler(SimpleHTTPRequestHandler):
+    server_version = "publicself-lab/1"
+    protocol_version = "HTTP/1.1"
+
+    def __init__(self, *args, lab: "LabServer", **kw):
+        self.lab = lab
+        super().__init__(*args, directory=str(lab.site), **kw)
+
+    # ------------------------------------------------------------ answers
+    def _json(self, status: int, obj: dict, *, close: bool = False) -> None:
+        body = (json.dumps(obj) + "\n").encode()
+        self.send_response(status)
+        self.send_header("Content-Type", "application/json; charset=utf-8")
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        if close:
+            self.send_header("Connection", "close")
+            self.close_connection = True
+        self.end_headers()
+        self.wfile.write(body)
+
+    def _refuse(self, status: int, field: str, value, message: str, *, close: bool = False) -> None:
+        self._json(status, {"error": message, "field": field, "value": value}, close=close)
+
+    def end_headers(self):
+        if not self.path.startswith("/api/"):
+            self.send_header("Cache-Control", "no-cache")
+        super().end_headers()
+
+    def log_message(self, format, *args):  # only failures, on stderr
+        if self.lab.verbose:
+            super().log_message(format, *args)
+
+    def log_error(self, format, *args):
+        super().log_message(format, *args)
+
+    # ------------------------------------------------------------ routes
+    def do_GET(self):
+        if self.path.split("?", 1)[0] == "/api/health":
+            self._json(200, {"ok": True, "service": "publicself-lab", "episodes": sorted(self.lab.episodes),
+                             "n_trials": self.lab.store.count()})
+        elif self.path.startswith("/api/"):
+            self._refuse(404, "path", self.path, "no such API; use GET /api/health or POST /api/trials")
+        else:
+            super().do_GET()
+
+    def do_HEAD(self):
+        if self.path.startswith("/api/"):
+            self._refuse(405, "method", "HEAD", "use GET /api/health or POST /api/trials")
+        else:
+            super().do_HEAD()
+
+    def do_POST(self):
+        if self.path.split("?", 1)[0] != "/api/trials":
+            self._refuse(404, "path", self.path, "POST trials to /api/trials", close=True)
+            return
+        length = self.headers.get("Content-Length")
+        if self.headers.get("Transfer-Encoding") or length is None:
+            self._refuse(411, "Content-Length", length, "send the body with a Content-Length header", close=True)
+            return
+        try:
+            n = int(length)
+            if n < 0:
+                raise ValueError
+        except ValueError:
+            self._refuse(400, "Content-Length", length, "a whole number of bytes", close=True)
+            return
+        if n > MAX_BODY:  # refused unparsed; a body up to DRAIN bytes is read off first so the client hears why
+            if n <= DRAIN:
+                left = n
+                while left > 0:
+                    chunk = self.rfile.read(min(left, 65536))
+                    if not chunk:
+                        break
+                    left -= len(chunk)
+            self._refuse(413, "body", f"{n} bytes", f"at most {MAX_BODY:,} bytes per request; send fewer trials "
+                         "per request", close=True)
+            return
+        raw = self.rfile.read(n)
+        if len(raw) != n:
+            self._refuse(400, "body", f"{len(raw)} of {n} bytes", "the body ended early; send it whole", close=True)
+            return
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            self._refuse(415, "body", "not UTF-8", "send the trials as JSON text in UTF-8")
+            return
+        try:
+            body = json.loads(text, parse_constant=_no_constant)
+        except (json.JSONDecodeError, ValueError) as e:
+            self._refuse(400, "body", text[:60], f"not valid JSON ({e}); send one trial object or a list of them")
+            return
+        except RecursionError:
+            self._refuse(400, "body", text[:60], "nested too deeply; send one trial object or a list of them")
+            return
+        try:
+            trials = validate_trials(body, self.lab.episodes, self.lab.practice)
+            result = self.lab.store.add(trials)
+        except TrialError as e:
+            self._refuse(e.status, e.field, _jsonable(e.value), str(e))
+            return
+        except Exception as e:  # the database failed: say so, never pretend it stored anything
+            self.log_error("storing trials failed: %s", e)
+            self._refuse(500, "database", type(e).__name__, f"the trials were not stored ({e}); send them again")
+            return
+        self._json(200, {"ok": True, **result})
+
+    def do_OPTIONS(self):
+        self._refuse(405, "method", "OPTIONS", "the API takes same-origin requests only")
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number")
+
+
+def _jsonable(v):
+    try:
+        json.dumps(v)
+        return v
+    except (TypeError, ValueError):
+        return repr(v)
+
+
+class _Server(ThreadingHTTPServer):
+    daemon_threads = True
+    allow_reuse_address = True
+
+
+class LabServer:
+    """Serve ``site`` (a folder written by ``publicself experiment build``) on 127.0.0.1 and store
+    trials in SQLite file ``db``. ``port=0`` picks a free port (see :attr:`port`, :attr:`url`)."""
+
+    def __init__(self, site: str | Path, db: str | Path, port: int = 8000, *, verbose: bool = False):
+        self.site = Path(site).resolve()
+        self.manifest = load_manifest(site, "site")
+        self.episodes, self.practice = steps_by_episode(self.manifest)
+        dbp = Path(db).resolve()
+        if dbp == self.site or self.site in dbp.parents:
+            raise InputError("--db", str(db), "lies inside the site folder, which is served to participants; "
+                             "keep the database outside it (e.g. --db study.sqlite next to the site)")
+        self.store = TrialStore(db)
+        self.verbose = verbose
+        try:
+            self.httpd = _Server((HOST, port), partial(_Handler, lab=self))
+        except OSError as e:
+            self.store.close()
+            raise InputError("--port", port, f"cannot listen on {HOST}:{port} ({e.strerror or e}); use another "
+                             "port, or --port 0 for a free one") from None
+        self._thread: threading.Thread | None = None
+
+    @property
+    def port(self) -> int:
+        return self.httpd.server_address[1]
+
+    @property
+    def url(self) -> str:
+        return f"http://{HOST}:{self.port}/"
+
+    def serve_forever(self) -> None:
+        """Serve until :meth:`shutdown` (or Ctrl-C in the caller)."""
+        self.httpd.serve_forever(poll_interval=0.2)
+
+    def start(self) -> "LabServer":
+        """Serve in a background thread (for tests and notebooks); returns ``self``."""
+        self._thread = threading.Thread(target=self.serve_forever, name="publicself-lab", daemon=True)
+        self._thread.start()
+        return self
+
+    def shutdown(self) -> None:
+        """Stop serving, close the socket and the database."""
+        if self._thread is not None:
+            self.httpd.shutdown()
+            self._thread.join(10)
+        self.httpd.server_close()
+        self.store.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.shutdown()
+
+
+def serve(site, db, port: int = 8000, *, out=sys.stdout) -> None:
+    """Run a :class:`LabServer` in the foreground, printing its URL first; Ctrl-C stops it cleanly."""
+    lab = LabServer(site, db, port)
+    try:
+        print(f"serving {site} at {lab.url} (trials into {db}; {len(lab.episodes)} episodes, "
+              f"{sum(lab.episodes.values())} trials per participant); Ctrl-C stops", file=out, flush=True)
+        lab.serve_forever()
+    except KeyboardInterrupt:
+        print("stopped; every acknowledged trial is in the database", file=out, flush=True)
+    finally:
+        lab.httpd.server_close()
+        lab.store.close()

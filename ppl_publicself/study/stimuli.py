@@ -1,0 +1,282 @@
+"""The stimuli of the paper's human study (section 5.1, figure 6): a static experiment site.
+
+:func:`build_site` writes a self-contained folder that runs the experiment in a browser, served
+by :mod:`ppl_publicself.study.server`, dropped into a hosting platform, or opened offline from
+the disk. For each episode it draws the **observer's view frame by frame**: the observer's area
+only (the same geometry as the model's observer, :func:`ppl_publicself.world.render.observer_view`,
+at a larger scale than the figure panels), the fruits in it, and the actor when it is inside.
+When the actor spawns in the observer's sight, a red arrow shows its heading, as in the paper
+("When the actor spawned in the observer's sight at the beginning of each episode, a red arrow
+indicated the direction of the actor").
+
+Alignment of frames and the model's posterior
+---------------------------------------------
+
+An episode with ``T`` actions has poses ``0 .. T`` (``Episode.steps[k]`` is the state after
+``k`` actions). The model's posterior, ``inference.infer(episode, spec, engine)``, has ``T`` rows:
+row ``t`` is P(intention | what the observer saw up to and including action ``t``), i.e. after
+action ``t``, when the actor stands at pose ``t + 1``. So the experiment has **one trial per
+posterior row**: trial ``(episode, step t)`` for ``t = 0 .. T - 1`` shows the observer's view of
+the world at pose ``t + 1`` (after action ``t``), and the participant's answer at that trial is
+compared with row ``t``. Before the first trial each episode opens with its **start frame**
+(pose 0, before any action; arrow drawn if the actor is in sight), which is shown but not answered.
+The manifest records, per frame, ``pose`` (= ``t + 1``), ``actor_visible`` (the observer sees
+the actor in that frame) and ``action_observed`` (the observer saw action ``t``: the actor was in
+sight before and after it, the posterior's ``action_observed[t]``).
+
+The site
+--------
+
+::
+
+    site/
+      index.html             the experiment page (jsPsych, vendored under vendor/)
+      experiment.js, experiment.css
+      manifest.js            the manifest as a script (so the page runs from file:// too)
+      manifest.json          every frame tied to (episode name, step t); the alignment in words
+      field.png              the whole field with both areas (the instructions' picture)
+      frames/NAME/start.png  the start frame of episode NAME
+      frames/NAME/tTTT.png   the frame of trial (NAME, t)
+      vendor/                jsPsych's distribution files, their licence, VENDORED.md
+
+The practice episode (:func:`practice_episode`, constructed, not one of the study's episodes) is
+listed apart in the manifest (``practice``); its answers are sent with ``practice: true`` and
+kept apart by the store. The manifest names each episode's type, policy and seed and a SHA-256
+of its episode file, but not the actor's target (the page is public to its participants).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import shutil
+from importlib import resources
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from ..world import geometry, render
+from ..world.config import WorldConfig
+from ..world.episode import Episode
+
+__all__ = ["build_site", "practice_episode", "observer_frame", "field_picture", "load_manifest",
+           "MANIFEST_FORMAT", "MANIFEST_VERSION", "SCALE", "QUESTION", "SITE_ENTRIES", "ALIGNMENT"]
+
+MANIFEST_FORMAT = "ppl-publicself-experiment"
+MANIFEST_VERSION = 1
+SCALE = 56  # pixels per cell in the frames (the figure panels use 24)
+PRACTICE_NAME = "practice"
+QUESTION = "How likely is it that the robot wants an apple?"
+ALIGNMENT = ("Trial (episode, step t), t = 0 .. T-1 for an episode of T actions, is row t of the model's "
+             "posterior inference.infer(episode, ...): after action t. Its frame is the observer's view at "
+             "pose t + 1 (the world after action t). Each episode opens with its start frame (pose 0, before "
+             "any action), shown but not answered.")
+#: what a built site holds (an earlier site holding only these is replaced whole)
+SITE_ENTRIES = ("index.html", "experiment.js", "experiment.css", "manifest.js", "manifest.json", "field.png",
+                "frames", "vendor")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+_ARROW = (220, 20, 30)
+
+
+def _asset_root():
+    return resources.files("ppl_publicself") / "study" / "assets"
+
+
+def practice_episode(config: WorldConfig | None = None) -> Episode:
+    """The practice episode: constructed, short, not among the study's episodes. The actor spawns
+    inside the observer's area facing east, an apple ahead of it, and walks straight to it."""
+    from ..world import Scenario, replay
+
+    cfg = config or WorldConfig()
+    sc = Scenario.from_dict({
+        "fruits": [{"kind": "apple", "cell": [4, 14]}, {"kind": "apple", "cell": [0, 22]},
+                   {"kind": "pear", "cell": [6, 10]}, {"kind": "pear", "cell": [1, 3]}],
+        "actor": {"cell": [4, 10], "heading_deg": 0}}, cfg)
+    ep = replay(sc, [0] * 12, cfg, target="apple", policy="constructed:practice")
+    ep.meta = {**ep.meta, "name": PRACTICE_NAME, "episode_type": "practice"}
+    return ep
+
+
+def _in_sight(config: WorldConfig, pose) -> bool:
+    return bool(geometry.in_area(np.asarray(pose[:2], float), config.area_bounds()))
+
+
+def _draw_arrow(img: np.ndarray, config: WorldConfig, pose, scale: int) -> np.ndarray:
+    """A red arrow from the actor's centre along its heading, on an observer view of ``scale``."""
+    from PIL import Image, ImageDraw
+
+    x0, _, _, y1 = config.area_bounds()
+    x, y, h = (float(v) for v in pose[:3])
+    px, py = (x - x0) * scale, (y1 - y) * scale
+    length = 1.6 * scale
+    tx, ty = px + length * math.cos(h), py - length * math.sin(h)
+    im = Image.fromarray(img)
+    d = ImageDraw.Draw(im)
+    start = (px + 0.45 * scale * math.cos(h), py - 0.45 * scale * math.sin(h))
+    d.line([start, (tx, ty)], fill=_ARROW, width=max(3, scale // 9))
+    head, spread = 0.42 * scale, math.radians(28)
+    pts = [(tx, ty)] + [(tx - head * math.cos(h + s), ty + head * math.sin(h + s)) for s in (spread, -spread)]
+    d.polygon(pts, fill=_ARROW)
+    return np.asarray(im)
+
+
+def observer_frame(config: WorldConfig, scenario, pose, *, arrow: bool = False, scale: int = SCALE) -> np.ndarray:
+    """The observer's view (its area only) at ``pose``, at ``scale`` pixels per cell, with the red
+    heading arrow when ``arrow`` and the actor is in sight."""
+    img = render.observer_view(config, scenario, pose, scale=scale)
+    if arrow and _in_sight(config, pose):
+        img = _draw_arrow(img, config, pose, scale)
+    return img
+
+
+def field_picture(episode: Episode, *, scale: int = 40) -> np.ndarray:
+    """The whole field seen from above for the instructions: the observer's area (blue, framed),
+    the actor (blue disk) with its field of view (yellow), apples (red) and pears (green)."""
+    return render.birds_eye(episode.config, episode.scenario, episode.poses[0], scale=scale)
+
+
+def _episode_name(ep: Episode, path: str | None) -> str:
+    name = ep.meta.get("name") or (Path(path).stem if path else None)
+    if not name or not _NAME.match(str(name)):
+        raise InputError("--episodes", path or name, "an episode name (its file name, or meta 'name') of letters, "
+                         "digits, '_', '.', '-' (at most 64, starting with a letter or digit); rename the file")
+    if name == PRACTICE_NAME:
+        raise InputError("--episodes", path or name, f"'{PRACTICE_NAME}' is the practice episode's name; rename the file")
+    return str(name)
+
+
+def _digest(ep: Episode) -> str:
+    return hashlib.sha256(json.dumps(ep.to_dict(), sort_keys=True).encode()).hexdigest()
+
+
+def _write_episode(stage: Path, name: str, ep: Episode, scale: int) -> dict:
+    """Render one episode's start frame and trial frames into ``stage/frames/name``; its manifest entry."""
+    folder = stage / "frames" / name
+    folder.mkdir(parents=True)
+    poses = ep.poses
+    sees = ep.flags("observer_sees_actor")
+    T = len(ep.actions)
+    spawn_in_sight = bool(sees[0])
+    render.save_png(observer_frame(ep.config, ep.scenario, poses[0], arrow=spawn_in_sight, scale=scale),
+                    folder / "start.png")
+    frames = []
+    for t in range(T):
+        arrow = spawn_in_sight and t == 0  # the actor has just spawned: show where it faces
+        render.save_png(observer_frame(ep.config, ep.scenario, poses[t + 1], arrow=arrow, scale=scale),
+                        folder / f"t{t:03d}.png")
+        frames.append({"step": t, "image": f"frames/{name}/t{t:03d}.png", "pose": t + 1,
+                       "actor_visible": bool(sees[t + 1]), "action_observed": bool(sees[t] and sees[t + 1]),
+                       "arrow": arrow})
+    meta = ep.meta
+    return {"name": name, "type": meta.get("episode_type"), "policy": ep.policy, "seed": ep.seed,
+            "n_steps": T, "sha256": _digest(ep), "spawn_in_sight": spawn_in_sight,
+            "start": {"image": f"frames/{name}/start.png", "pose": 0}, "frames": frames}
+
+
+def _default_episodes() -> list[tuple[Episode, str]]:
+    from ..paper.episodes import SHIPPED, shipped_episode
+
+    return [(shipped_episode(n), n) for n in SHIPPED]
+
+
+def build_site(out: str | Path, episodes: Sequence[str | Path] = (), *, shipped: bool = True,
+               scale: int = SCALE, field: str = "--out") -> dict:
+    """Write the experiment site into folder ``out`` (staged aside and swapped in whole: an
+    interrupted build leaves an earlier site as it was) and return its manifest.
+
+    ``episodes`` are episode files to add to the six shipped ones (``shipped=False``: instead of
+    them). Every file is loaded and checked (:meth:`Episode.load`) before anything is drawn."""
+    from ..output import check_folder_writable, output_folder, write_json, write_text
+
+    check_folder_writable(out, field, known=SITE_ENTRIES)
+    chosen = _default_episodes() if shipped else []
+    for p in episodes:
+        ep = Episode.load(p)
+        chosen.append((ep, _episode_name(ep, str(p))))
+    if not chosen:
+        raise InputError("--episodes", list(map(str, episodes)), "no episodes to show; give episode files")
+    names = [n for _, n in chosen]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise InputError("--episodes", dup[0], "two episodes have this name; episodes are told apart by name "
+                         "(the file name), so rename one of the files")
+    practice = practice_episode()
+    with output_folder(out, field, known=SITE_ENTRIES) as stage:
+        entries = [_write_episode(stage, n, ep, scale) for ep, n in chosen]
+        prac = _write_episode(stage, PRACTICE_NAME, practice, scale)
+        render.save_png(field_picture(practice), stage / "field.png")
+        cfg = practice.config
+        manifest = {
+            "format": MANIFEST_FORMAT, "version": MANIFEST_VERSION, "alignment": ALIGNMENT,
+            "question": QUESTION, "slider": {"min": 0, "max": 100, "start": 50, "p_apple": "slider / 100"},
+            "scale_px_per_cell": scale,
+            "observer_area": dict(zip(("x_min", "x_max", "y_min", "y_max"), cfg.area_bounds())),
+            "field": {"image": "field.png", "cols": cfg.cols, "rows": cfg.rows},
+            "episodes": entries, "practice": prac,
+            "n_trials": sum(e["n_steps"] for e in entries),
+        }
+        write_json(stage / "manifest.json", manifest)
+        write_text(stage / "manifest.js", "// written by `publicself experiment build`: the manifest, for file:// use\n"
+                   "window.PUBLICSELF_MANIFEST = " + json.dumps(manifest) + ";\n")
+        _copy_assets(stage)
+    return manifest
+
+
+def _copy_assets(stage: Path) -> None:
+    """The page, its script and style, and the vendored jsPsych files, from the package."""
+    root = _asset_root()
+    for name in ("index.html", "experiment.js", "experiment.css"):
+        (stage / name).write_bytes(root.joinpath(name).read_bytes())
+    with resources.as_file(root / "vendor") as vendor:
+        shutil.copytree(vendor, stage / "vendor")
+
+
+def load_manifest(site: str | Path, field: str = "site") -> dict:
+    """The manifest of a built site, checked to be one (an :class:`InputError` naming ``field`` if not)."""
+    path = Path(site) / "manifest.json"
+    hint = "a folder written by `publicself experiment build --out FOLDER`"
+    if not Path(site).is_dir():
+        raise InputError(field, str(site), f"is not a folder; give {hint}")
+    try:
+        m = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(field, str(site), f"has no manifest.json; give {hint}") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise InputError(field, str(site), f"its manifest.json is not valid JSON ({e}); rebuild it with "
+                         "`publicself experiment build`") from None
+    if not isinstance(m, dict) or m.get("format") != MANIFEST_FORMAT or m.get("version") != MANIFEST_VERSION:
+        raise InputError(field, str(site), f"its manifest.json is not a {MANIFEST_FORMAT} manifest version "
+                         f"{MANIFEST_VERSION}; give {hint}")
+    return m
+
+
+def steps_by_episode(manifest: dict) -> tuple[dict[str, int], dict[str, int]]:
+    """``({name: n_steps} of the study's episodes, {name: n_steps} of the practice episode})``."""
+    eps = {e["name"]: int(e["n_steps"]) for e in manifest["episodes"]}
+    p = manifest.get("practice")
+    return eps, ({p["name"]: int(p["n_steps"])} if p else {})
+
+
+def episode_order(seed: int, names: Iterable[str]) -> list[str]:
+    """The order the page shows ``names`` in for order seed ``seed``: a Fisher-Yates shuffle driven
+    by mulberry32(seed), the same generator as ``experiment.js`` (so an order can be re-derived
+    from the seed the page records)."""
+    names = list(names)
+    state = int(seed) & 0xFFFFFFFF
+
+    def rand() -> float:
+        nonlocal state
+        state = (state + 0x6D2B79F5) & 0xFFFFFFFF
+        z = state
+        z = ((z ^ (z >> 15)) * (z | 1)) & 0xFFFFFFFF
+        z ^= (z + (((z ^ (z >> 7)) * (z | 61)) & 0xFFFFFFFF)) & 0xFFFFFFFF
+        return ((z ^ (z >> 14)) & 0xFFFFFFFF) / 4294967296
+
+    for i in range(len(names) - 1, 0, -1):
+        j = int(rand() * (i + 1))
+        names[i], names[j] = names[j], names[i]
+    return names

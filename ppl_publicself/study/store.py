@@ -1,0 +1,302 @@
+"""The study's database: participants' judgments, one row per (participant, episode, step t).
+
+A judgment is a participant's answer at one frame of the experiment (section 5.1, figure 6):
+after action ``t`` of an episode, how likely the robot wants an apple, read from a 0 to 100
+slider and stored as ``p_apple = slider / 100`` in [0, 1], next to the model's posterior row
+``t`` (see :mod:`ppl_publicself.study.stimuli` for the alignment).
+
+:class:`TrialStore` keeps them in SQLite:
+
+* **Durable on acknowledgement.** Each call of :meth:`TrialStore.add` is one transaction,
+  committed (WAL journal, ``synchronous=FULL``) before it returns; the server answers 200 only
+  after that, so a crash, ``SIGKILL`` included, loses nothing that was acknowledged.
+* **Once per trial.** ``UNIQUE (participant, episode, step)``: the same trial sent again is
+  stored once (an idempotent repeat); a repeat with a different answer is refused
+  (:class:`TrialError`, 409) and the first answer kept.
+* **Checked first, all or nothing.** :func:`validate_trials` checks a whole request (types,
+  ranges, known episode and step, unknown fields) before anything is written; a list with one
+  bad trial stores none of them.
+* **Practice apart.** Trials sent with ``practice: true`` go to their own table and are never
+  exported as data.
+
+:func:`export_csv` writes the tidy long table ``participant, episode, step, p_apple, rt_ms,
+order, order_seed, started_at, answered_at, received_at`` that ``publicself compare`` reads.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import sqlite3
+import threading
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Mapping
+
+from ..errors import InputError
+
+__all__ = ["TrialStore", "TrialError", "validate_trials", "export_csv", "CSV_COLUMNS", "FIELDS"]
+
+#: the columns of the exported CSV, in order (``compare`` needs the first four)
+CSV_COLUMNS = ("participant", "episode", "step", "p_apple", "rt_ms", "order", "order_seed",
+               "started_at", "answered_at", "received_at")
+#: the fields a trial may carry: name -> (required, what it is)
+FIELDS = {
+    "participant": (True, "the participant's id: text of 1 to 128 printable characters"),
+    "episode": (True, "the name of an episode in the site's manifest"),
+    "step": (True, "a whole number t from 0 to the episode's number of actions - 1"),
+    "p_apple": (True, "the answer as a probability: a number from 0 to 1 (slider / 100)"),
+    "rt_ms": (True, "the reaction time in milliseconds: a number from 0 to 86,400,000"),
+    "order": (False, "the episode's position in the participant's order (1 = first): a whole number from 1 to 10,000"),
+    "order_seed": (False, "the seed the participant's episode order was drawn from: a whole number from 0 to 2**32 - 1"),
+    "started_at": (False, "when the frame appeared, as the browser's ISO 8601 time (at most 40 characters)"),
+    "answered_at": (False, "when the answer was given, as the browser's ISO 8601 time (at most 40 characters)"),
+    "practice": (False, "true for a practice trial (kept apart, never exported), else false"),
+}
+MAX_TRIALS_PER_REQUEST = 5000
+MAX_RT_MS = 86_400_000
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS {table} (
+    id INTEGER PRIMARY KEY,
+    participant TEXT NOT NULL,
+    episode TEXT NOT NULL,
+    step INTEGER NOT NULL,
+    p_apple REAL NOT NULL CHECK (p_apple >= 0 AND p_apple <= 1),
+    rt_ms REAL NOT NULL CHECK (rt_ms >= 0),
+    "order" INTEGER,
+    order_seed INTEGER,
+    started_at TEXT,
+    answered_at TEXT,
+    received_at TEXT NOT NULL,
+    UNIQUE (participant, episode, step)
+)"""
+_COLS = ("participant", "episode", "step", "p_apple", "rt_ms", "order", "order_seed", "started_at", "answered_at",
+         "received_at")
+
+
+class TrialError(InputError):
+    """A trial (or a request of trials) the store refuses; ``status`` is the HTTP status to answer."""
+
+    def __init__(self, field: str, value: Any, hint: str, *, status: int = 400):
+        super().__init__(field, value, hint)
+        self.status = status
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _short(v: Any) -> Any:
+    """A value fit to quote in a message (long text cut)."""
+    if isinstance(v, str) and len(v) > 60:
+        return v[:57] + "..."
+    if isinstance(v, (list, dict)):
+        text = repr(v)
+        return text if len(text) <= 60 else text[:57] + "..."
+    return v
+
+
+def _text(where: str, name: str, v: Any, lo: int, hi: int) -> str:
+    if not isinstance(v, str):
+        raise TrialError(f"{where}{name}", _short(v), f"expected text; {FIELDS[name][1]}")
+    if not lo <= len(v) <= hi or not v.isprintable():
+        raise TrialError(f"{where}{name}", _short(v), FIELDS[name][1])
+    return v
+
+
+def _check_one(t: Any, where: str, episodes: Mapping[str, int], practice: Mapping[str, int]) -> dict:
+    if not isinstance(t, dict):
+        raise TrialError(where.rstrip(".") or "trial", _short(t), "each trial is a JSON object with the fields "
+                         + ", ".join(k for k, (req, _) in FIELDS.items() if req))
+    unknown = sorted(set(t) - set(FIELDS))
+    if unknown:
+        raise TrialError(f"{where}{unknown[0]}", _short(t[unknown[0]]), "not a field of a trial; the fields are "
+                         + ", ".join(FIELDS))
+    for k, (req, what) in FIELDS.items():
+        if req and k not in t:
+            raise TrialError(f"{where}{k}", None, f"missing; {what}")
+    is_practice = t.get("practice", False)
+    if not isinstance(is_practice, bool):
+        raise TrialError(f"{where}practice", _short(is_practice), FIELDS["practice"][1])
+    participant = _text(where, "participant", t["participant"], 1, 128)
+    known = practice if is_practice else episodes
+    ep = t["episode"]
+    if not isinstance(ep, str):
+        raise TrialError(f"{where}episode", _short(ep), f"expected text; {FIELDS['episode'][1]}")
+    if ep not in known:
+        what = "practice episode" if is_practice else "episode"
+        raise TrialError(f"{where}episode", _short(ep), f"not a {what} of this experiment; use one of "
+                         + ", ".join(sorted(known)))
+    step = t["step"]
+    if not _is_int(step):
+        raise TrialError(f"{where}step", _short(step), f"expected a whole number; {FIELDS['step'][1]}")
+    if not 0 <= step < known[ep]:
+        raise TrialError(f"{where}step", step, f"episode {ep!r} has steps 0 to {known[ep] - 1}")
+    p = t["p_apple"]
+    if not _is_num(p):
+        raise TrialError(f"{where}p_apple", _short(p), f"expected a finite number; {FIELDS['p_apple'][1]}")
+    if not 0 <= p <= 1:
+        raise TrialError(f"{where}p_apple", p, FIELDS["p_apple"][1] + "; send the slider's 0 to 100 divided by 100")
+    rt = t["rt_ms"]
+    if not _is_num(rt) or not 0 <= rt <= MAX_RT_MS:
+        raise TrialError(f"{where}rt_ms", _short(rt), FIELDS["rt_ms"][1])
+    out = {"participant": participant, "episode": ep, "step": int(step), "p_apple": float(p), "rt_ms": float(rt),
+           "practice": is_practice}
+    for k, lo, hi in (("order", 1, 10_000), ("order_seed", 0, 2**32 - 1)):
+        v = t.get(k)
+        if v is not None and (not _is_int(v) or not lo <= v <= hi):
+            raise TrialError(f"{where}{k}", _short(v), FIELDS[k][1])
+        out[k] = v
+    for k in ("started_at", "answered_at"):
+        v = t.get(k)
+        out[k] = None if v is None else _text(where, k, v, 0, 40)
+    return out
+
+
+def validate_trials(body: Any, episodes: Mapping[str, int], practice: Mapping[str, int] | None = None) -> list[dict]:
+    """Check a request's JSON (one trial object or a list of them) against the site's episodes
+    (``{name: number of steps}``) and practice episodes; the normalised trials, or a
+    :class:`TrialError` naming the first bad field (``[i].field`` in a list), its value and the fix."""
+    practice = practice or {}
+    if isinstance(body, list):
+        if not body:
+            raise TrialError("trials", [], "an empty list; send one trial object or a list of them")
+        if len(body) > MAX_TRIALS_PER_REQUEST:
+            raise TrialError("trials", f"{len(body)} trials", f"at most {MAX_TRIALS_PER_REQUEST:,} trials per request",
+                             status=413)
+        trials = [_check_one(t, f"[{i}].", episodes, practice) for i, t in enumerate(body)]
+    else:
+        trials = [_check_one(body, "", episodes, practice)]
+    keys = [(t["practice"], t["participant"], t["episode"], t["step"]) for t in trials]
+    if len(set(keys)) != len(keys):
+        seen = set()
+        for i, k in enumerate(keys):
+            if k in seen:
+                raise TrialError(f"[{i}]", f"{k[1]}/{k[2]}/{k[3]}", "the same (participant, episode, step) twice in "
+                                 "one request; send each trial once")
+            seen.add(k)
+    return trials
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+class TrialStore:
+    """The SQLite file of a study's judgments (see the module docstring); safe to share between
+    the threads of one server (one connection, one lock)."""
+
+    def __init__(self, path: str | Path, *, readonly: bool = False, field: str = "--db"):
+        self.path = Path(path)
+        self._lock = threading.Lock()
+        try:
+            if readonly:
+                if not self.path.is_file():
+                    raise InputError(field, str(path), "no such database file; give the --db that "
+                                     "`publicself experiment serve` wrote")
+                self._db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, check_same_thread=False)
+            else:
+                if self.path.exists() and not self.path.is_file():
+                    raise InputError(field, str(path), "is not a regular file; give the path of a database file")
+                self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+                self._db.execute("PRAGMA journal_mode=WAL")
+                self._db.execute("PRAGMA synchronous=FULL")
+                self._db.execute("PRAGMA busy_timeout=10000")
+                for table in ("trials", "practice_trials"):
+                    self._db.execute(_SCHEMA.format(table=table))
+            self._db.execute("SELECT count(*) FROM trials").fetchone()
+        except sqlite3.DatabaseError as e:
+            raise InputError(field, str(path), f"not a study database ({e}); give a new file name or the "
+                             "--db that `publicself experiment serve` wrote") from None
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def add(self, trials: list[dict]) -> dict:
+        """Store validated trials (:func:`validate_trials`) in one transaction: all or none.
+
+        Returns ``{"stored": new rows, "repeats": trials already stored with the same answer}``.
+        A trial already stored with another answer raises :class:`TrialError` (409) and stores nothing."""
+        received = _now()
+        with self._lock:
+            cur = self._db.cursor()
+            cur.execute("BEGIN IMMEDIATE")
+            try:
+                stored = repeats = 0
+                for i, t in enumerate(trials):
+                    table = "practice_trials" if t["practice"] else "trials"
+                    row = cur.execute(f"SELECT p_apple, rt_ms FROM {table} WHERE participant = ? AND episode = ? "
+                                      "AND step = ?", (t["participant"], t["episode"], t["step"])).fetchone()
+                    if row is not None:
+                        if row == (t["p_apple"], t["rt_ms"]):
+                            repeats += 1
+                            continue
+                        where = f"[{i}]" if len(trials) > 1 else "trial"
+                        raise TrialError(where, f"{t['participant']}/{t['episode']}/{t['step']}",
+                                         f"already stored with another answer (p_apple {row[0]}, rt_ms {row[1]}); "
+                                         "the first answer is kept; a trial is answered once", status=409)
+                    vals = {**t, "received_at": received}
+                    cur.execute(f'INSERT INTO {table} (participant, episode, step, p_apple, rt_ms, "order", order_seed, '
+                                "started_at, answered_at, received_at) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                                tuple(vals[c] for c in _COLS))
+                    stored += 1
+                cur.execute("COMMIT")
+            except BaseException:
+                cur.execute("ROLLBACK")
+                raise
+        return {"stored": stored, "repeats": repeats}
+
+    def count(self, *, practice: bool = False) -> int:
+        with self._lock:
+            return self._db.execute(f"SELECT count(*) FROM {'practice_trials' if practice else 'trials'}").fetchone()[0]
+
+    def rows(self, *, practice: bool = False) -> list[dict]:
+        """Every stored trial as a dict of :data:`CSV_COLUMNS`, ordered by participant, order, episode, step."""
+        table = "practice_trials" if practice else "trials"
+        cols = ", ".join(f'"{c}"' for c in _COLS)
+        with self._lock:
+            cur = self._db.execute(f"SELECT {cols} FROM {table} ORDER BY participant, \"order\", episode, step")
+            return [dict(zip(_COLS, r)) for r in cur.fetchall()]
+
+
+def _csv_value(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        return str(int(v)) if v.is_integer() else repr(v)
+    return str(v)
+
+
+def rows_to_csv(rows: list[dict]) -> str:
+    """The tidy CSV text of :data:`CSV_COLUMNS` rows."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_COLUMNS)
+    for r in rows:
+        w.writerow([_csv_value(r.get(c)) for c in CSV_COLUMNS])
+    return buf.getvalue()
+
+
+def export_csv(db: str | Path, out: str | Path, *, practice: bool = False) -> int:
+    """Write the judgments of database ``db`` as a tidy CSV at ``out`` (atomically); the number of
+    rows. ``practice=True`` writes the practice trials instead (never mixed with the data)."""
+    from ..output import check_writable, write_text
+
+    check_writable(out, "--out")
+    with TrialStore(db, readonly=True) as store:
+        rows = store.rows(practice=practice)
+    write_text(out, rows_to_csv(rows), "--out")
+    return len(rows)

@@ -1,0 +1,232 @@
+"""The lab server under bad input, under load, and killed mid-run (all on 127.0.0.1, bounded)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from _lab import post, request, trial
+
+from ppl_publicself.study import TrialStore
+from ppl_publicself.study.server import MAX_BODY
+
+
+def _rows(lab, practice=False):
+    return lab.store.rows(practice=practice)
+
+
+def test_health_and_static_files(lab):
+    status, body = request(lab.port, "GET", "/api/health")
+    assert status == 200 and body["ok"] is True and body["service"] == "publicself-lab"
+    assert body["episodes"] == sorted(["simple_pi_a", "simple_pi_p", "blind_pi_a", "blind_pi_p",
+                                       "misleading_pi_a", "misleading_pi_p"]) and body["n_trials"] == 0
+    assert request(lab.port, "GET", "/index.html")[0] == 200
+    assert request(lab.port, "GET", "/manifest.json")[1]["format"] == "ppl-publicself-experiment"
+    assert request(lab.port, "GET", "/api/nothing")[0] == 404
+    assert request(lab.port, "GET", "/../../etc/passwd")[0] == 404
+    assert lab.url.startswith("http://127.0.0.1:")
+
+
+def test_one_trial_and_a_list_are_stored(lab):
+    status, body = post(lab.port, trial(step=0, p_apple=0.61, order=3, order_seed=7,
+                                        started_at="2026-01-01T10:00:00.000Z", answered_at="2026-01-01T10:00:01.234Z"))
+    assert (status, body["stored"], body["repeats"]) == (200, 1, 0)
+    status, body = post(lab.port, [trial(step=1), trial(step=2), trial(participant="p2", step=0)])
+    assert (status, body["stored"]) == (200, 3)
+    rows = _rows(lab)
+    assert len(rows) == 4
+    first = next(r for r in rows if r["participant"] == "p1" and r["step"] == 0)
+    assert first["p_apple"] == 0.61 and first["order"] == 3 and first["order_seed"] == 7
+    assert first["started_at"] == "2026-01-01T10:00:00.000Z" and first["received_at"]
+
+
+BAD = [  # (name, body, status, words in the message)
+    ("malformed JSON", '{"participant": "p1", "episode": ', 400, ["not valid JSON"]),
+    ("NaN", '{"participant": "p1", "episode": "simple_pi_a", "step": 0, "p_apple": NaN, "rt_ms": 1}', 400, ["NaN"]),
+    ("not an object", json.dumps("hello"), 400, ["JSON object"]),
+    ("empty list", "[]", 400, ["empty list"]),
+    ("missing field", json.dumps({"participant": "p1", "episode": "simple_pi_a", "step": 0, "rt_ms": 1}), 400,
+     ["p_apple", "missing"]),
+    ("unknown field", json.dumps(trial(colour="red")), 400, ["colour", "not a field"]),
+    ("step as text", json.dumps(trial(step="3")), 400, ["step", "'3'", "whole number"]),
+    ("step as float", json.dumps(trial(step=1.0)), 400, ["step", "whole number"]),
+    ("step as bool", json.dumps(trial(step=True)), 400, ["step", "whole number"]),
+    ("p_apple as text", json.dumps(trial(p_apple="0.5")), 400, ["p_apple", "number"]),
+    ("participant as number", json.dumps(trial(participant=17)), 400, ["participant", "text"]),
+    ("empty participant", json.dumps(trial(participant="")), 400, ["participant", "1 to 128"]),
+    ("slider above 100", json.dumps(trial(p_apple=1.37)), 400, ["p_apple", "1.37", "0 to 1"]),
+    ("slider as 0-100", json.dumps(trial(p_apple=73)), 400, ["p_apple", "73", "divided by 100"]),
+    ("slider below 0", json.dumps(trial(p_apple=-0.01)), 400, ["p_apple", "-0.01"]),
+    ("negative rt", json.dumps(trial(rt_ms=-5)), 400, ["rt_ms"]),
+    ("unknown episode", json.dumps(trial(episode="simple_pi_z")), 400, ["episode", "simple_pi_z", "simple_pi_a"]),
+    ("step past the end", json.dumps(trial(step=11)), 400, ["step", "11", "0 to 10"]),
+    ("negative step", json.dumps(trial(step=-1)), 400, ["step", "-1"]),
+    ("practice episode as data", json.dumps(trial(episode="practice")), 400, ["episode", "practice"]),
+    ("bad order", json.dumps(trial(order=0)), 400, ["order"]),
+    ("bad practice flag", json.dumps(trial(practice="yes")), 400, ["practice"]),
+    ("one bad trial in a list", json.dumps([trial(step=0), trial(step=1), trial(step=99)]), 400, ["[2].step", "99"]),
+    ("the same trial twice in a list", json.dumps([trial(step=4), trial(step=4)]), 400, ["[1]", "twice"]),
+]
+
+
+@pytest.mark.parametrize("name, body, status, words", BAD, ids=[b[0] for b in BAD])
+def test_bad_input_is_refused_and_stores_nothing(lab, name, body, status, words):
+    assert post(lab.port, trial(participant="before", step=5))[0] == 200
+    before = _rows(lab), _rows(lab, practice=True)
+    got, answer = request(lab.port, "POST", "/api/trials", body, {"Content-Type": "application/json"})
+    assert got == status, answer
+    assert answer["error"] and answer["field"]
+    for w in words:
+        assert w in answer["error"], (w, answer)
+    assert (_rows(lab), _rows(lab, practice=True)) == before  # the database is unchanged
+
+
+def test_body_over_the_limit_gets_413_and_stores_nothing(lab):
+    big = json.dumps([trial(step=0, participant="x" * 100)] * 1) + " " * (MAX_BODY + 10)
+    status, answer = request(lab.port, "POST", "/api/trials", big, {"Content-Type": "application/json"})
+    assert status == 413 and "at most 1,000,000 bytes" in answer["error"]
+    assert _rows(lab) == []
+    # a Content-Length claiming more than the limit is refused without reading the body
+    status, answer = request(lab.port, "POST", "/api/trials", b"{}", {"Content-Length": str(10**9)})
+    assert status == 413 and _rows(lab) == []
+
+
+def test_not_utf8_wrong_path_and_no_length(lab):
+    assert request(lab.port, "POST", "/api/trials", b"\xff\xfe{}")[0] == 415
+    assert request(lab.port, "POST", "/api/other", json.dumps(trial()))[0] == 404
+    assert request(lab.port, "GET", "/api/trials")[0] == 404
+    assert _rows(lab) == []
+
+
+def test_repeat_is_an_idempotent_200_and_a_changed_repeat_a_409(lab):
+    t = trial(step=3, p_apple=0.8, rt_ms=900)
+    assert post(lab.port, t) == (200, {"ok": True, "stored": 1, "repeats": 0})
+    before = _rows(lab)
+    assert post(lab.port, t) == (200, {"ok": True, "stored": 0, "repeats": 1})
+    assert post(lab.port, [t, trial(step=4)])[1]["stored"] == 1
+    assert len(_rows(lab)) == 2 and _rows(lab)[0] == before[0]
+    before = _rows(lab)
+    status, answer = post(lab.port, [trial(step=5), {**t, "p_apple": 0.2}])  # all or nothing
+    assert status == 409 and "already stored with another answer" in answer["error"] and "[1]" in answer["error"]
+    assert _rows(lab) == before
+
+
+def test_practice_trials_are_kept_apart(lab):
+    assert post(lab.port, trial(episode="practice", step=0, practice=True))[0] == 200
+    assert post(lab.port, trial(episode="simple_pi_a", step=0, practice=False))[0] == 200
+    assert post(lab.port, trial(episode="simple_pi_a", step=0, practice=True))[0] == 400  # not a practice episode
+    assert [r["episode"] for r in _rows(lab, practice=True)] == ["practice"]
+    assert [r["episode"] for r in _rows(lab)] == ["simple_pi_a"]
+
+
+def test_twenty_participants_at_once(lab, site):
+    """20 threads, each a participant posting every trial of the six episodes one request at a
+    time (some twice): every trial stored exactly once."""
+    manifest = json.loads((site / "manifest.json").read_text())
+    plan = [(e["name"], t) for e in manifest["episodes"] for t in range(e["n_steps"])]
+    errors, statuses = [], []
+    deadline = time.monotonic() + 120
+    start = threading.Barrier(20, timeout=30)
+
+    def participant(k):
+        try:
+            start.wait()
+            for i, (ep, t) in enumerate(plan):
+                if time.monotonic() > deadline:
+                    raise TimeoutError("participant %d ran out of time" % k)
+                body = trial(participant=f"sim{k:02d}", episode=ep, step=t, p_apple=((k * 7 + i) % 101) / 100,
+                             rt_ms=100 + i)
+                for _ in range(2 if i % 10 == 0 else 1):  # some repeats, as a flaky network would send
+                    statuses.append(post(lab.port, body)[0])
+        except Exception as e:  # reported below
+            errors.append(repr(e))
+
+    threads = [threading.Thread(target=participant, args=(k,)) for k in range(20)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join(150)
+    assert not errors and not any(th.is_alive() for th in threads)
+    assert set(statuses) == {200}
+    rows = _rows(lab)
+    assert len(rows) == 20 * len(plan)
+    keys = {(r["participant"], r["episode"], r["step"]) for r in rows}
+    assert keys == {(f"sim{k:02d}", ep, t) for k in range(20) for ep, t in plan}
+    for r in rows:
+        k = int(r["participant"][3:])
+        i = plan.index((r["episode"], r["step"]))
+        assert r["p_apple"] == ((k * 7 + i) % 101) / 100
+
+
+def _start_server(site, db):
+    """``publicself experiment serve SITE --db DB --port 0`` as a subprocess; ``(process, port)``."""
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen([sys.executable, "-m", "ppl_publicself.cli", "experiment", "serve", str(site), "--db",
+                             str(db), "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    line = proc.stdout.readline()  # "serving SITE at http://127.0.0.1:PORT/ ..."
+    if "http://127.0.0.1:" not in line:
+        proc.kill()
+        raise AssertionError(f"no URL printed: {line!r} {proc.stderr.read()}")
+    return proc, int(line.split("http://127.0.0.1:")[1].split("/")[0])
+
+
+def test_sigkill_mid_run_loses_no_acknowledged_trial(site, tmp_path):
+    """A participant posts as fast as it can; the server is killed with SIGKILL in the middle and
+    restarted on the same database: every trial that got a 200 is there, and posting goes on."""
+    db = tmp_path / "study.sqlite"
+    manifest = json.loads((site / "manifest.json").read_text())
+    plan = [(e["name"], t) for e in manifest["episodes"] for t in range(e["n_steps"])]
+    proc, port = _start_server(site, db)
+    acked, stop = [], threading.Event()
+
+    def participant():
+        for i in range(10_000):  # bounded; stops at the kill
+            if stop.is_set():
+                return
+            ep, t = plan[i % len(plan)]
+            body = trial(participant=f"k{i // len(plan)}", episode=ep, step=t, p_apple=0.5, rt_ms=float(i))
+            try:
+                if post(port, body)[0] == 200:
+                    acked.append((body["participant"], ep, t))
+            except OSError:
+                return  # the server is gone
+
+    th = threading.Thread(target=participant)
+    try:
+        th.start()
+        t0 = time.monotonic()
+        while len(acked) < 40 and time.monotonic() - t0 < 60:
+            time.sleep(0.01)
+        assert len(acked) >= 40
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+        stop.set()
+        th.join(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.stdout.close()
+        proc.stderr.close()
+    proc2, port2 = _start_server(site, db)
+    try:
+        status, health = request(port2, "GET", "/api/health")
+        assert status == 200 and health["n_trials"] >= len(acked)
+        with TrialStore(db, readonly=True) as store:
+            stored = {(r["participant"], r["episode"], r["step"]) for r in store.rows()}
+        assert set(acked) <= stored
+        assert post(port2, trial(participant="after", step=0))[0] == 200  # serving again
+    finally:
+        proc2.send_signal(signal.SIGINT)
+        try:
+            out, _ = proc2.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc2.kill()
+            out, _ = proc2.communicate()
+    assert "stopped" in out
