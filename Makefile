@@ -19,8 +19,10 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/publicself demo --out demo_out
 
+# CI=local unless CI is set: the browser test then skips (saying why) when no chromium is found;
+# under .ci/run (CI=true) it never skips.
 test: $(STAMP)
-	CI=1 $(BIN)/python -m pytest -q
+	CI=$${CI:-local} $(BIN)/python -m pytest -q
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m ''

@@ -165,6 +165,12 @@ class _Server(ThreadingHTTPServer):
     daemon_threads = True
     allow_reuse_address = True
 
+    def handle_error(self, request, client_address):
+        """A browser that drops a kept-alive connection is no error; anything else is printed."""
+        if isinstance(sys.exc_info()[1], (ConnectionResetError, BrokenPipeError, TimeoutError)):
+            return
+        super().handle_error(request, client_address)
+
 
 class LabServer:
     """Serve ``site`` (a folder written by ``publicself experiment build``) on 127.0.0.1 and store

@@ -140,9 +140,9 @@ def field_picture(episode: Episode, *, scale: int = 40) -> np.ndarray:
 
 
 def _episode_name(ep: Episode, path: str | None) -> str:
-    name = ep.meta.get("name") or (Path(path).stem if path else None)
+    name = Path(path).stem if path else ep.meta.get("name")  # a file is named by its file name
     if not name or not _NAME.match(str(name)):
-        raise InputError("--episodes", path or name, "an episode name (its file name, or meta 'name') of letters, "
+        raise InputError("--episodes", path or name, "an episode is named by its file name: letters, "
                          "digits, '_', '.', '-' (at most 64, starting with a letter or digit); rename the file")
     if name == PRACTICE_NAME:
         raise InputError("--episodes", path or name, f"'{PRACTICE_NAME}' is the practice episode's name; rename the file")

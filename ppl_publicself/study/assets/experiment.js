@@ -26,7 +26,7 @@
     "started_at", "answered_at", "received_at"];
   var status = window.publicselfStatus = {
     mode: null, participant: null, id_source: null, seed: null, order: null,
-    answered: 0, sent: 0, refused: [], unsent: 0, done: false, saved_csv: null
+    answered: 0, sent: 0, sent_practice: 0, refused: [], unsent: 0, done: false, saved_csv: null
   };
   var answers = [];   // the study's trials (practice excluded), for the CSV
   var pending = [];   // promises of posts in flight
@@ -93,7 +93,7 @@
       return fetch("api/trials", {method: "POST", headers: {"Content-Type": "application/json"}, body: body,
                                   keepalive: true})
         .then(function (r) {
-          if (r.ok) { status.sent += 1; return true; }
+          if (r.ok) { if (trial.practice) status.sent_practice += 1; else status.sent += 1; return true; }
           if (r.status >= 400 && r.status < 500) {
             return r.json().catch(function () { return {}; }).then(function (j) {
               status.refused.push({trial: trial, status: r.status, error: j.error || String(r.status)});
