@@ -51,7 +51,6 @@ import hashlib
 import json
 import math
 import re
-import shutil
 from importlib import resources
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -231,8 +230,10 @@ def _copy_assets(stage: Path) -> None:
     root = _asset_root()
     for name in ("index.html", "experiment.js", "experiment.css"):
         (stage / name).write_bytes(root.joinpath(name).read_bytes())
-    with resources.as_file(root / "vendor") as vendor:
-        shutil.copytree(vendor, stage / "vendor")
+    (stage / "vendor").mkdir()
+    for f in (root / "vendor").iterdir():  # Traversable: works from a wheel, a zip or a source tree
+        if f.is_file():
+            (stage / "vendor" / f.name).write_bytes(f.read_bytes())
 
 
 def load_manifest(site: str | Path, field: str = "site") -> dict:

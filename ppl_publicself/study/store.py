@@ -200,10 +200,12 @@ class TrialStore:
                 if not self.path.is_file():
                     raise InputError(field, str(path), "no such database file; give the --db that "
                                      "`publicself experiment serve` wrote")
-                self._db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, check_same_thread=False)
+                self._db = sqlite3.connect(self.path.resolve().as_uri() + "?mode=ro", uri=True, check_same_thread=False)
             else:
-                if self.path.exists() and not self.path.is_file():
-                    raise InputError(field, str(path), "is not a regular file; give the path of a database file")
+                from ..output import check_writable
+
+                check_writable(self.path, field)  # a regular file (or none yet) in a folder we may write to
+                self.path.parent.mkdir(parents=True, exist_ok=True)
                 self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
                 self._db.execute("PRAGMA journal_mode=WAL")
                 self._db.execute("PRAGMA synchronous=FULL")
