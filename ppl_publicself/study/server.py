@@ -164,6 +164,7 @@ def _jsonable(v):
 class _Server(ThreadingHTTPServer):
     daemon_threads = True
     allow_reuse_address = True
+    request_queue_size = 128  # the listen backlog (socketserver's 5 resets connections when many arrive at once)
 
     def handle_error(self, request, client_address):
         """A browser that drops a kept-alive connection is no error; anything else is printed."""
