@@ -609,7 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
                                           "the judgments",
                        description="The paper's human study (section 5): participants watch episodes from the "
                                    "observer's view and answer at every frame how likely the robot wants an apple.")
-    esub = e.add_subparsers(dest="experiment_command", required=True)
+    esub = e.add_subparsers(dest="experiment_command", required=True, metavar="{build,serve,export}")
     s = esub.add_parser("build", help="write the experiment site: frames, manifest, the jsPsych page")
     s.add_argument("--out", required=True, help="folder to write (replaced whole if it holds an earlier site)")
     s.add_argument("--episodes", nargs="+", metavar="FILE.json", help="episode files to show besides the six shipped ones")
