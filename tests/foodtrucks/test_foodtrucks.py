@@ -19,7 +19,7 @@ from ppl_publicself.policies.planning import BeliefGrid, PlannerSettings, brute_
 from ppl_publicself.world.foodtrucks import Campus, World, load, observation_table
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "baker2017"
-needs_data = pytest.mark.skipif(not (DATA / "stimuli.mat").is_file() and not os.environ.get("CI"),
+needs_data = pytest.mark.skipif(not (DATA / "stimuli.mat").is_file() and os.environ.get("CI", "") in ("", "local"),
                                 reason=f"Baker's data not found at {DATA}")
 
 
