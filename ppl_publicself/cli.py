@@ -10,6 +10,8 @@
     publicself import-policy model.zip --out policy.pt
     publicself render episode.json --out episode.gif
     publicself demo --out demo_out
+    publicself synthetic-judgments --model btom --rationality 2 --participants 20 --seed 0 --out synthetic.csv
+    publicself compare synthetic.csv --out comparison --fit
 """
 
 from __future__ import annotations
@@ -435,6 +437,74 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _variants(texts):
+    from .study.compare import VARIANTS, parse_variant
+
+    return VARIANTS if not texts else [parse_variant(t) for t in texts]
+
+
+def _cmd_compare(args) -> int:
+    """``publicself compare``: judgments against every model variant (ppl_publicself.study.compare)."""
+    from .study.compare import COMPARISON_FILES, Settings, compare, load_episodes
+
+    check_folder_writable(args.out, "--out", known=COMPARISON_FILES)  # before the work
+    eps = load_episodes(args.episodes or ())
+    settings = Settings(rationality=args.rationality, p_detect=args.p_detect, q_away=args.q_away,
+                        prior_apple=args.prior_apple)
+    res = compare(args.judgments, args.out, episodes=eps, variants=_variants(args.models), settings=settings,
+                  likelihood=args.likelihood, particles=args.particles, seed=args.seed, exclude=args.exclude,
+                  exclude_threshold=args.exclude_threshold, bootstrap=args.bootstrap, splits=args.splits,
+                  fit=args.fit or bool(args.grid), grid=args.grid, fit_score=args.fit_score)
+    lab = res["data"]
+    print(f"data: {lab['text']}")
+    if res["excluded"]:
+        print(f"excluded by the exclusion rule: {', '.join(res['excluded'])} (see exclusions.csv)")
+    rel = res["reliability"]["all"]
+    print(f"split-half reliability of the mean curve: {rel['reliability']:.3f}" if rel["splits"] else
+          "split-half reliability: n/a (fewer than two participants)")
+    print("ranking by pooled r over participant-steps (default settings):")
+    for r in res["ranking"]:
+        same = f"  (identical curve: {', '.join(r['identical_to'])})" if r["identical_to"] else ""
+        rr = "n/a" if r["r"] is None else f"{r['r']:.3f}"
+        ci = "" if r["ci_low"] is None else f" [{r['ci_low']:.3f}, {r['ci_high']:.3f}]"
+        print(f"  {r['rank']}. {r['label']:28s} r = {rr}{ci}{same}")
+    if res["ranking_fitted"] is not None:
+        print("held-out (leave-one-episode-out) fit:")
+        for r in res["ranking_fitted"]:
+            folds = res["fit"]["variants"][f"{r['model']}/{r['belief']}"]["folds"]
+            chosen = sorted({tuple(f["settings"].get(k) for k in res["fit"]["grid"]) for f in folds})
+            rr = "n/a" if r["r"] is None else f"{r['r']:.3f}"
+            print(f"  {r['rank']}. {r['label']:28s} held-out r = {rr}; chosen "
+                  f"{', '.join(res['fit']['grid'])} per fold: {[c if len(c) > 1 else c[0] for c in chosen]}")
+    for n in res["notes"]:
+        print(f"note: {n}")
+    print(f"wrote {args.out}/report.md, report.html, summary.json, ranking.csv and figures/ in {res['wall_time_s']:.0f} s")
+    return 0
+
+
+def _cmd_synthetic_judgments(args) -> int:
+    """``publicself synthetic-judgments``: synthetic participants drawn from one model variant."""
+    from .study.compare import load_episodes, parse_variant
+    from .study.synthetic import synthetic_judgments, write_judgments
+
+    check_writable(args.out, "--out")
+    v = parse_variant(f"{args.model}/{args.belief}")
+    if args.only_given and not args.episodes:
+        raise InputError("--only-given", True, "give the episode files with --episodes FILE.json ...")
+    eps = load_episodes(args.episodes or (), shipped=not args.only_given)
+    table, _ = synthetic_judgments(v.model, v.belief, rationality=args.rationality, p_detect=args.p_detect,
+                                   q_away=args.q_away, prior_apple=args.prior_apple, participants=args.participants,
+                                   noise=args.noise, noise_space=args.noise_space, responder=args.responder,
+                                   seed=args.seed, episodes=eps, likelihood=args.likelihood, particles=args.particles,
+                                   progress=True)
+    write_judgments(table, args.out)
+    what = "random answers" if args.responder == "random" else \
+        f"{v.label} at rationality {args.rationality:g} plus N(0, {args.noise:g}^2) noise in {args.noise_space} space"
+    print(f"wrote {args.out}: {args.participants} SYNTHETIC participants (source = synthetic), {len(table)} answers "
+          f"on {len(eps)} episodes: {what}, seed {args.seed}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="publicself", description="Bayesian theory of mind for RL agents: the PublicSelf model.")
     from ._version import __version__
@@ -569,6 +639,69 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=SEED, default=0)
     s.add_argument("--out", default="study")
     s.set_defaults(func=_cmd_study)
+
+    s = sub.add_parser("compare", help="people's judgments (a CSV) against every model variant: r per type and "
+                                       "episode, curves, reliability, ranking, report",
+                       description="Line judgments (CSV columns participant, episode, step, p_apple) up with the "
+                                   "posteriors of PublicSelf, BToM and PrivateSelf in both belief modes; write "
+                                   "summary.json, a ranking, figures and a report to --out. See "
+                                   "ppl_publicself/study/compare.py for the definitions.")
+    s.add_argument("judgments", help="judgments CSV: participant, episode, step (posterior row t), p_apple in [0, 1]")
+    s.add_argument("--out", default="comparison", help="folder to write (replaced whole; default comparison)")
+    s.add_argument("--episodes", nargs="+", metavar="FILE.json",
+                   help="episode files the judgments refer to, besides the six shipped ones")
+    s.add_argument("--models", nargs="+", metavar="MODEL/BELIEF",
+                   help="variants to compare (default all six: publicself, btom, privateself x deterministic, "
+                        "probabilistic)")
+    s.add_argument("--no-exclude", dest="exclude", action="store_false",
+                   help="turn the exclusion rule off (default on: drop participants whose mean |p - 0.5| before the "
+                        "observer sees any action exceeds --exclude-threshold)")
+    s.add_argument("--exclude-threshold", type=finite_number(0.0, 0.5, "a number from 0 to 0.5"), default=0.2,
+                   help="the exclusion rule's threshold (default 0.2)")
+    s.add_argument("--fit", action="store_true",
+                   help="also fit settings on a grid by leave-one-episode-out cross-validation (held-out figures only)")
+    s.add_argument("--grid", nargs="+", metavar="NAME=V1,V2,...",
+                   help="the fit's grid (implies --fit; default rationality=0.25,0.5,1,2,4); names: rationality, "
+                        "p_detect, q_away, prior_apple")
+    s.add_argument("--fit-score", choices=["mse", "r"], default="mse",
+                   help="what the fit maximises on the training episodes: -mean squared error (default) or pooled r")
+    s.add_argument("--likelihood", default="pi_meta", help="pi_meta (default), heuristic, or a pi_meta checkpoint")
+    s.add_argument("--rationality", type=finite_number(0.0, MAX_RATIONALITY, f"a number from 0 to {MAX_RATIONALITY:g}"),
+                   default=1.0, help="the models' rationality (default 1; the fit's starting point for other settings)")
+    s.add_argument("--p-detect", type=finite_number(0.0, 1.0, "a probability"), default=0.8)
+    s.add_argument("--q-away", type=finite_number(0.0, 1.0, "a probability"), default=0.5)
+    s.add_argument("--prior-apple", type=finite_number(0.0, 1.0, "a probability from 0 to 1"), default=0.5)
+    s.add_argument("--particles", type=PARTICLES, default=2000, help="SIS particles of probabilistic beliefs (default 2000)")
+    s.add_argument("--bootstrap", type=whole_number(10, 1_000_000, "a number of resamples"), default=1000,
+                   help="bootstrap resamples of the participants (default 1000)")
+    s.add_argument("--splits", type=whole_number(1, 1_000_000, "a number of splits"), default=200,
+                   help="random halves for the split-half reliability (default 200)")
+    s.add_argument("--seed", type=SEED, default=0, help="seed of SIS, the bootstrap and the splits")
+    s.set_defaults(func=_cmd_compare)
+
+    s = sub.add_parser("synthetic-judgments", help="SYNTHETIC participants drawn from one model variant, as a "
+                                                   "judgments CSV labelled source=synthetic")
+    s.add_argument("--model", default="publicself", type=perspective_name, help="publicself (default), btom, privateself")
+    s.add_argument("--belief", choices=["deterministic", "probabilistic"], default="deterministic")
+    s.add_argument("--rationality", type=finite_number(0.0, MAX_RATIONALITY, f"a number from 0 to {MAX_RATIONALITY:g}"),
+                   default=1.0)
+    s.add_argument("--p-detect", type=finite_number(0.0, 1.0, "a probability"), default=0.8)
+    s.add_argument("--q-away", type=finite_number(0.0, 1.0, "a probability"), default=0.5)
+    s.add_argument("--prior-apple", type=finite_number(0.0, 1.0, "a probability from 0 to 1"), default=0.5)
+    s.add_argument("--participants", type=whole_number(1, 100_000, "a number of participants"), default=20)
+    s.add_argument("--noise", type=finite_number(0.0, 10.0, "a standard deviation from 0 to 10"), default=0.1,
+                   help="SD of the Gaussian noise added to the model's P(apple) (default 0.1)")
+    s.add_argument("--noise-space", choices=["probability", "logit"], default="probability",
+                   help="add the noise to the probability (then clip to [0, 1]; default) or to its logit")
+    s.add_argument("--responder", choices=["model", "random"], default="model",
+                   help="model (default): noisy model answers; random: uniform answers, ignoring the model")
+    s.add_argument("--episodes", nargs="+", metavar="FILE.json", help="episode files to add to the six shipped ones")
+    s.add_argument("--only-given", action="store_true", help="use only the --episodes files, not the shipped ones")
+    s.add_argument("--likelihood", default="pi_meta")
+    s.add_argument("--particles", type=PARTICLES, default=2000, help="SIS particles for probabilistic beliefs")
+    s.add_argument("--seed", type=SEED, default=0, help="seed of the noise, the episode orders and SIS")
+    s.add_argument("--out", required=True, help="judgments CSV to write")
+    s.set_defaults(func=_cmd_synthetic_judgments)
 
     s = sub.add_parser("demo", help="the main job on shipped defaults (the paper's reproduction)")
     s.add_argument("--out", default="demo_out")
