@@ -461,7 +461,8 @@ class _quiet:
 def exclusions(df, pre_steps: Mapping[str, int], threshold: float = EXCLUDE_THRESHOLD):
     """The exclusion rule (see the module's docstring) as a table, one row per participant:
     ``participant, answers, pre_action_answers, mean_abs_dev`` (mean ``|p_apple - 0.5|`` over the
-    pre-action answers; NaN if none), ``excluded`` and ``reason``."""
+    pre-action answers; NaN if none), ``rule_excludes`` (the rule's verdict), ``excluded`` (whether
+    the participant is left out: the verdict, unless the caller turns the rule off) and ``reason``."""
     import pandas as pd
 
     pre = df["step"].to_numpy() < df["episode"].map(pre_steps).to_numpy()
@@ -480,8 +481,9 @@ def exclusions(df, pre_steps: Mapping[str, int], threshold: float = EXCLUDE_THRE
         else:
             reason = f"kept: mean |p - 0.5| = {d:.3f} <= {threshold:g} over {k} pre-action answers"
         rows.append({"participant": pid, "answers": int(len(idx)), "pre_action_answers": k, "mean_abs_dev": d,
-                     "excluded": bad, "reason": reason})
-    return pd.DataFrame(rows, columns=["participant", "answers", "pre_action_answers", "mean_abs_dev", "excluded", "reason"])
+                     "rule_excludes": bad, "excluded": bad, "reason": reason})
+    return pd.DataFrame(rows, columns=["participant", "answers", "pre_action_answers", "mean_abs_dev", "rule_excludes",
+                                       "excluded", "reason"])
 
 
 # ---------------------------------------------------------------------- grouping and tables
@@ -692,9 +694,10 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
                              "turn the rule off with --no-exclude")
     else:
         df = raw.reset_index(drop=True)
+        verdict = np.where(excl["excluded"], "would have been excluded", "would have been kept")
+        excl["reason"] = [f"kept: the exclusion rule is off (--no-exclude); it {w}: {r.split(': ', 1)[1]}"
+                          for w, r in zip(verdict, excl["reason"])]
         excl["excluded"] = False
-        excl["reason"] = "kept: the exclusion rule is off (--no-exclude); " + excl["reason"].str.replace(
-            r"^(kept|excluded): ", "it would have been ", regex=True)
     participants = sorted(set(df["participant"]))
     pid = df["participant"].map({p: i for i, p in enumerate(participants)}).to_numpy()
     counts = bootstrap_counts(len(participants), bootstrap, seed)
