@@ -47,6 +47,7 @@ should be: it answers before it has seen anything.
 participant-steps per episode type (``episode`` null), per episode, and pooled (``type``
 ``"all"``), with percentile bootstrap intervals over participants), ``ranking.csv``,
 ``aligned.csv`` (every judgment beside every variant's P(apple)), ``exclusions.csv``,
+``participants.csv`` (r and mean squared difference of each participant against each variant),
 ``reliability.json`` (split-half reliability of the people, Spearman-Brown corrected: the noise
 ceiling of a model's correlation with the people's mean curve), ``fit.json`` (with ``fit``),
 figures (``figures/scatter.png`` as the paper's figure 8, ``figures/steps_<episode>.png`` as its
@@ -101,7 +102,7 @@ DEFAULT_GRID = {"rationality": (0.25, 0.5, 1.0, 2.0, 4.0)}
 COMPARE_PARTICLES = 2000
 #: what a comparison folder holds; an earlier one with only these entries may be replaced whole
 COMPARISON_FILES = ("report.md", "report.html", "summary.json", "ranking.csv", "aligned.csv", "exclusions.csv",
-                    "reliability.json", "fit.json", "figures")
+                    "participants.csv", "reliability.json", "fit.json", "figures")
 #: curves closer than this at every judged step are called identical (a tie in the ranking)
 IDENTICAL = 1e-9
 
@@ -525,6 +526,21 @@ def _mean_curve_r(pred: np.ndarray, df) -> float:
     return pearson(g["_m"].mean().to_numpy(), g["p_apple"].mean().to_numpy())
 
 
+def _per_participant(variants, preds: dict, df):
+    """One row per (participant, variant): Pearson r and mean squared difference over the
+    participant's answers (all episodes pooled; default settings)."""
+    import pandas as pd
+
+    y = df["p_apple"].to_numpy()
+    rows = []
+    for pid, idx in df.groupby("participant", sort=True).indices.items():
+        for v in variants:
+            x = preds[v][idx]
+            rows.append({"participant": pid, "model": v.model, "belief": v.belief, "r": pearson(x, y[idx]),
+                         "n": int(len(idx)), "mse": float(np.mean((x - y[idx]) ** 2))})
+    return pd.DataFrame(rows, columns=["participant", "model", "belief", "r", "n", "mse"])
+
+
 def _ranking(variants, preds: dict, rows: list[dict], df, ses: dict | None = None) -> list[dict[str, Any]]:
     """Variants by pooled r (best first); variants whose curves are identical at every judged step
     share a rank and name each other."""
@@ -660,8 +676,8 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
                  progress: bool = True, cache: PosteriorCache | None = None) -> dict[str, Any]:
     """The comparison (see the module's docstring), written file by file into the existing folder
     ``out`` (or nothing written with ``out=None``). Returns ``summary`` (the rows of
-    ``summary.json``), ``ranking`` (and ``ranking_fitted`` with ``fit``), ``exclusions`` (a
-    DataFrame), ``reliability``, ``fit``, ``data`` (:func:`data_label`), ``aligned`` (the
+    ``summary.json``), ``ranking`` (and ``ranking_fitted`` with ``fit``), ``exclusions`` and
+    ``per_participant`` (DataFrames), ``reliability``, ``fit``, ``data`` (:func:`data_label`), ``aligned`` (the
     judgments beside every variant's P(apple)) and ``wall_time_s``."""
     from tqdm.auto import tqdm
 
@@ -732,11 +748,13 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
                                           "held_out": [r for r in rows if r["type"] == "all"][0]}
         ranking_fit = _ranking(variants, held, [r for r in summary if r["settings"] == "held-out fit"], df)
         fit_res["ranking"] = ranking_fit
+    per_participant = _per_participant(variants, preds, df)
     aligned = df.drop(columns=["line"]).copy()
     for v in variants:
         aligned[f"{v.key}:p_apple"] = preds[v]
         aligned[f"{v.key}:se"] = ses[v]
     res = {"summary": summary, "ranking": ranking, "ranking_fitted": ranking_fit, "exclusions": excl,
+           "per_participant": per_participant,
            "excluded": sorted(excl.loc[excl["excluded"], "participant"]), "reliability": rel, "fit": fit_res,
            "data": label, "aligned": aligned, "notes": list(cache.notes), "pre_action_steps": pre,
            "settings": settings, "variants": [v.key for v in variants], "exclude": exclude,
@@ -763,6 +781,8 @@ def _write(out: Path, res, df, eps, cache, variants, settings, figures: bool) ->
     write_text(out / "ranking.csv", rank.to_csv(index=False, float_format="%.6g"))
     write_text(out / "aligned.csv", res["aligned"].to_csv(index=False, float_format="%.6g"))
     write_text(out / "exclusions.csv", res["exclusions"].to_csv(index=False, float_format="%.6g"))
+    write_text(out / "participants.csv", res["per_participant"].assign(data=res["data"]["data"]).to_csv(
+        index=False, float_format="%.6g"))
     write_json(out / "reliability.json", {"data": res["data"]["data"], **res["reliability"]})
     if res["fit"] is not None:
         write_json(out / "fit.json", {"data": res["data"]["data"], **res["fit"]})
@@ -772,10 +792,12 @@ def _write(out: Path, res, df, eps, cache, variants, settings, figures: bool) ->
         tag = " (SYNTHETIC participants, not human data)" if res["data"]["data"] == "synthetic" else \
             "" if res["data"]["data"] == "experiment" else f" (data: {res['data']['data']})"
         _scatter(df, res["aligned"], variants, out / "figures" / "scatter.png", tag)
-        figs.append(("Model against people, each dot one participant-step (the paper's figure 8)", "figures/scatter.png"))
+        figs.append(("Model against answers, each dot one participant-step (the paper's figure 8; default settings)",
+                     "figures/scatter.png"))
         for name in sorted(set(df["episode"])):
             _steps_figure(name, eps[name], df, cache, variants, settings, out / "figures" / f"steps_{name}.png", tag)
-            figs.append((f"{name}: people's mean and SD per step against the model curves", f"figures/steps_{name}.png"))
+            figs.append((f"{name}: mean and SD of the answers per step against the model curves (default settings)",
+                         f"figures/steps_{name}.png"))
         _ranking_figure(res, out / "figures" / "ranking.png", tag)
         figs.append(("Ranking", "figures/ranking.png"))
     text = _report(res, df, figs)
@@ -842,7 +864,9 @@ def _report(res, df, figs) -> str:
             md.append(f"| {_LABELS.get(r['model'], r['model'])} ({r['belief']}) | {r['type']} | {r['episode'] or '(all)'} | "
                       f"{_f(r['r'])} | {_f(r['ci_low'])} .. {_f(r['ci_high'])} | {r['n']} |")
     md += ["", "r is n/a where the model's curve is constant over the group (e.g. even odds throughout a blind "
-               "episode): a correlation is undefined there."]
+               "episode): a correlation is undefined there. Where a curve barely moves (an episode whose P(apple) "
+               "stays near 0 or 1 throughout) r is small whatever the fit, for want of variance to correlate; the mean "
+               "squared error of the ranking, and the pooled r, do not have that weakness."]
     if res["fit"] is not None:
         fr = res["fit"]
         md += ["", "## Fitted settings, held out (leave one episode out)", "",
@@ -863,6 +887,15 @@ def _report(res, df, figs) -> str:
             if r["settings"] == "held-out fit" and r["type"] != "all":
                 md.append(f"| {_LABELS.get(r['model'], r['model'])} ({r['belief']}) | {r['type']} | "
                           f"{r['episode'] or '(all)'} | {_f(r['r'])} | {_f(r['ci_low'])} .. {_f(r['ci_high'])} | {r['n']} |")
+    pp = res["per_participant"]
+    if len(pp):
+        labels = {(v.split("/")[0], v.split("/")[1]): Variant(*v.split("/")).label for v in res["variants"]}
+        md += ["", "## Each participant (default settings)", "",
+               "Pearson r of each analysed participant's answers (all episodes pooled) against each variant.", "",
+               "| participant | " + " | ".join(labels.values()) + " |", "|---|" + "---|" * len(labels)]
+        table = pp.pivot(index="participant", columns=["model", "belief"], values="r")
+        for pid, row in table.iterrows():
+            md.append(f"| {pid} | " + " | ".join(_f(row[k]) for k in labels) + " |")
     ex = res["exclusions"]
     md += ["", "## Exclusions", "",
            (f"The exclusion rule is **on**: a participant whose mean |p - 0.5| over the answers given before the "

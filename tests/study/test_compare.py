@@ -349,7 +349,8 @@ def test_summary_json_schema_and_synthetic_labels(cache, tmp_path):
     assert report.startswith("# Model comparison on SYNTHETIC participants (not human data)")
     assert "human data" not in report.replace("not human data", "")
     assert "<title>Model comparison (SYNTHETIC participants)</title>" in (out / "report.html").read_text()
-    for f in ("ranking.csv", "aligned.csv", "exclusions.csv", "reliability.json", "fit.json", "figures/scatter.png",
+    for f in ("ranking.csv", "aligned.csv", "exclusions.csv", "participants.csv", "reliability.json", "fit.json",
+              "figures/scatter.png",
               "figures/ranking.png", "figures/steps_misleading_pi_p.png"):
         assert (out / f).is_file(), f
     assert json.loads((out / "reliability.json").read_text())["data"] == "synthetic"
@@ -432,3 +433,15 @@ def test_full_default_compare_ranks_probabilistic_publicself_first_and_recovers_
     assert res["ranking_fitted"][0]["model"] == "publicself" and res["ranking_fitted"][0]["belief"] == "probabilistic"
     folds = res["fit"]["variants"][v.key]["folds"]
     assert [f["settings"]["rationality"] for f in folds] == [2.0] * 6
+
+
+def test_per_participant_r_tells_a_model_answerer_from_a_random_one(cache):
+    """As the browser test's two scripted participants: one answers a model curve plus seeded noise
+    (r >= 0.95 against that model), one answers at random (|r| < 0.2)."""
+    curves = _curves(cache, C.Variant("btom", "deterministic"))
+    good = S.judgments_from_curves(curves, participants=1, noise=0.05, seed=1, prefix="model")
+    rnd = S.judgments_from_curves(curves, participants=1, responder="random", seed=2, prefix="random")
+    res = _run(pd.concat([good, rnd]), cache, exclude=False)
+    pp = res["per_participant"].set_index(["participant", "model", "belief"])["r"]
+    assert pp[("model-0", "btom", "deterministic")] >= 0.95
+    assert abs(pp[("random-0", "btom", "deterministic")]) < 0.2
