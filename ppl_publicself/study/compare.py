@@ -23,7 +23,8 @@ in both (its two modes differ: the actor's own perception is uncertain in the pr
 Deterministic beliefs are computed exactly (:class:`~ppl_publicself.inference.Enumeration`);
 probabilistic ones by SIS with ``particles`` particles (seeded), whose Monte Carlo standard error
 is carried into the tables (the largest s.e. of every variant) and the curves (bands of +/- 3
-s.e.). Posteriors are computed once per (variant, settings, episode) in a run
+s.e.). That s.e. can understate the error where SIS loses every hypothesis that explains a later
+step (see :data:`COMPARE_PARTICLES`); compare runs with two ``seed`` values there. Posteriors are computed once per (variant, settings, episode) in a run
 (:class:`PosteriorCache`). With the observer's assumed cone equal to the true one, deterministic
 PublicSelf and deterministic BToM give the same curve by construction (an identity): they tie,
 and the ranking says so.
@@ -98,7 +99,10 @@ FIT_PARAMS = {"rationality": (0.0, 1000.0), "p_detect": (0.0, 1.0), "q_away": (0
 #: the default fit grid: rationality only
 DEFAULT_GRID = {"rationality": (0.25, 0.5, 1.0, 2.0, 4.0)}
 #: SIS particles of the comparison's probabilistic variants (about 40 s for the six shipped episodes
-#: on one core; the largest s.e. is reported)
+#: on one core; the largest s.e. is reported). Too few for misleading_pi_p: there SIS runs with
+#: seeds 0 and 1 differ by up to 1.0 in P(apple) (rationality 2), far beyond their genealogy s.e.
+#: (the sampler's known failure mode); rerun with another --seed and more --particles before
+#: reading a probabilistic variant's figures on that episode
 COMPARE_PARTICLES = 2000
 #: what a comparison folder holds; an earlier one with only these entries may be replaced whole
 COMPARISON_FILES = ("report.md", "report.html", "summary.json", "ranking.csv", "aligned.csv", "exclusions.csv",
