@@ -40,7 +40,9 @@ __all__ = ["TrialStore", "TrialError", "validate_trials", "export_csv", "CSV_COL
 
 #: the columns of the exported CSV, in order (``compare`` needs the first four)
 CSV_COLUMNS = ("participant", "episode", "step", "p_apple", "rt_ms", "order", "order_seed",
-               "started_at", "answered_at", "received_at")
+               "started_at", "answered_at", "received_at", "source")
+#: the ``source`` of every exported row: it came through the experiment (``compare`` says so)
+SOURCE = "experiment"
 #: the fields a trial may carry: name -> (required, what it is)
 FIELDS = {
     "participant": (True, "the participant's id: text of 1 to 128 printable characters"),
@@ -288,7 +290,7 @@ def rows_to_csv(rows: list[dict]) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
     for r in rows:
-        w.writerow([_csv_value(r.get(c)) for c in CSV_COLUMNS])
+        w.writerow([_csv_value(r.get(c, SOURCE if c == "source" else None)) for c in CSV_COLUMNS])
     return buf.getvalue()
 
 

@@ -277,3 +277,31 @@ def test_a_missing_browser_fails_under_ci_and_skips_plainly_elsewhere(monkeypatc
     with pytest.raises(outcome) as info:
         _browser_or_skip()
     assert "chromium" in str(info.value)
+
+
+def test_compare_recovers_the_scripted_participants(browser_study, tmp_path):
+    """The analysis on what came through the browser: the participant who answered 100 x the
+    deterministic PublicSelf curve plus noise correlates with it at r >= 0.95, the random one at
+    |r| < 0.2; the data are labelled as recorded by the experiment."""
+    import json
+
+    from ppl_publicself.cli import main
+    from ppl_publicself.study import compare_judgments
+    from ppl_publicself.study.compare import Variant
+
+    out = tmp_path / "comparison"
+    res = compare_judgments(browser_study["csv"], out, variants=[Variant("publicself", "deterministic"),
+                                                                  Variant("privateself", "deterministic")],
+                            exclude=False, bootstrap=100, progress=False)
+    per = res["per_participant"]
+    pub = per[(per["model"] == "publicself") & (per["belief"] == "deterministic")].set_index("participant")["r"]
+    assert pub["sim_curve"] >= 0.95
+    assert abs(pub["sim_random"]) < 0.2
+    assert res["data"]["data"] == "experiment"
+    rows = json.loads((out / "summary.json").read_text())
+    rows = rows["rows"] if isinstance(rows, dict) else rows
+    assert {"model", "belief", "type", "episode", "r", "ci_low", "ci_high", "n"} <= set(rows[0])
+    # and through the command line
+    assert main(["compare", str(browser_study["csv"]), "--out", str(tmp_path / "cli"), "--models",
+                 "publicself/deterministic", "--no-exclude", "--bootstrap", "50"]) == 0
+    assert (tmp_path / "cli" / "summary.json").is_file() and (tmp_path / "cli" / "report.html").is_file()

@@ -134,7 +134,7 @@ def test_export_csv_columns_and_practice_apart(site, tmp_path, capsys):
     assert "1 judgments" in capsys.readouterr().out
     rows = list(csv.reader(out.read_text().splitlines()))
     assert rows[0] == ["participant", "episode", "step", "p_apple", "rt_ms", "order", "order_seed", "started_at",
-                       "answered_at", "received_at"]
+                       "answered_at", "received_at", "source"]
     assert rows[1][:7] == ["a,b", "blind_pi_p", "2", "0.25", "812.5", "2", "9"] and rows[1][9]
     assert main(["experiment", "export", "--db", str(db), "--out", str(out), "--practice"]) == 0
     assert list(csv.reader(out.read_text().splitlines()))[1][:4] == ["a,b", "practice", "0", "1"]
