@@ -24,7 +24,9 @@ Deterministic beliefs are computed exactly (:class:`~ppl_publicself.inference.En
 probabilistic ones by SIS with ``particles`` particles (seeded), whose Monte Carlo standard error
 is carried into the tables (the largest s.e. of every variant) and the curves (bands of +/- 3
 s.e.). That s.e. can understate the error where SIS loses every hypothesis that explains a later
-step (see :data:`COMPARE_PARTICLES`); compare runs with two ``seed`` values there. Posteriors are computed once per (variant, settings, episode) in a run
+step (see :data:`COMPARE_PARTICLES`), so every probabilistic posterior is also run with a second
+seed (``seed + 1``, :meth:`PosteriorCache.seed_check`), and a note names each episode where the two
+differ by more than 3 combined s.e. (and 0.05). Posteriors are computed once per (variant, settings, episode) in a run
 (:class:`PosteriorCache`). With the observer's assumed cone equal to the true one, deterministic
 PublicSelf and deterministic BToM give the same curve by construction (an identity): they tie,
 and the ranking says so.
@@ -228,6 +230,28 @@ class PosteriorCache:
         key = (variant, settings.key(variant.belief), name)
         if key not in self._store:
             self._store[key] = self._run(variant, settings, name)
+        return self._store[key]
+
+    def seed_check(self, variant: Variant, settings: Settings, name: str) -> dict | None:
+        """For a probabilistic variant: the same posterior from a second SIS seed (``seed + 1``),
+        its largest difference in P(apple) from the first and that difference in units of their
+        combined reported s.e. (``None`` for deterministic variants, computed exactly). A seed
+        spread far beyond the s.e. means the sampler's error is understated on that episode."""
+        if variant.belief == "deterministic":
+            return None
+        key = ("seed+1", variant, settings.key(variant.belief), name)
+        if key not in self._store:
+            first = self.get(variant, settings, name)
+            self.seed += 1
+            try:
+                other = self._run(variant, settings, name)
+            finally:
+                self.seed -= 1
+            d = np.abs(first.p_apple - other.p_apple)
+            se = np.sqrt(sum(np.nan_to_num(np.asarray(x.mc_se, dtype=float), nan=0.0) ** 2 for x in (first, other)))
+            z = np.where(se > 0, d / np.maximum(se, 1e-300), np.where(d > 0, np.inf, 0.0))
+            k = int(np.argmax(d))
+            self._store[key] = {"max_diff": float(d[k]), "step": k, "z": float(np.max(z))}
         return self._store[key]
 
     def _run(self, variant: Variant, settings: Settings, name: str):
@@ -728,6 +752,19 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
         cache.get(v, settings, n)
     for v in variants:
         preds[v], ses[v] = _predictions(cache, v, settings, df)
+    # the sampler checked against a second seed (its s.e. can understate its error)
+    seed_checks = {}
+    for v in variants:
+        for n in used:
+            chk = cache.seed_check(v, settings, n)
+            if chk is None:
+                continue
+            seed_checks[f"{v.key}:{n}"] = chk
+            if chk["z"] > 3 and chk["max_diff"] > 0.05:
+                cache.notes.append(f"{v.label} on {n}: SIS seeds {cache.seed} and {cache.seed + 1} differ by "
+                                   f"{chk['max_diff']:.3f} in P(apple) at step {chk['step']}, {chk['z']:.1f} times "
+                                   "their reported s.e.; the s.e. understates the error there: rerun with more "
+                                   "--particles before reading this variant on this episode")
     summary = []
     for v in variants:
         summary += _rows_for(v, preds[v], df, pid, counts, label["data"], "default")
@@ -761,6 +798,7 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
            "per_participant": per_participant,
            "excluded": sorted(excl.loc[excl["excluded"], "participant"]), "reliability": rel, "fit": fit_res,
            "data": label, "aligned": aligned, "notes": list(cache.notes), "pre_action_steps": pre,
+           "seed_checks": seed_checks,
            "settings": settings, "variants": [v.key for v in variants], "exclude": exclude,
            "exclude_threshold": exclude_threshold, "bootstrap": bootstrap, "splits": splits, "seed": seed,
            "particles": cache.particles, "likelihood": repr(cache.likelihood)}

@@ -451,3 +451,18 @@ def test_per_participant_r_tells_a_model_answerer_from_a_random_one(cache):
     pp = res["per_participant"].set_index(["participant", "model", "belief"])["r"]
     assert pp[("model-0", "btom", "deterministic")] >= 0.95
     assert abs(pp[("random-0", "btom", "deterministic")]) < 0.2
+
+
+def test_probabilistic_posteriors_are_checked_against_a_second_seed(eps):
+    """The seed check reruns SIS with seed + 1: the same bits as a cache seeded so, and a
+    difference measured in units of the two runs' reported s.e.; deterministic variants, exact,
+    are not checked."""
+    a = C.PosteriorCache(eps, particles=PARTICLES, seed=0)
+    b = C.PosteriorCache(eps, particles=PARTICLES, seed=1)
+    v = C.Variant("btom", "probabilistic")
+    chk = a.seed_check(v, C.Settings(), "simple_pi_a")
+    d = np.abs(a.get(v, C.Settings(), "simple_pi_a").p_apple - b.get(v, C.Settings(), "simple_pi_a").p_apple)
+    assert chk["max_diff"] == pytest.approx(float(d.max()), abs=0) and chk["step"] == int(np.argmax(d))
+    assert chk["z"] >= 0 and np.isfinite(chk["max_diff"])
+    assert a.seed == 0  # the cache's own seed is left as it was
+    assert a.seed_check(C.Variant("btom", "deterministic"), C.Settings(), "simple_pi_a") is None

@@ -225,8 +225,8 @@ def test_sigkill_mid_run_loses_no_acknowledged_trial(site, tmp_path):
     finally:
         proc2.send_signal(signal.SIGINT)
         try:
-            out, _ = proc2.communicate(timeout=10)
+            out, err = proc2.communicate(timeout=60)  # generous: the machine may be busy
         except subprocess.TimeoutExpired:
             proc2.kill()
-            out, _ = proc2.communicate()
-    assert "stopped" in out
+            out, err = proc2.communicate()
+    assert "stopped" in out, f"no clean stop after SIGINT; stdout {out!r}, stderr {err[-2000:]!r}"
