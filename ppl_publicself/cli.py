@@ -15,6 +15,7 @@
     publicself experiment export --db study.sqlite --out judgments.csv
     publicself synthetic-judgments --model btom --rationality 2 --participants 20 --seed 0 --out synthetic.csv
     publicself compare synthetic.csv --out comparison --fit
+    publicself interpret figure1 --step 8 --utterance "you can get this" --referents apple pear
 """
 
 from __future__ import annotations
@@ -552,6 +553,62 @@ def _cmd_synthetic_judgments(args) -> int:
     return 0
 
 
+def _interpret_episode(text: str):
+    """An episode file, a shipped episode's name, or ``figure1`` (the paper's figure 1)."""
+    from .paper.episodes import SHIPPED, shipped_episode
+    from .paper.figure1 import walk_away
+    from .world import Episode
+
+    if Path(text).is_file():
+        return Episode.load(text)
+    if text in SHIPPED:
+        return shipped_episode(text)
+    if text == "figure1":
+        return walk_away()
+    raise InputError("episode", text, f"an episode file, figure1, or a shipped episode ({', '.join(SHIPPED)})")
+
+
+def _cmd_interpret(args) -> int:
+    import json
+
+    from . import inference, models, pragmatics
+
+    if args.out:
+        check_writable(args.out, "--out")
+    ep = _interpret_episode(args.episode)
+    step = len(ep) - 1 if args.step is None else args.step
+    iota0 = args.iota0
+    if iota0 not in pragmatics.IOTA0_SOURCES:
+        try:
+            iota0 = float(iota0)
+        except ValueError:
+            raise InputError("--iota0", args.iota0, "target (the episode's target), privateself, or P(apple) as a "
+                             "number in [0, 1]") from None
+    spec = models.make("publicself", belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
+    engine = (inference.Enumeration(seed=args.seed) if args.belief == "deterministic"
+              else inference.SIS(particles=args.particles, seed=args.seed))
+    names = {"step": "--step", "utterance": "--utterance", "referents": "--referents", "iota0": "--iota0"}
+    try:
+        res = pragmatics.interpret(ep, step, args.utterance, args.referents, model=spec, engine=engine, iota0=iota0,
+                                   noise=args.noise, threshold=args.threshold)
+    except InputError as e:
+        head = (e.field or "").split("[")[0]
+        if head in names:
+            raise InputError(names[head] + (e.field or "")[len(head):], e.value, e.hint) from None
+        raise
+    if args.out:
+        from .output import write_json
+
+        write_json(args.out, res.to_dict())
+    if args.json:
+        print(json.dumps(res.to_dict()))
+    else:
+        print(res.report())
+        if args.out:
+            print(f"wrote {args.out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="publicself", description="Bayesian theory of mind for RL agents: the PublicSelf model.")
     from ._version import __version__
@@ -756,6 +813,36 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=SEED, default=0, help="seed of the noise, the episode orders and SIS")
     s.add_argument("--out", required=True, help="judgments CSV to write")
     s.set_defaults(func=_cmd_synthetic_judgments)
+
+    s = sub.add_parser("interpret", help="interpret what the observer says through the intention it attributes "
+                                         "(iota2), under trust and distrust, and whether to act on it",
+                       description="Interpret an utterance said at step --step of an episode (paper sections 2.1 and "
+                                   "2.2): its meaning under trust (formula 5) and distrust (formula 6) from PublicSelf's "
+                                   "iota2, and whether to act on it, comparing iota2 with the actor's own intention "
+                                   "iota0. See ppl_publicself/pragmatics for the literal meanings and the speaker.")
+    s.add_argument("episode", help="an episode file, figure1 (the paper's figure 1), or a shipped episode's name")
+    s.add_argument("--step", type=whole_number(0, MAX_STEPS, "a step"), default=None,
+                   help="the step at which it is said (a posterior row: after action --step; default the last)")
+    s.add_argument("--utterance", required=True,
+                   help='"you can get this" (this), "no, the other one" (other) or "not that one" (not-that)')
+    s.add_argument("--referents", nargs="+", required=True, metavar="REF",
+                   help="apple or pear (objects the observer holds) or fruit indices it sees; for other and "
+                        "not-that, that one (the object the actor heads for) first")
+    s.add_argument("--iota0", default="target",
+                   help="the actor's own intention: target (the episode's target; default), privateself, or P(apple)")
+    s.add_argument("--belief", choices=["deterministic", "probabilistic"], default="deterministic")
+    s.add_argument("--likelihood", default="pi_meta", help="pi_meta (default), heuristic, or a pi_meta checkpoint")
+    s.add_argument("--rationality", type=finite_number(0.0, MAX_RATIONALITY, f"a number from 0 to {MAX_RATIONALITY:g}"),
+                   default=1.0)
+    s.add_argument("--particles", type=PARTICLES, default=1000, help="SIS particles for probabilistic beliefs")
+    s.add_argument("--seed", type=SEED, default=0)
+    s.add_argument("--noise", type=finite_number(0.0, 1.0, "a probability"), default=0.05,
+                   help="the speaker's chance of saying any alternative at random (default 0.05)")
+    s.add_argument("--threshold", type=finite_number(0.0, 1.0, "a probability"), default=0.5,
+                   help="act on the utterance when P(agree) exceeds this (default 0.5)")
+    s.add_argument("--json", action="store_true", help="print one JSON object instead of the text report")
+    s.add_argument("--out", help="also write the JSON record to this file")
+    s.set_defaults(func=_cmd_interpret)
 
     s = sub.add_parser("demo", help="the main job on shipped defaults (the paper's reproduction)")
     s.add_argument("--out", default="demo_out")
