@@ -40,7 +40,7 @@ The model, exactly (every sum is over a handful of terms; see :mod:`.meanings` f
 * *Decision* (section 2.2): the speaker helps with ``i`` (trust) or with the other intention
   (distrust); the actor acts on the utterance when what the speaker helps with agrees with its
   own intention: ``P(agree) = sum_i P(i | u) iota0(helped(i))`` above ``threshold`` (0.5 by
-  default: more likely than not). ``iota0`` and the attribution are taken as independent (the
+  default: more likely than not; a tie within :data:`TIE` is not acted on). ``iota0`` and the attribution are taken as independent (the
   actor's belief about its own intention and about the observer's reading of it). Under
   distrust "act on it" means that the hostile speaker's steering is aimed at the intention the
   actor does not have (a mistaken reading), so that following it serves the actor.
@@ -61,6 +61,9 @@ STANCES = ("trust", "distrust")
 #: utterance is impossible; without it an utterance useless to the likelier intention makes the
 #: listener pin the attribution on the other one, however small its prior
 DEFAULT_NOISE = 0.05
+#: P(agree) within this of the threshold is a tie, not acted on (an even attribution and an even
+#: own intention give 0.5 up to rounding, which must not decide)
+TIE = 1e-9
 
 
 def _kinds(u: Utterance) -> tuple[str | None, ...]:
@@ -189,4 +192,4 @@ def listen(u: Utterance, iota2, iota0, stance: str, *, noise: float = DEFAULT_NO
     helping = post if stance == "trust" else (post[1], post[0])
     p_agree = helping[0] * own[0] + helping[1] * own[1]
     return Reading(stance, interpretations(u.referents), _kinds(u), p_m, post, p_u, explained, helping, p_agree,
-                   bool(explained and p_agree > threshold))
+                   bool(explained and p_agree > threshold + TIE))

@@ -183,6 +183,14 @@ def test_act_only_when_iota2_and_iota0_agree(p_apple):
     assert close(r.p_agree, 0.04 * p_apple + 0.96 * (1 - p_apple)) and r.act == (r.p_agree > 0.5)
 
 
+def test_a_tie_is_not_acted_on():
+    """Even attribution, even own intention: P(agree) is 0.5 up to rounding and decides nothing."""
+    for p2, p0 in ((0.5, 0.5), (0.5, 0.985), (0.5, 0.1 + 0.2)):
+        for stance in ("trust", "distrust"):
+            r = listen(Utterance("this", (A, P)), p2, p0, stance)
+            assert abs(r.p_agree - 0.5) < 1e-12 and not r.act
+
+
 def test_privateself_iota0_on_a_misleading_episode():
     ep = shipped_episode("misleading_pi_a")
     res = pragmatics.interpret(ep, 7, "you can get this", [0, 2], iota0="privateself")
