@@ -11,8 +11,8 @@ with ``iota0``, the robot's own intention.
 >>> from ppl_publicself import pragmatics
 >>> from ppl_publicself.paper.figure1 import walk_away
 >>> res = pragmatics.interpret(walk_away(), 8, "you can get this", ["apple", "pear"])
->>> res.trust.p("pear (held)"), res.distrust.p("pear (held)"), res.trust.act
-(0.99..., 0.00..., True)
+>>> round(res.trust.p("pear (held)"), 3), round(res.distrust.p("pear (held)"), 3), res.trust.act
+(1.0, 0.0, True)
 
 :func:`interpret` takes an episode, a step ``t``, an utterance of the documented set
 (:data:`UTTERANCES`: "you can get this", "no, the other one", "not that one") and its referents;

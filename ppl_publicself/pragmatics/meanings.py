@@ -176,6 +176,9 @@ def parse_referents(tokens, *, key: str, n_fruits: int | None = None, kinds=None
                 raise InputError(f"referents[{i}]", tok, f"the observer does not see fruit {f}, so it cannot show or "
                                  f"point at it; use a fruit it sees ({', '.join(map(str, visible)) or 'none'}) or "
                                  "apple/pear for an object it holds")
+            if isinstance(tok, Referent) and tok.kind != kinds[f]:
+                raise InputError(f"referents[{i}].kind", tok.kind, f"fruit {f} is {kinds[f]!r} in this scenario; "
+                                 "give its index alone (the kind is read from the scenario)")
             fruits.add(f)
             ref = Referent(kinds[f], f)
         out.append(ref)

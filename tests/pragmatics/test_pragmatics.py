@@ -241,6 +241,7 @@ def fig1():
     (dict(referents=[2]), "referents[0]", ["does not see fruit 2", "use a fruit it sees (0)"]),
     (dict(referents=[0, "fruit:0"]), "referents[1]", ["named twice"]),
     (dict(referents=["apple"] * 9), "referents", ["at most 8"]),
+    (dict(referents=[Referent("pear", 0)]), "referents[0].kind", ["fruit 0 is 'apple'"]),
     (dict(step=13), "step", ["0..12"]),
     (dict(step=-1), "step", ["0..12"]),
     (dict(step=2.0), "step", ["whole number"]),
