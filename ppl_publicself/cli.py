@@ -751,6 +751,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--splits", type=whole_number(1, 100_000, "a number of cross-validation splits"), default=200)
     s.add_argument("--seed", type=SEED, default=0, help="seed of the cross-validation splits")
     s.set_defaults(func=_cmd_foodtrucks)
+
     s = sub.add_parser("compare", help="people's judgments (a CSV) against every model variant: r per type and "
                                        "episode, curves, reliability, ranking, report",
                        description="Line judgments (CSV columns participant, episode, step, p_apple) up with the "
