@@ -116,6 +116,8 @@ class FoodTruckModel:
         return pts * (1 - self.spec.shrink) + self.spec.shrink / W
 
     def _build(self):
+        import scipy.sparse as sp
+
         path, w0 = self.scenario.path, self.world
         T, O = self.T, self.O
         b0 = self._initial()
@@ -148,8 +150,6 @@ class FoodTruckModel:
             z, a, o, post, like = z[keep], a[keep], o[keep], post[keep], like[keep]
             uniq, inv = _unique_rows(post)
             self.beliefs.append(uniq)
-            import scipy.sparse as sp
-
             flat = z * len(uniq) + inv  # which (belief, next belief) pair each (z, a, o) feeds
             scatter = sp.csr_matrix((np.ones(len(flat)), (flat, np.arange(len(flat)))),
                                     shape=(len(B) * len(uniq), len(flat)))

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from ..inference.foodtrucks import sweep
 from ..models.foodtrucks import make_foodtrucks
 from ..output import output_folder, write_json, write_text
@@ -166,7 +167,9 @@ def run_foodtrucks(data_path, out: str | os.PathLike | None = None, *, models=MO
     for m in MODEL_FILES:
         try:
             baker[m] = data.baker_predictions(m)
-        except Exception:  # a folder without Baker's predictions still gets the package's figures
+        except InputError as e:  # a folder without Baker's predictions still gets the package's figures
+            if "holds no" not in str(e):
+                raise  # a damaged file is reported, not skipped
             continue
     res = {"models": [], "timing": {"seconds": seconds, "scenarios": len(numbers), "betas": len(betas),
                                     "models": list(models)}}
