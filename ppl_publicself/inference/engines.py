@@ -152,9 +152,11 @@ def _site_logs(trace, corrections: dict | None = None) -> torch.Tensor:
 def _flatten(model, state: dict, total: torch.Tensor, n_parent: int):
     """Flatten enumeration dims into the particle dim.
 
-    ``total`` has batch shape ``(*E, 2 or 1, N)``; state tensors ``(*E', 1, N) + event``.
-    Returns new state, log-weight increments ``(N', 2)`` and parent indices ``(N',)``.
+    ``total`` has batch shape ``(*E, K or 1, N)`` (``K`` the model's enumerated hypotheses,
+    the two intentions or intention x rationality); state tensors ``(*E', 1, N) + event``.
+    Returns new state, log-weight increments ``(N', K)`` and parent indices ``(N',)``.
     """
+    K = _n_hyp(model)
     nd = max([total.dim()] + [v.dim() - model.state_event_dims[k] for k, v in state.items() if k in model.state_event_dims])
     nd = max(nd, 2)
     batch = list(total.shape)
@@ -167,11 +169,11 @@ def _flatten(model, state: dict, total: torch.Tensor, n_parent: int):
         vb = [1] * (nd - len(vb)) + vb
         batch = [max(a, b) for a, b in zip(batch, vb)]
     batch[-1] = max(batch[-1], n_parent)
-    batch[-2] = 2
+    batch[-2] = K
     E = batch[:-2]
     N = batch[-1]
-    tot = total.reshape([1] * (nd - total.dim()) + list(total.shape)).expand(E + [2, N])
-    inc = tot.movedim(-2, -1).reshape(-1, 2)
+    tot = total.reshape([1] * (nd - total.dim()) + list(total.shape)).expand(E + [K, N])
+    inc = tot.movedim(-2, -1).reshape(-1, K)
     new = {}
     for k, v in state.items():
         if k not in model.state_event_dims:
@@ -185,6 +187,30 @@ def _flatten(model, state: dict, total: torch.Tensor, n_parent: int):
         new[k] = v.squeeze(-1 - e - 1).reshape([-1] + ev_shape) if e else v.squeeze(-2).reshape(-1)
     parent = torch.arange(N).expand(E + [N]).reshape(-1)
     return new, inc, parent
+
+
+def _n_hyp(model) -> int:
+    """How many hypotheses the model enumerates at dim -2 (2: the intentions)."""
+    return int(getattr(model, "n_hypotheses", 2))
+
+
+def _hyp_intention(model) -> torch.Tensor:
+    """(K,) the intention of each enumerated hypothesis."""
+    h = getattr(model, "hypothesis_intention", None)
+    return torch.arange(2) if h is None else h
+
+
+def _by_intention(model, W: torch.Tensor) -> torch.Tensor:
+    """(N, 2) log-weights per intention (the hypotheses' columns summed); ``W`` itself for two."""
+    if W.shape[-1] == 2:
+        return W
+    hi = _hyp_intention(model)
+    return torch.stack([torch.logsumexp(W[..., hi == i], -1) for i in range(2)], -1)
+
+
+def _lse(W: torch.Tensor) -> torch.Tensor:
+    """log of each row's total weight (``logaddexp`` of the two columns, as before there were more)."""
+    return torch.logaddexp(W[:, 0], W[:, 1]) if W.shape[1] == 2 else torch.logsumexp(W, 1)
 
 
 def _group(island: torch.Tensor, parts: list, radix: int | None):
@@ -260,7 +286,7 @@ class _Lineage:
         rows = torch.nonzero(multi).flatten()
         inv_m = inv[rows]  # groups indexed as in the output (rows of singletons stay as taken)
         Wm = p.W[rows]
-        wp = torch.logaddexp(Wm[:, 0], Wm[:, 1])
+        wp = _lse(Wm)
         top = torch.full((U,), -math.inf, dtype=wp.dtype).scatter_reduce(0, inv_m, wp, "amax")
         w = torch.exp(wp - top[inv_m])  # member weight relative to the group's heaviest
         wt = torch.zeros(U, dtype=w.dtype).index_add(0, inv_m, w)
@@ -302,7 +328,8 @@ class _Lineage:
 
 
 class _Particles:
-    """Weighted states: ``state`` tensors (N, ...), log-weights ``W`` (N, 2) per intention, the
+    """Weighted states: ``state`` tensors (N, ...), log-weights ``W`` (N, K) per hypothesis (the
+    intention, or intention x rationality; columns as the model enumerates them), the
     island ``island`` (N,) each belongs to, and the lineage slots ``anc`` (N, S) of its
     ancestors (see :class:`_Lineage`)."""
 
@@ -429,9 +456,10 @@ class _Particles:
             order[inv] = torch.arange(U)
             return p.take(order)
         W = p.W
-        m = torch.full((U, 2), -math.inf, dtype=W.dtype).scatter_reduce(0, inv[:, None].expand(-1, 2), W, "amax")
+        K = W.shape[1]
+        m = torch.full((U, K), -math.inf, dtype=W.dtype).scatter_reduce(0, inv[:, None].expand(-1, K), W, "amax")
         safe_m = torch.where(torch.isfinite(m), m, torch.zeros_like(m))
-        s = torch.zeros((U, 2), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe_m[inv]))
+        s = torch.zeros((U, K), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe_m[inv]))
         first = torch.full((U,), len(p), dtype=torch.long).scatter_reduce(0, inv, torch.arange(len(p)), "amin")
         out = p.take(first)
         out.W = torch.log(s) + safe_m
@@ -464,11 +492,12 @@ class _Particles:
         if not defensive:
             p = e / tot[isl]
         else:
-            zc = torch.full((n_islands, 2), -math.inf, dtype=wp.dtype).scatter_reduce(
-                0, isl[:, None].expand(-1, 2), self.W, "amax")
+            K = self.W.shape[1]
+            zc = torch.full((n_islands, K), -math.inf, dtype=wp.dtype).scatter_reduce(
+                0, isl[:, None].expand(-1, K), self.W, "amax")
             zc = torch.where(torch.isfinite(zc), zc, torch.zeros_like(zc))
             ec = torch.exp(self.W - zc[isl])
-            tc = torch.zeros(n_islands, 2, dtype=wp.dtype).index_add(0, isl, ec)
+            tc = torch.zeros(n_islands, K, dtype=wp.dtype).index_add(0, isl, ec)
             pc = ec / torch.where(tc > 0, tc, torch.ones_like(tc))[isl]
             p = pc.sum(1) / (tc > 0).sum(1).clamp(min=1)[isl].to(pc.dtype)
         order = torch.argsort(isl.double() * 4.0 + (1.0 - p), stable=True)  # by island, heaviest first
@@ -493,8 +522,9 @@ class _Particles:
         # order runs from the less to the more likely intention overall (so that swapping the
         # intentions' roles gives the same selection, bit for bit)
         light = ~sure
-        d = self.W[:, 0] - self.W[:, 1]
-        lead = float(torch.logsumexp(self.W[:, 0], 0) - torch.logsumexp(self.W[:, 1], 0))
+        Wi = _by_intention(self.model, self.W)
+        d = Wi[:, 0] - Wi[:, 1]
+        lead = float(torch.logsumexp(Wi[:, 0], 0) - torch.logsumexp(Wi[:, 1], 0))
         d = d if lead > 0 else (-d if lead < 0 else d.abs())
         pa = torch.sigmoid(d).nan_to_num(0.5)[order]
         o2 = torch.argsort(gi.double() * 4.0 + torch.where(light, 1.0 + pa, torch.zeros_like(pa)), stable=True)
@@ -542,9 +572,24 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
     wp = torch.logsumexp(W, -1)  # (N,)
     lz = torch.logsumexp(wp, 0)
     p_n = torch.exp(wp - lz)
-    p_iota = torch.exp(torch.logsumexp(W, 0) - lz)
+    p_hyp = torch.exp(torch.logsumexp(W, 0) - lz)
+    K = W.shape[1]
+    if K == 2:
+        p_iota = p_hyp
+    else:
+        p_iota = torch.zeros(2, dtype=p_hyp.dtype).index_add(0, _hyp_intention(model), p_hyp)
     sums = model.summaries(pts.state, t)
     rec["p_intention"].append(p_iota)
+    hr = getattr(model, "hypothesis_rationality", None)
+    G = 1 if hr is None else int(hr.max()) + 1
+    rec["p_rationality"].append(torch.ones(1, dtype=p_hyp.dtype) if G == 1 else
+                                torch.zeros(G, dtype=p_hyp.dtype).index_add(0, hr, p_hyp))
+    if "goal" in sums:  # P(action t goal-directed): the hypotheses' shares, weighted by their posteriors
+        post = torch.exp(W - lz)
+        rec["p_goal_directed"].append(float((post * sums["goal"]).sum()))
+    else:
+        rec["p_goal_directed"].append(1.0)
+    Wi = _by_intention(model, W)
     p_known = (p_n[:, None] * sums["known"].double()).sum(0)
     for g in groups:  # a lumped state stands for every ordering of its group
         p_known[list(g)] = p_known[list(g)].mean()
@@ -554,14 +599,14 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
     rec["states"].append(len(pts))
     if n_islands > 1:
         # islands are independent estimators: delta-method standard error of the ratio sum X / sum Y
-        x = torch.zeros(n_islands, dtype=W.dtype).index_add(0, pts.island, torch.exp(W[:, 0] - lz))
+        x = torch.zeros(n_islands, dtype=W.dtype).index_add(0, pts.island, torch.exp(Wi[:, 0] - lz))
         y = torch.zeros(n_islands, dtype=W.dtype).index_add(0, pts.island, p_n)
         p_hat = float(p_iota[0])
         se = math.sqrt(float(((x - p_hat * y) ** 2).sum()) * n_islands / (n_islands - 1))
         rec["se"].append(se)
     elif lineage is not None:
         # one population: the genealogy estimate of the variance of the ratio (delta method)
-        e = torch.exp(W - lz)
+        e = torch.exp(Wi - lz)
         p_hat = float(p_iota[0])
         rec["se"].append(math.sqrt(max(lineage.variance(pts.anc, pts.frac, e[:, 0] - p_hat * e.sum(1)), 0.0)))
     else:
@@ -570,6 +615,8 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
         idx = torch.multinomial(p_n.float(), n_draws, replacement=True, generator=gen)
         cond = torch.exp(W[idx] - wp[idx, None])
         iota = torch.multinomial(cond.float(), 1, generator=gen)[:, 0]
+        if K != 2:
+            iota = _hyp_intention(model)[iota]
         draws["intention"].append(iota)
         known = sums["known"][idx]
         for g in groups:  # each draw gets one of its group's orderings at random
@@ -608,10 +655,10 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     state, inc, _ = _flatten(model, state, _site_logs(tr), 1)
     m = model.state_event_dims
     state = {k: (v.expand((n_islands,) + v.shape[1:]).clone() if k in m else v) for k, v in state.items()}
-    W = (prior[None, :] + inc - math.log(n_islands)).expand(n_islands, 2).clone()
+    W = (prior[None, :] + inc - math.log(n_islands)).expand(n_islands, _n_hyp(model)).clone()
     pts = _Particles(model, state, W, torch.arange(n_islands))
     rec = {"p_intention": [], "p_known": [], "p_kind_side": [], "ess": [], "log_evidence": [], "resampled": [],
-           "se": [], "states": []}
+           "se": [], "states": [], "p_rationality": [], "p_goal_directed": []}
     draws = {"intention": [], "known": []}
     n_draws = engine.draws
     partial = None if site_values is None else _PartialExpand(site_values, -3, gen)

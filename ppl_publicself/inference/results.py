@@ -32,6 +32,13 @@ class Posterior:
     ``actions[t]`` is the episode's action ``t`` (the subject saw it where ``action_observed[t]``).
     ``meta`` records the engine, its settings, the model's settings, the steps where the sampler
     resampled and, from :func:`~ppl_publicself.inference.infer`, the episode (``meta["episode"]``).
+
+    With the intentionality latents on (``ModelSettings.rationality_grid``, ``epsilon``):
+    ``p_rationality[t, g]`` is P(the actor's rationality is ``meta["rationality_grid"][g]``) and
+    ``p_goal_directed[t]`` P(action ``t`` served the intention rather than the policy with no
+    intention), both given what the subject saw up to ``t`` (``p_goal_directed`` is the prior
+    ``1 - epsilon`` where the subject has no evidence of action ``t``). Without them
+    ``p_rationality`` is a column of ones and ``p_goal_directed`` ones.
     """
 
     perspective: str
@@ -50,6 +57,8 @@ class Posterior:
     draws: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
     actions: np.ndarray | None = None
+    p_rationality: np.ndarray | None = None
+    p_goal_directed: np.ndarray | None = None
 
     @classmethod
     def from_records(cls, model, engine, rec, draws) -> "Posterior":
@@ -67,11 +76,18 @@ class Posterior:
                 "prior": tuple(model.settings.prior),
                 "p_detect": model.settings.p_detect, "q_away": model.settings.q_away,
                 "resampled": rec["resampled"]}
+        st = model.settings
+        for k in ("rationality_grid", "rationality_prior", "epsilon", "situation_prior", "situation_weight",
+                  "edge_actions", "away_rule"):
+            if hasattr(st, k):
+                meta[k] = getattr(st, k)
+        p_rat = torch.stack(rec["p_rationality"]).numpy() if rec.get("p_rationality") else None
+        p_goal = np.array(rec["p_goal_directed"]) if rec.get("p_goal_directed") else None
         return cls(model.settings.perspective, model.settings.belief, meta["engine"],
                    torch.stack(rec["p_intention"]).numpy(), torch.stack(rec["p_known"]).numpy(),
                    torch.stack(rec["p_kind_side"]).numpy(), np.array(rec["ess"]), np.array(rec["log_evidence"]),
                    ev.action_observed.numpy(), ev.witnessed.numpy(), kinds, np.array(rec["se"]),
-                   np.array(rec["states"]), d, meta, ev.actions.numpy())
+                   np.array(rec["states"]), d, meta, ev.actions.numpy(), p_rat, p_goal)
 
     # ------------------------------------------------------------------ views
     @property
@@ -121,6 +137,12 @@ class Posterior:
         for k, kind in enumerate(("apple", "pear")):
             for s, side in enumerate(SIDES):
                 cols[f"p_{kind}_{side}"] = self.p_kind_side[:, k, s]
+        grid = self.meta.get("rationality_grid")
+        if grid is not None and self.p_rationality is not None:
+            for g, beta in enumerate(grid):
+                cols[f"p_rationality_{beta:g}"] = self.p_rationality[:, g]
+        if self.meta.get("epsilon", 0.0) and self.p_goal_directed is not None:
+            cols["p_goal_directed"] = self.p_goal_directed
         return pd.DataFrame(cols)
 
     def to_csv(self, path: str | os.PathLike) -> None:
@@ -209,15 +231,26 @@ class Posterior:
             return out
 
         one = (1, 1)  # one chain, one draw
+        pdata = {"p_intention": self.p_intention.reshape(one + self.p_intention.shape),
+                 "p_known": self.p_known.reshape(one + self.p_known.shape),
+                 "p_kind_side": self.p_kind_side.reshape(one + self.p_kind_side.shape)}
+        pdims = {"p_intention": ["step", "intention"], "p_known": ["step", "fruit"],
+                 "p_kind_side": ["step", "kind", "side"]}
+        pdesc = {"p_intention": "P(intention | what the subject saw up to the step), the posterior probability itself",
+                 "p_known": "P(the actor knows fruit f) in the belief the model attributes",
+                 "p_kind_side": "P(some fruit of the kind lies on the side, outside the observer's area)"}
+        grid = self.meta.get("rationality_grid")
+        if grid is not None and self.p_rationality is not None:
+            coords["rationality"] = list(grid)
+            pdata["p_rationality"] = self.p_rationality.reshape(one + self.p_rationality.shape)
+            pdims["p_rationality"] = ["step", "rationality"]
+            pdesc["p_rationality"] = "P(the actor's rationality is the grid value | what the subject saw up to the step)"
+        if self.meta.get("epsilon", 0.0) and self.p_goal_directed is not None:
+            pdata["p_goal_directed"] = np.asarray(self.p_goal_directed, float).reshape(one + (T,))
+            pdims["p_goal_directed"] = ["step"]
+            pdesc["p_goal_directed"] = "P(the action at the step was goal-directed | what the subject saw up to the step)"
         posterior = ds(
-            {"p_intention": self.p_intention.reshape(one + self.p_intention.shape),
-             "p_known": self.p_known.reshape(one + self.p_known.shape),
-             "p_kind_side": self.p_kind_side.reshape(one + self.p_kind_side.shape)},
-            {"p_intention": ["step", "intention"], "p_known": ["step", "fruit"],
-             "p_kind_side": ["step", "kind", "side"]},
-            {"p_intention": "P(intention | what the subject saw up to the step), the posterior probability itself",
-             "p_known": "P(the actor knows fruit f) in the belief the model attributes",
-             "p_kind_side": "P(some fruit of the kind lies on the side, outside the observer's area)"},
+            pdata, pdims, pdesc,
             group_attrs={"description": "posterior probabilities, one value each (one chain, one draw, not a "
                          "sample); the sampler's ESS and Monte Carlo error are in sample_stats"})
         lz = np.asarray(self.log_evidence, dtype=float)

@@ -82,7 +82,9 @@ def _as_json(v):
 
 def make(perspective: str, *, belief: str = "deterministic", likelihood="pi_meta", rationality: float = 1.0,
          prior=(0.5, 0.5), p_detect: float = 0.8, q_away: float = 0.5,
-         config: WorldConfig | None = None) -> ModelSpec:
+         config: WorldConfig | None = None, rationality_grid=None, rationality_prior=None, epsilon: float = 0.0,
+         situation_prior: str | None = None, situation_weight: float = 0.5, edge_actions: bool = False,
+         away_rule: str = "side") -> ModelSpec:
     """Build a theory-of-mind model.
 
     Parameters
@@ -103,6 +105,22 @@ def make(perspective: str, *, belief: str = "deterministic", likelihood="pi_meta
         noticed a fruit on the side where the actor was out of the observer's sight.
     config : WorldConfig, optional
         If given, episodes from other world settings are refused.
+    rationality_grid, rationality_prior : tuple of floats, optional
+        The rationality as a static latent, enumerated exactly with the intention: its values
+        (Boltzmann inverse temperatures, in place of ``rationality``) and prior (uniform if None).
+        Posteriors in ``Posterior.p_rationality``. Default None: a point mass at ``rationality``.
+    epsilon : float in [0, 1)
+        Chance that an action is not goal-directed (then uniform over the 5 actions), at each step;
+        posteriors in ``Posterior.p_goal_directed``. Default 0 (the paper).
+    situation_prior, situation_weight : ``None``, ``"nearest_kind"`` or ``"facing_kind"``; float in [0, 1]
+        A prior over the intention from the initial situation as the subject sees it at step 0 (the
+        paper's two excluded participants). Default None: off.
+    edge_actions : bool
+        Use the actions at which the actor leaves or comes back into the observer's sight as
+        evidence (the actions consistent with the end the observer sees). Default False (dropped).
+    away_rule : ``"side"`` or ``"looked"``
+        Probabilistic mode: what the actor may have found while unseen; ``"looked"`` makes it depend
+        on its heading and time away (imagined poses). Default ``"side"``.
     """
     get_perspective(perspective)  # a built-in, registered or installed perspective, or an InputError
     if belief not in BELIEF_MODES:
@@ -110,5 +128,8 @@ def make(perspective: str, *, belief: str = "deterministic", likelihood="pi_meta
     if config is not None and not isinstance(config, WorldConfig):
         raise InputError("config", config, "a WorldConfig (the world settings episodes must match) or None")
     nums = _check_numbers(rationality, prior, p_detect, q_away)
-    settings = ModelSettings(perspective, belief, get_likelihood(likelihood), **nums, name=f"{perspective}/{belief}")
+    settings = ModelSettings(perspective, belief, get_likelihood(likelihood), **nums, name=f"{perspective}/{belief}",
+                             rationality_grid=rationality_grid, rationality_prior=rationality_prior, epsilon=epsilon,
+                             situation_prior=situation_prior, situation_weight=situation_weight,
+                             edge_actions=edge_actions, away_rule=away_rule)
     return ModelSpec(settings, config)

@@ -157,6 +157,24 @@ class Evidence:
     cone_fov: float
     cone_range: float
     walls: torch.Tensor
+    exit_actions: torch.Tensor | None = None
+    """(T, 5) bool: at a step ``t`` where the subject sees the actor leave its sight (witnessed at
+    ``t``, not at ``t + 1``), the actions that take the actor out of the observer's area from the
+    pose and velocity it sees at ``t`` (through the observer's model of the actor's motion,
+    :func:`predicted_positions`); all five if that model predicts none; all False elsewhere."""
+    entry_actions: torch.Tensor | None = None
+    """(T, 5) bool: at a step ``t`` where the actor comes back into the subject's sight (witnessed
+    at ``t``, not at ``t - 1``, ``t > 0``), the actions ``a_{t-1}`` that could have brought it in:
+    those whose predecessor pose (:attr:`entry_poses`, the motion model run backwards from the
+    pose and velocity seen at ``t``) lies outside the area; all False elsewhere."""
+    entry_poses: torch.Tensor | None = None
+    """(T, 5, 3) the predecessor pose of each entry action (rows of other steps are zeros)."""
+    entry_velocities: torch.Tensor | None = None
+    """(T, 5, 2) the predecessor velocity of each entry action."""
+    away_looks: torch.Tensor | None = None
+    """(T, C) at a re-entry step, how many of the poses the observer imagines for the actor
+    while it was unseen (:func:`imagined_away_poses`) have each cell outside the observer's area
+    in their (assumed) cone; zeros elsewhere and inside the area."""
 
     @property
     def n_steps(self) -> int:
@@ -251,13 +269,35 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
         factor = _publicself_view_factors(cfg, episode, T, cells_xy, inside, free, true_cells)
     reentry = np.full(T, -1)
     last_side = None
+    last_seen = None  # the last step at which the subject saw the actor
+    exit_a = np.zeros((T, 5), bool)
+    entry_a = np.zeros((T, 5), bool)
+    entry_p = np.zeros((T, 5, 3))
+    entry_v = np.zeros((T, 5, 2))
+    looks = np.zeros((T, C))
+    bounds = area_cfg.area_bounds()
+    outside = ~inside
     for t in range(T):
         if witnessed[t] and t > 0 and not witnessed[t - 1]:
             # back in view after being unseen (or first seen after starting unseen): the side it
             # was away on (where it was last seen, else where it comes from)
             reentry[t] = last_side if last_side is not None else int(poses[t, 0] >= (bx0 + bx1) / 2)
+            pre_p, pre_v = predecessor_poses(cfg, poses[t], vel[t])
+            entry_p[t], entry_v[t] = pre_p, pre_v
+            entry_a[t] = ~np.asarray(geometry.in_area(pre_p[:, :2], bounds), bool)
+            back = imagined_away_poses(cfg, None if last_seen is None else (poses[last_seen], vel[last_seen]),
+                                       (poses[t], vel[t]), t - (last_seen if last_seen is not None else -1))
+            if len(back):
+                seen = np.asarray(geometry.visible(back[:, None, :2], back[:, None, 2], cells_xy[None], fov, rng_,
+                                                   cfg.wall_array()), bool)
+                looks[t] = (seen & outside[None]).sum(0)
+        if witnessed[t] and not witnessed_next(in_area, view, t):
+            nxt = predicted_positions(cfg, poses[t], vel[t])
+            gone = ~np.asarray(geometry.in_area(nxt, bounds), bool)
+            exit_a[t] = gone if gone.any() else True
         if witnessed[t]:
             last_side = int(poses[t, 0] >= (bx0 + bx1) / 2)
+            last_seen = t
     f64 = torch.float64
     return Evidence(
         perspective=perspective, config=cfg,
@@ -270,7 +310,92 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
         cells_xy=torch.tensor(cells_xy, dtype=f64), observer_visible_cell=torch.tensor(obs_cell),
         side_of_cell=torch.tensor(side, dtype=torch.long), cone_fov=float(fov), cone_range=float(rng_),
         walls=torch.tensor(cfg.wall_array(), dtype=f64).reshape(-1, 2, 2),
+        exit_actions=torch.tensor(exit_a), entry_actions=torch.tensor(entry_a),
+        entry_poses=torch.tensor(entry_p, dtype=f64), entry_velocities=torch.tensor(entry_v, dtype=f64),
+        away_looks=torch.tensor(looks, dtype=f64),
     )
+
+
+def witnessed_next(in_area, view: Perspective, t: int) -> bool:
+    """Whether the subject sees the actor at ``t + 1`` (always, for a subject that always sees it)."""
+    return True if view.actor == "always" else bool(in_area[t + 1])
+
+
+def _push(cfg: WorldConfig, heading: float) -> np.ndarray:
+    """(5, 2) what each action adds to the kept velocity: ``(1 - inertia)`` times the forward or
+    backward speed along the heading for the moves, nothing for turns and doing nothing."""
+    c, s = np.cos(heading), np.sin(heading)
+    k = cfg.inertia
+    u = np.zeros((5, 2))
+    u[0] = (1.0 - k) * cfg.speed * np.array([c, s])
+    u[1] = -(1.0 - k) * cfg.backward_speed * np.array([c, s])
+    return u
+
+
+def predicted_positions(cfg: WorldConfig, pose, velocity) -> np.ndarray:
+    """(5, 2) where the actor is one step later after each action, in the observer's model of its
+    motion: the world's kinematics without walls or contacts (the new velocity is ``inertia``
+    times the old plus the action's push, and the actor moves by it for one step; a turn changes
+    the heading only)."""
+    v = cfg.inertia * np.asarray(velocity, float)[None, :] + _push(cfg, float(pose[2]))
+    return np.asarray(pose[:2], float)[None, :] + v
+
+
+def predecessor_poses(cfg: WorldConfig, pose, velocity) -> tuple[np.ndarray, np.ndarray]:
+    """The motion model of :func:`predicted_positions` run backwards: for each action, the pose
+    (5, 3) and velocity (5, 2) one step before that lead to ``pose`` with ``velocity`` after it
+    (a turn undone on the heading; the move undone on the position: ``v_before = (v_after -
+    push) / inertia``, position minus ``v_after``). With no inertia the velocity before is unknown
+    and taken as zero."""
+    pose = np.asarray(pose, float)
+    v_after = np.asarray(velocity, float)
+    turn = np.radians(cfg.turn_deg)
+    heads = np.array([pose[2], pose[2], pose[2] + turn, pose[2] - turn, pose[2]])
+    heads = np.remainder(heads + np.pi, 2 * np.pi) - np.pi
+    out_p = np.zeros((5, 3))
+    out_v = np.zeros((5, 2))
+    for a in range(5):
+        push = _push(cfg, float(pose[2]))[a]
+        out_v[a] = (v_after - push) / cfg.inertia if cfg.inertia > 0 else 0.0
+        out_p[a, :2] = pose[:2] - v_after
+        out_p[a, 2] = heads[a]
+    return out_p, out_v
+
+
+def imagined_away_poses(cfg: WorldConfig, left, back, gap: int) -> np.ndarray:
+    """(M, 3) the poses the observer imagines for the actor at the ``gap - 1`` steps it was unseen,
+    from the pose and velocity ``left`` it last saw (``None`` when it never saw the actor before)
+    and those ``back`` it sees on its return: an out-and-back path. For the first half of the
+    unseen steps the actor keeps going the way it left (its heading, and forward or backward as
+    its velocity went, at the world's top speed for that direction); for the second half it is on
+    its way back, already with the heading it comes back with, at the matching distances before
+    the pose where it reappears. Looking far to one side thus takes facing it and time: an actor
+    that backs out facing the area and comes straight back has looked at nothing outside."""
+    n = max(int(gap) - 1, 0)
+    if n == 0:
+        return np.zeros((0, 3))
+
+    def stride(pose, vel):
+        h = float(pose[2])
+        d = np.array([np.cos(h), np.sin(h)])
+        return d * cfg.speed if float(np.dot(vel, d)) >= 0.0 else -d * cfg.backward_speed
+
+    n1 = (n + 1) // 2 if left is not None else 0
+    n2 = n - n1
+    out = []
+    if n1:
+        p, v = np.asarray(left[0], float), np.asarray(left[1], float)
+        s = stride(p, v)
+        out += [np.array([*(p[:2] + (k + 1) * s), p[2]]) for k in range(n1)]
+    if n2:
+        p, v = np.asarray(back[0], float), np.asarray(back[1], float)
+        s = stride(p, v)
+        out += [np.array([*(p[:2] - k * s), p[2]]) for k in range(n2, 0, -1)]
+    fx, fy = cfg.cols, cfg.rows
+    arr = np.array(out)
+    arr[:, 0] = np.clip(arr[:, 0], cfg.actor_radius, fx - cfg.actor_radius)  # the border stops it
+    arr[:, 1] = np.clip(arr[:, 1], cfg.actor_radius, fy - cfg.actor_radius)
+    return arr
 
 
 def _publicself_view_factors(cfg, episode, T, cells_xy, inside, free, true_cells) -> np.ndarray:

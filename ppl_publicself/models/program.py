@@ -57,7 +57,9 @@ class EpisodeProgram:
     episode, ``"e{i}/"`` for several): ``p + "iota"`` (intention, 0 apple, 1 pear), ``p +
     "state_{t}_{f}"`` (fruit ``f``'s attributed state after step ``t``: ``support[e][f][k]`` is
     its cell, the last entry "not known"), factors ``p + "view_{t}"``,
-    and ``p + "action_{t}"`` at the steps the subject sees an action. Settings are global sites
+    and ``p + "action_{t}"`` at the steps the subject sees an action; with a rationality grid
+    ``p + "rationality_index"`` (static, enumerated), and with ``edge_actions`` the factors
+    ``p + "entry_{t}"`` and ``p + "exit_{t}"``. Settings are global sites
     or params named as in :data:`SETTINGS`."""
 
     max_plate_nesting = 0
@@ -129,7 +131,14 @@ class EpisodeProgram:
         F, T = ev.n_fruits, ev.n_steps
         tables = self._tables(m, vals)
         cache = self._kernels[i] if tables["cached"] else {}
-        iota = pyro.sample(f"{pre}iota", dist.Categorical(probs=prior), infer={"enumerate": "parallel"})
+        iota = pyro.sample(f"{pre}iota", dist.Categorical(probs=m.intention_prior(prior)),
+                           infer={"enumerate": "parallel"})
+        if m.grid is not None:  # the rationality, static, enumerated; the model's hypothesis is g * 2 + iota
+            rp = torch.tensor(m.settings.rationality_prior, dtype=torch.float64)
+            rho = pyro.sample(f"{pre}rationality_index", dist.Categorical(probs=rp), infer={"enumerate": "parallel"})
+            hyp = iota + 2 * rho
+        else:
+            hyp = iota
         support = self.support[i]
         idx = [torch.tensor(len(support[f]) - 1) for f in range(F)]  # "not known"
         for t in pyro.markov(range(T)):
@@ -146,14 +155,27 @@ class EpisodeProgram:
                 # enumerated state must be re-sampled at each step to keep its dimension
                 idx[f] = pyro.sample(f"{pre}state_{t}_{f}", dist.Categorical(probs=K[idx[f]]),
                                      infer={"enumerate": "parallel"})
+            for kind in ("entry", "exit"):
+                if (m.has_entry(t) if kind == "entry" else m.has_exit(t) and not bool(ev.action_observed[t])):
+                    # the observer's edges: the action it sees one end of, marginalised
+                    shape, cell, h = self._joint(hyp, support, idx)
+                    total, _ = m.action_terms(cell, h, t, vals["rationality"], kind=kind)
+                    pyro.factor(f"{pre}{kind}_{t}", total.reshape(shape))
             if bool(ev.action_observed[t]):
                 # one row per joint state, as the engines lay out their states
-                joint = torch.broadcast_tensors(iota, *[support[f][idx[f]] for f in range(F)])
-                shape = joint[0].shape
-                cell = torch.stack([c.reshape(-1) for c in joint[1:]], -1)
-                logp = m.action_logits(cell, joint[0].reshape(-1), t, vals["rationality"]).reshape(shape + (-1,))
+                shape, cell, h = self._joint(hyp, support, idx)
+                logp = m.action_logits(cell, h, t, vals["rationality"]).reshape(shape + (-1,))
                 obs = ev.actions[t] if self._observed(t) else None
                 pyro.sample(f"{pre}action_{t}", _ActionCategorical(logits=logp), obs=obs)
+
+    @staticmethod
+    def _joint(hyp, support, idx):
+        """The enumerated hypothesis and fruit states broadcast together, flattened to rows: the
+        batch shape, the cells (rows, F) and the hypotheses (rows,)."""
+        joint = torch.broadcast_tensors(hyp, *[support[f][idx[f]] for f in range(len(support))])
+        shape = joint[0].shape
+        cell = torch.stack([c.reshape(-1) for c in joint[1:]], -1)
+        return shape, cell, joint[0].reshape(-1)
 
     # ------------------------------------------------------------------ reading traces
     def cells(self, trace, t: int, episode: int = 0) -> torch.Tensor:
@@ -196,6 +218,9 @@ def program(spec, episodes, *, observe=True, **settings) -> EpisodeProgram:
             raise InputError(k, v, f"settings a program can take: {', '.join(SETTINGS)}")
         if isinstance(v, str) and v != "param":
             raise InputError(k, v, "a number, 'param' (a pyro.param) or a Pyro distribution (a sample site)")
+        if k == "rationality" and spec.settings.rationality_grid is not None:
+            raise InputError(k, v, "the model's rationality is the enumerated rationality_grid; drop the grid "
+                             "(rationality_grid=None) to fit or set one rationality")
         if isinstance(v, torch.Tensor) and v.requires_grad:
             continue  # a value to differentiate through (models.fit), used as given
         if not isinstance(v, (str, dist.Distribution)):

@@ -57,7 +57,8 @@ from ..policies.features import phi
 from ..world import geometry
 from .evidence import Evidence, get_perspective
 
-__all__ = ["ModelSettings", "TheoryOfMindModel", "Substep", "BELIEF_MODES", "INTENTIONS"]
+__all__ = ["ModelSettings", "TheoryOfMindModel", "Substep", "BELIEF_MODES", "INTENTIONS", "SITUATION_PRIORS",
+           "AWAY_RULES"]
 
 BELIEF_MODES = ("deterministic", "probabilistic")
 INTENTIONS = ("apple", "pear")
@@ -82,9 +83,41 @@ class ModelSettings:
     p_detect: float = 0.8
     """Probabilistic mode: chance the actor notices an unknown fruit that is in its cone at a step."""
     q_away: float = 0.5
-    """Probabilistic mode: chance the actor noticed an unknown fruit on the side where it was
-    out of the observer's sight, judged when it comes back into view."""
+    """Probabilistic mode, ``away_rule="side"``: chance the actor noticed an unknown fruit on the
+    side where it was out of the observer's sight, judged when it comes back into view."""
     name: str = field(default="", compare=False)
+    rationality_grid: tuple[float, ...] | None = None
+    """The actor's rationality as a latent (the paper's section 5: people "could have suspected
+    the intentionality of the actor's behaviour"): a grid of Boltzmann inverse temperatures, one
+    of which holds for the whole episode, enumerated exactly jointly with the intention. ``None``
+    (the default): a point mass at ``rationality``."""
+    rationality_prior: tuple[float, ...] | None = None
+    """Prior over ``rationality_grid`` (normalised; ``None``: uniform)."""
+    epsilon: float = 0.0
+    """Chance that an action is not goal-directed: it then comes from a policy with no intention
+    (uniform over the 5 actions), independently at every step. 0 (the default): every action
+    serves the intention, as in the paper."""
+    situation_prior: str | None = None
+    """A prior over the intention from the initial situation, as the subject sees it at step 0:
+    ``"nearest_kind"`` (the kind of the fruit nearest to the actor when it spawns) or
+    ``"facing_kind"`` (the nearest fruit in the actor's assumed cone then), among the fruits whose
+    cell the subject knows at step 0 and only if it sees the actor then. A model of the paper's
+    two excluded participants, who "related the actor's spawn points to the actor's intention"
+    (section 5). ``None`` (the default): off."""
+    situation_weight: float = 0.5
+    """Strength of the situation prior: the prior becomes ``(1 - w) prior + w onehot(kind)``."""
+    edge_actions: bool = False
+    """The observer's edges as evidence: the action at which the actor leaves the subject's
+    sight (the actions that take it out of the area from the pose seen, marginalised) and the one
+    at which it comes back (the actions that could have brought it in, each from its own
+    predecessor pose, marginalised). ``False`` (the default): those actions are dropped, as in
+    the paper."""
+    away_rule: str = "side"
+    """Probabilistic mode, what the actor may have found while unseen, judged when it comes back:
+    ``"side"`` (the default: every unknown fruit on the side it was away on, chance ``q_away``) or
+    ``"looked"`` (a fruit at a cell outside the area is noticed with chance ``1 - (1 -
+    p_detect) ** n``, ``n`` the imagined unseen poses whose assumed cone covers the cell: see
+    :func:`~ppl_publicself.models.evidence.imagined_away_poses`)."""
 
     def __post_init__(self):
         get_perspective(self.perspective)  # or an InputError naming the known ones
@@ -92,6 +125,61 @@ class ModelSettings:
             raise InputError("belief", self.belief, f"use one of {', '.join(BELIEF_MODES)}")
         for name, value in _check_numbers(self.rationality, self.prior, self.p_detect, self.q_away).items():
             object.__setattr__(self, name, value)
+        for name, value in _check_extras(self.rationality, self.rationality_grid, self.rationality_prior,
+                                         self.epsilon, self.situation_prior, self.situation_weight,
+                                         self.edge_actions, self.away_rule).items():
+            object.__setattr__(self, name, value)
+
+
+SITUATION_PRIORS = ("nearest_kind", "facing_kind")
+AWAY_RULES = ("side", "looked")
+
+
+def _check_extras(rationality, grid, grid_prior, epsilon, situation, weight, edges, away) -> dict:
+    """The settings of the intentionality latents, the situation prior and the observer's edges,
+    checked (grids as tuples of floats), or an :class:`InputError` naming the field."""
+    out = {}
+    hint = "None, or a non-empty tuple of finite numbers >= 0 (Boltzmann inverse temperatures), e.g. (0.5, 1, 2, 4)"
+    if grid is None:
+        out["rationality_grid"] = None
+        if grid_prior is not None:
+            raise InputError("rationality_prior", grid_prior, "give rationality_grid too (a prior over its values), "
+                             "or leave rationality_prior None")
+        out["rationality_prior"] = None
+    else:
+        try:
+            g = tuple(real("rationality_grid", x, hint, lo=0.0) for x in grid)
+        except (TypeError, InputError):
+            raise InputError("rationality_grid", grid, hint) from None
+        if not g:
+            raise InputError("rationality_grid", grid, hint)
+        if rationality != 1.0:
+            raise InputError("rationality", rationality, "rationality_grid sets the rationality; leave rationality "
+                             "at 1 or drop the grid")
+        out["rationality_grid"] = g
+        if grid_prior is None:
+            out["rationality_prior"] = tuple(1.0 / len(g) for _ in g)
+        else:
+            ph = f"{len(g)} finite numbers >= 0 with a positive sum, one per rationality_grid value (None: uniform)"
+            try:
+                pr = tuple(real("rationality_prior", x, ph, lo=0.0) for x in grid_prior)
+            except (TypeError, InputError):
+                raise InputError("rationality_prior", grid_prior, ph) from None
+            if len(pr) != len(g) or not 0 < sum(pr) < math.inf:
+                raise InputError("rationality_prior", grid_prior, ph)
+            out["rationality_prior"] = tuple(x / sum(pr) for x in pr)
+    out["epsilon"] = real("epsilon", epsilon, "a probability in [0, 1) (0: every action is goal-directed)",
+                          lo=0.0, hi=1.0)
+    if out["epsilon"] >= 1.0:
+        raise InputError("epsilon", epsilon, "a probability in [0, 1): at 1 no action says anything of the intention")
+    if situation is not None and situation not in SITUATION_PRIORS:
+        raise InputError("situation_prior", situation, f"None (off) or one of {', '.join(SITUATION_PRIORS)}")
+    out["situation_weight"] = real("situation_weight", weight, "a number in [0, 1] (0: no effect)", lo=0.0, hi=1.0)
+    if not isinstance(edges, bool):
+        raise InputError("edge_actions", edges, "True or False")
+    if away not in AWAY_RULES:
+        raise InputError("away_rule", away, f"use one of {', '.join(AWAY_RULES)}")
+    return out
 
 
 def _check_numbers(rationality, prior, p_detect, q_away) -> dict:
@@ -176,7 +264,17 @@ class TheoryOfMindModel:
         self.side_of_cell = torch.cat([ev.side_of_cell, torch.full((1,), -2, dtype=torch.long)])
         F = ev.n_fruits
         lp = torch.tensor(settings.prior, dtype=f64)
-        self.intention_probs = lp / lp.sum()
+        self.base_intention_probs = lp / lp.sum()
+        self._cone = self._cone_cells()
+        self.situation_kind = self._situation_kind()
+        self.intention_probs = self.intention_prior(self.base_intention_probs)
+        # the enumerated "intention-like" hypotheses: j = g * 2 + i for rationality g and intention i
+        grid = settings.rationality_grid
+        self.grid = None if grid is None else torch.tensor(grid, dtype=f64)
+        G = 1 if grid is None else len(grid)
+        self.n_hypotheses = 2 * G
+        self.hypothesis_intention = torch.arange(2 * G) % 2
+        self.hypothesis_rationality = torch.arange(2 * G) // 2
         T = ev.n_steps
         prior = torch.cat([ev.cell_prior.to(f64), torch.zeros(F, 1, dtype=f64)], 1)
         tot = prior.sum(-1, keepdim=True)
@@ -185,7 +283,6 @@ class TheoryOfMindModel:
         self.log_g = torch.log(g)
         self.view_informative = (g[:, :, :C] != 1.0).flatten(1).any(1)
         self._prior_w, self._g = w, g
-        self._cone = self._cone_cells()
         tables = self.forward_tables(settings.p_detect, settings.q_away)
         self.w, self.logz, self.pi, self.wq = tables["w"], tables["logz"], tables["pi"], tables["wq"]
         self._tables: dict = {}  # (t, f) -> the notice distribution, see _notice_table
@@ -224,7 +321,12 @@ class TheoryOfMindModel:
                 else:
                     q = self._cone[t].to(f64) * p_detect
                     side = int(ev.reentry_side[t])
-                    if side >= 0:
+                    if side >= 0 and self.settings.away_rule == "looked":
+                        # where the actor could have looked while unseen (imagined poses)
+                        n = torch.cat([ev.away_looks[t], torch.zeros(1, dtype=f64)])
+                        away = 1.0 - (1.0 - p_detect) ** n
+                        q = 1.0 - (1.0 - q) * (1.0 - away)
+                    elif side >= 0:
                         away = (self.side_of_cell == side).to(f64) * q_away
                         q = 1.0 - (1.0 - q) * (1.0 - away)
                 wq = w * q
@@ -296,7 +398,7 @@ class TheoryOfMindModel:
     def init(self, state: dict, num_particles: int) -> None:
         """Sample the intention (enumerated); no fruit is known yet."""
         ev = self.evidence
-        state["iota"] = pyro.sample("iota", dist.Categorical(self.intention_probs),
+        state["iota"] = pyro.sample("iota", dist.Categorical(self.hypothesis_probs()),
                                     infer={"enumerate": "parallel"})
         state["cell"] = torch.full((num_particles, ev.n_fruits), self.bucket, dtype=torch.long)
 
@@ -314,9 +416,21 @@ class TheoryOfMindModel:
                     out.append(Substep(f"notice_{t}_{f}", lambda state, f=f: self._notice(state, t, f),
                                        branching=len(support) + 1,
                                        active=lambda state, f=f: state["cell"][..., f] == self.bucket))
+        if self.settings.edge_actions and bool(ev.entry_actions[t].any()):
+            out.append(Substep(f"entry_{t}", lambda state: self._edge(state, t, "entry")))
         if bool(ev.action_observed[t]):
             out.append(Substep(f"action_{t}", lambda state: self._act(state, t)))
+        elif self.has_exit(t):
+            out.append(Substep(f"exit_{t}", lambda state: self._edge(state, t, "exit")))
         return out
+
+    def has_exit(self, t: int) -> bool:
+        """Whether the exit action at ``t`` is evidence (``edge_actions`` and the actor leaves then)."""
+        return self.settings.edge_actions and bool(self.evidence.exit_actions[t].any())
+
+    def has_entry(self, t: int) -> bool:
+        """Whether the entry action (``a_{t-1}``, seen from its end at ``t``) is evidence at ``t``."""
+        return self.settings.edge_actions and bool(self.evidence.entry_actions[t].any())
 
     def step(self, state: dict, t: int) -> None:
         """The whole of step ``t``: :meth:`substeps` run in order."""
@@ -332,17 +446,139 @@ class TheoryOfMindModel:
         logz = self.logz if logz is None else logz
         return torch.where(known, lg, logz[t].expand_as(lg)).sum(-1)
 
-    def action_logits(self, cell: torch.Tensor, iota, t: int, rationality=None) -> torch.Tensor:
-        """Log-probabilities (..., 5) of the actor's actions at ``t`` given the known cells
-        ``cell`` (..., F) and the intention ``iota``: the likelihood on ``phi``."""
+    # ------------------------------------------------------------------ hypotheses and priors
+    def hypothesis_probs(self) -> torch.Tensor:
+        """(K,) the prior of the enumerated hypotheses ``j = g * 2 + i`` (rationality ``g`` of the
+        grid, intention ``i``); just the intention's prior (K = 2) without a rationality grid."""
+        if self.grid is None:
+            return self.intention_probs
+        rp = torch.tensor(self.settings.rationality_prior, dtype=torch.float64)
+        return (rp[:, None] * self.intention_probs[None, :]).reshape(-1)
+
+    def _situation_kind(self) -> int | None:
+        """The kind (0 apple, 1 pear) the situation prior points to, from what the subject sees at
+        step 0 only: the actor's pose (if it sees the actor then) and the fruits whose cell it
+        knows then (inside the observer's area for an observer; PublicSelf: those the actor sees
+        there itself at step 0). ``None`` when off, when the actor is not seen at 0, when no such
+        fruit (in the cone, for ``facing_kind``) is known, or when the nearest apple and pear tie."""
+        s, ev = self.settings, self.evidence
+        if s.situation_prior is None or s.situation_weight == 0.0 or not bool(ev.witnessed[0]):
+            return None
+        C = ev.cells_xy.shape[0]
+        known = {}
+        for f in range(ev.n_fruits):
+            prior = ev.cell_prior[f] * ev.view_factor[0, f]
+            nz = torch.nonzero(prior > 0).flatten()
+            if len(nz) == 1 and int(nz[0]) < C and bool(ev.observer_visible_cell[nz[0]]):
+                known[f] = int(nz[0])
+        if s.situation_prior == "facing_kind":
+            known = {f: c for f, c in known.items() if bool(self._cone[0, c])}
+        best: dict[int, float] = {}
+        for f, c in known.items():
+            d = float(torch.linalg.norm(ev.cells_xy[c] - ev.poses[0, :2]))
+            k = int(ev.kinds[f])
+            best[k] = min(best.get(k, math.inf), d)
+        if not best:
+            return None
+        if len(best) == 2 and abs(best[0] - best[1]) < 1e-9:
+            return None
+        return min(best, key=best.get)
+
+    def intention_prior(self, prior):
+        """The prior over the intentions after the situation prior (``prior`` as given when it is
+        off or points nowhere); ``prior`` may be a tensor (a ``pyro.param``)."""
+        k = self.situation_kind
+        if k is None:
+            return prior
+        w = self.settings.situation_weight
+        one = torch.zeros(2, dtype=torch.float64)
+        one[k] = 1.0
+        return (1.0 - w) * prior + w * one
+
+    # ------------------------------------------------------------------ the action likelihood
+    def _split(self, iota, rationality):
+        """The intention and rationality of hypothesis indices ``iota``."""
+        if self.grid is None:
+            return iota, (self.settings.rationality if rationality is None else rationality)
+        iota = torch.as_tensor(iota)
+        return iota % 2, iota // 2
+
+    def policy_logits(self, cell: torch.Tensor, iota, t: int, rationality=None, pose=None,
+                      velocity=None) -> torch.Tensor:
+        """Log-probabilities (..., 5) of the goal-directed policy at ``t`` given the known cells
+        ``cell`` (..., F) and the hypothesis ``iota`` (the intention, or with a rationality grid
+        ``g * 2 + intention``): the likelihood on ``phi``, at the pose and velocity of step ``t``
+        (or ``pose``, ``velocity``: an entry action's predecessor)."""
         ev, s = self.evidence, self.settings
         known = cell != self.bucket
         xy = self.cells_xy32[cell]
-        feats = phi(self.poses32[t], self.velocities32[t], (xy, ev.kinds, known), iota,
-                    field=self.field, speed=self.speed, view_range=self.view_range)
-        logp = s.likelihood(feats, s.rationality if rationality is None else rationality)
-        _check_log_probs(logp, feats, s.likelihood, t, ev.actions[t])
-        return logp
+        io, rho = self._split(iota, rationality)
+        pose = self.poses32[t] if pose is None else pose.float()
+        vel = self.velocities32[t] if velocity is None else velocity.float()
+        feats = phi(pose, vel, (xy, ev.kinds, known), io, field=self.field, speed=self.speed,
+                    view_range=self.view_range)
+        if self.grid is None:
+            logp = s.likelihood(feats, rho)
+            _check_log_probs(logp, feats, s.likelihood, t, ev.actions[t])
+            return logp
+        K = self.n_hypotheses
+        if isinstance(iota, torch.Tensor) and tuple(iota.shape) == (K, 1) and cell.dim() == 2 \
+                and torch.equal(iota.flatten(), torch.arange(K)):
+            # the engines' layout (every hypothesis against every state): the features of the two
+            # intentions once, the likelihood once per rationality, stacked as j = g * 2 + i
+            two = phi(pose, vel, (xy, ev.kinds, known), torch.arange(2).reshape(2, 1), field=self.field,
+                      speed=self.speed, view_range=self.view_range)
+            lgs = []
+            for g in range(len(self.grid)):
+                lg = s.likelihood(two, float(self.grid[g]))
+                _check_log_probs(lg, two, s.likelihood, t, ev.actions[t])
+                lgs.append(lg)
+            return torch.stack(lgs).reshape((K,) + tuple(lgs[0].shape[1:]))
+        out = None
+        for g in range(len(self.grid)):
+            lg = s.likelihood(feats, float(self.grid[g]))
+            _check_log_probs(lg, feats, s.likelihood, t, ev.actions[t])
+            out = lg if out is None else torch.where((rho == g)[..., None], lg, out)
+        return out
+
+    def action_logits(self, cell: torch.Tensor, iota, t: int, rationality=None, pose=None,
+                      velocity=None) -> torch.Tensor:
+        """Log-probabilities (..., 5) of the actor's actions at ``t``: the goal-directed policy
+        (:meth:`policy_logits`), mixed with the uniform policy with weight ``epsilon``."""
+        logp = self.policy_logits(cell, iota, t, rationality, pose, velocity)
+        eps = self.settings.epsilon
+        if eps == 0.0:
+            return logp
+        return torch.logaddexp(logp + math.log1p(-eps), torch.full_like(logp, math.log(eps / 5.0)))
+
+    def action_terms(self, cell: torch.Tensor, iota, t: int, rationality=None, kind: str = "action"):
+        """``(log P(evidence), log P(evidence, goal-directed))`` (...,) of the step's action evidence:
+        ``"action"``, the action at ``t`` (observed); ``"exit"``, that action ``t`` took the actor
+        out of the subject's sight (the actions that do so, marginalised); ``"entry"``, that action
+        ``t - 1`` brought it in (each consistent action from its own predecessor pose, marginalised,
+        a flat prior over that pose)."""
+        ev, eps = self.evidence, self.settings.epsilon
+        if kind == "entry":
+            lps, mask = [], ev.entry_actions[t]
+            for a in torch.nonzero(mask).flatten().tolist():
+                lp = self.policy_logits(cell, iota, t, rationality, ev.entry_poses[t, a], ev.entry_velocities[t, a])
+                lps.append(lp[..., a])
+            goal = torch.logsumexp(torch.stack(lps, -1), -1)
+            n = int(mask.sum())
+        else:
+            lp = self.policy_logits(cell, iota, t, rationality)
+            if kind == "exit":
+                mask = ev.exit_actions[t]
+                goal = torch.logsumexp(lp[..., mask], -1)
+                n = int(mask.sum())
+            else:
+                goal = lp[..., int(ev.actions[t])]
+                n = 1
+        goal = goal.to(torch.float64)
+        if eps == 0.0:
+            return goal, goal
+        goal = goal + math.log1p(-eps)
+        return torch.logaddexp(goal, torch.full_like(goal, math.log(eps * n / 5.0))), goal
 
     def _view(self, state: dict, t: int) -> None:
         """The subject's own view at ``t`` as evidence on the layout (PublicSelf: the actor's view)."""
@@ -363,6 +599,13 @@ class TheoryOfMindModel:
         new = torch.where(n == 0, cell[..., f], support[(n - 1).clamp(min=0)])
         cells = list(torch.broadcast_tensors(*[new if g == f else cell[..., g] for g in range(cell.shape[-1])]))
         state["cell"] = torch.stack(cells, -1)
+
+    def _edge(self, state: dict, t: int, kind: str) -> None:
+        """The entry or exit action as evidence (a factor): see :meth:`action_terms`."""
+        cell = state["cell"]
+        total, _ = self.action_terms(cell, state["iota"], t, kind=kind)
+        with pyro.plate("particles", cell.shape[-2], dim=-1):
+            pyro.factor(f"{kind}_{t}", total)
 
     def _act(self, state: dict, t: int) -> None:
         """``action_t ~ Categorical(likelihood(phi(pose_t, b_t), iota))``, observed."""
@@ -387,4 +630,16 @@ class TheoryOfMindModel:
                 none = none * q[..., f, :]
             out.append(1.0 - none)
         out = torch.stack(out, -2)
-        return {"known": known, "kind_side": out}
+        res = {"known": known, "kind_side": out}
+        if self.settings.epsilon > 0.0:
+            # P(action t goal-directed | hypothesis, state): the prior 1 - epsilon where the subject
+            # has no evidence of action t, else the posterior share of the goal-directed policy
+            K = self.n_hypotheses
+            kind = "action" if bool(self.evidence.action_observed[t]) else ("exit" if self.has_exit(t) else None)
+            if kind is None:
+                res["goal"] = torch.full((cell.shape[0], K), 1.0 - self.settings.epsilon, dtype=torch.float64)
+            else:
+                hyp = torch.arange(K).reshape(K, 1)
+                total, goal = self.action_terms(cell, hyp, t, kind=kind)
+                res["goal"] = torch.exp(goal - total).T  # (N, K)
+        return res
