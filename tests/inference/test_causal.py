@@ -22,7 +22,8 @@ PERSPECTIVES = ("privateself", "btom", "publicself")
 BELIEFS = ("deterministic", "probabilistic")
 ENGINES = {"exact": lambda: inference.Enumeration(draws=20, max_states=300_000),
            "sis": lambda: inference.SIS(particles=200, islands=4, seed=3, draws=20)}
-FIELDS = ("p_intention", "p_known", "p_kind_side", "ess", "log_evidence", "se", "states")
+FIELDS = ("p_intention", "p_known", "p_kind_side", "ess", "log_evidence", "se", "states", "p_rationality",
+          "p_goal_directed")
 
 
 def _with_cone(ep, fov):
@@ -35,8 +36,8 @@ def _cuts(ep, n, seed):
     return sorted(set(int(c) for c in rng.integers(0, T - 1, size=n))) if T > 1 else []
 
 
-def _check(ep, perspective, belief, engine_name, cuts, likelihood):
-    spec = models.make(perspective, belief=belief, likelihood=likelihood)
+def _check(ep, perspective, belief, engine_name, cuts, likelihood, **settings):
+    spec = models.make(perspective, belief=belief, likelihood=likelihood, **settings)
     try:
         full = inference.infer(ep, spec, ENGINES[engine_name]())
     except InferenceError as e:
@@ -97,7 +98,8 @@ def test_evidence_rows_are_causal():
         for t in (0, 5, len(ep.actions) // 2):
             cut = models.build_evidence(ep.prefix(t + 1), perspective)
             for name in ("poses", "velocities", "actions", "witnessed", "action_observed", "reentry_side",
-                         "view_factor"):
+                         "view_factor", "exit_actions", "entry_actions", "entry_poses", "entry_velocities",
+                         "away_looks"):
                 np.testing.assert_array_equal(getattr(cut, name).numpy(), getattr(full, name)[: t + 1].numpy(),
                                               err_msg=f"{perspective}.{name}")
             np.testing.assert_array_equal(cut.cell_prior.numpy(), full.cell_prior.numpy())
@@ -117,3 +119,28 @@ def test_publicself_no_longer_reads_the_end_of_episode_memory():
     t = max(first_seen - 2, 0)
     cut = inference.infer(ep.prefix(t + 1), spec, inference.SIS(particles=300, seed=0, draws=0))
     np.testing.assert_array_equal(cut.p_intention, full.p_intention[: t + 1])
+
+
+NEW = dict(rationality_grid=(0.5, 1.0, 2.0, 4.0), epsilon=0.1, edge_actions=True, away_rule="looked",
+           situation_prior="nearest_kind")
+
+
+@pytest.mark.parametrize("engine_name", list(ENGINES))
+@pytest.mark.parametrize("perspective", ("btom", "publicself"))
+def test_the_new_latents_and_edge_rules_ignore_the_future(perspective, engine_name):
+    """The rationality grid, epsilon, the situation prior, the entry and exit actions and the
+    "looked" away rule keep every posterior a filter: the constructed excursions (cut while the
+    actor is away and just after it is back) and seeded small-world episodes."""
+    from ppl_publicself.paper.constructed import back_out_and_return, long_excursion_facing
+
+    checked = 0
+    for ep in (back_out_and_return(), long_excursion_facing()):
+        ins = ep.flags("observer_sees_actor")
+        back = int(np.flatnonzero(~ins[:-1] & ins[1:])[0]) + 1
+        cuts = [c for c in (back - 2, back, back + 1) if 0 <= c < len(ep.actions) - 1]
+        for belief in BELIEFS:
+            checked += _check(ep, perspective, belief, engine_name, cuts, LIK, **NEW)
+    for i, ep in enumerate(seeded_episodes("small", 4, start=300)):
+        for belief in BELIEFS:
+            checked += _check(ep, perspective, belief, engine_name, _cuts(ep, 2, 300 + i), LIK, **NEW)
+    assert checked > 0

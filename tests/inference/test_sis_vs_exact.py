@@ -110,3 +110,31 @@ def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypa
     assert partial_calls or "expand_factor" not in settings, "partial expansions were not exercised"
     for r in ratios:
         assert 0.4 < r[0] < 3.0, r
+
+
+NEW = dict(rationality_grid=(0.5, 1.0, 2.0, 4.0), epsilon=0.1, edge_actions=True, away_rule="looked",
+           situation_prior="nearest_kind")
+
+
+@pytest.mark.parametrize("world, n, start, particles", [
+    ("small", 6, 1000, 240), ("medium", 2, 0, 400),
+    pytest.param("medium", 8, 0, 400, marks=pytest.mark.slow)])
+def test_sis_within_tolerance_of_exact_with_the_new_latents_and_edge_rules(world, n, start, particles):
+    """With the rationality grid (enumerated with the intention: Rao-Blackwellised, every particle
+    carries a weight per (intention, rationality)), epsilon, the edges and the "looked" away rule
+    on: SIS within ``TOL`` of exact, for P(intention), P(rationality) and P(goal-directed), at a
+    particle count where SIS resamples (240 on the small world; at 60 the gaps reach 0.07 to 0.08
+    with or without the new settings)."""
+    worst, resampled = 0.0, 0
+    for i, ep in enumerate(seeded_episodes(world, n, start=start)):
+        for perspective in ("btom", "publicself"):
+            spec = models.make(perspective, belief="probabilistic", likelihood=HeuristicLikelihood(2.0), **NEW)
+            exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
+            approx = inference.infer(ep, spec, inference.SIS(particles=particles, seed=i, draws=0))
+            resampled += int(np.any(approx.meta["resampled"]))
+            for name in ("p_intention", "p_rationality", "p_goal_directed"):
+                worst = max(worst, float(np.abs(getattr(exact, name) - getattr(approx, name)).max()))
+            np.testing.assert_allclose(approx.p_rationality.sum(1), 1.0, atol=1e-12)
+    print(f"{world}: largest gap {worst:.4f}; runs that resampled: {resampled}")
+    assert worst < TOL
+    assert resampled > 0, "SIS never resampled: the comparison would be vacuous"
