@@ -3,7 +3,9 @@
 Both run the same program (:class:`~ppl_publicself.models.TheoryOfMindModel`: ``init`` then the
 pieces of ``substeps(t)`` for every step) under Pyro's enumeration handler, with one forward
 algorithm. The intention is always enumerated by Pyro (at dim -2), so every particle carries an
-exact log-weight per intention (Rao-Blackwellisation). Every other discrete site of a step (which
+exact log-weight per intention (Rao-Blackwellisation); where the model enumerates more static
+hypotheses there (``model.n_hypotheses``: intention x rationality, see
+:mod:`ppl_publicself.models.tom`), one per hypothesis, summed per intention for the results. Every other discrete site of a step (which
 fruit is noticed, and where) is *expanded*: each particle is replaced by its successors, one per
 value of the site, weighted by the site's probability; after the step's observed action weights
 them, equal states are merged (their weights summed) and states of probability exactly zero
@@ -789,7 +791,7 @@ class SIS:
     the action weighs within one step: more are resampled down the same way first. ``seed``
     fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
     ``resample="defensive"`` (the default) keeps states by the mean of the intentions' own
-    posteriors rather than by their posterior weight (see :meth:`_Particles.prune`), so that an
+    posteriors (of every enumerated hypothesis's, with a rationality grid) rather than by their posterior weight (see :meth:`_Particles.prune`), so that an
     intention that is unlikely now keeps hypotheses for later observations to revive; on the
     medium-world episodes of the tests it roughly halves the largest gap to exact enumeration.
     ``resample="posterior"`` keeps them by posterior weight (the textbook choice).

@@ -17,9 +17,35 @@ The story, for a subject (actor or observer) reasoning about the actor's mind:
      shared observations), else 0;
    * ``probabilistic``: ``q_t(c) = 1 - (1 - p_detect [c in cone]) (1 - q_away [c on the side
      the actor comes back from])``: the actor may miss a fruit in its cone, and may have found
-     one while it was out of the observer's sight.
+     one while it was out of the observer's sight. With ``away_rule="looked"`` the second
+     factor is ``(1 - p_detect) ** n_c`` instead, ``n_c`` the poses the observer imagines for
+     the unseen steps (an out-and-back path from the heading it left with and the time away,
+     :func:`~ppl_publicself.models.evidence.imagined_away_poses`) whose cone covers ``c``.
 4. Each action the subject sees is ``a_t ~ Categorical(likelihood(phi(pose_t, b_t), iota))``,
    observed.
+
+   *Intentionality* (the paper's section 5, off by default): with ``rationality_grid`` the
+   likelihood's inverse temperature ``beta`` is a static latent with a prior over the grid; with
+   ``epsilon > 0`` each action is goal-directed with probability ``1 - epsilon`` and otherwise
+   uniform over the 5 actions (a policy with no intention), independently per step:
+   ``P(a_t | b_t, iota, beta) = (1 - epsilon) pi(a_t | phi, iota, beta) + epsilon / 5``. The
+   intention and ``beta`` are enumerated together as one static hypothesis ``j = g * 2 + iota``
+   (``g`` the grid index), so the engines keep an exact weight per (intention, rationality) in
+   every particle (Rao-Blackwellised, as for the intention alone); the per-step
+   goal-directedness is summed out inside the action's probability (exact), and its posterior
+   share is read off per hypothesis and state (``summaries``).
+
+   *The observer's edges* (``edge_actions``, off by default): the action at which the actor
+   leaves the subject's sight enters as ``sum_{a in A_exit} P(a | ...)``, ``A_exit`` the actions
+   that take it out of the area from the pose seen (the world's kinematics without contacts);
+   the one at which it comes back, at the step it is seen again, as ``sum_{a in A_entry} P(a |
+   pose_before(a), ...)``, each action evaluated at the pose it must have started from (a flat
+   prior over that unseen pose). Both after the step's notices, so they see the belief the
+   actor has then.
+
+   *Situation prior* (``situation_prior``, off by default): ``P(iota)`` leans to the kind of
+   the fruit nearest to (or, ``facing_kind``, nearest in the cone of) the actor at spawn, among
+   the fruits the subject sees at step 0: ``(1 - w) prior + w onehot(kind)``.
 
 A fruit's cell matters to the actions only once the fruit is known, so the program draws it
 *when the fruit is first noticed*, from its exact conditional: one site per fruit and step,
