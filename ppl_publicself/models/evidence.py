@@ -166,7 +166,8 @@ class Evidence:
     """(T, 5) bool: at a step ``t`` where the actor comes back into the subject's sight (witnessed
     at ``t``, not at ``t - 1``, ``t > 0``), the actions ``a_{t-1}`` that could have brought it in:
     those whose predecessor pose (:attr:`entry_poses`, the motion model run backwards from the
-    pose and velocity seen at ``t``) lies outside the area; all False elsewhere."""
+    pose and velocity seen at ``t``) lies outside the area; all False elsewhere. (An entry by the
+    episode's last action, seen only at the final pose, has no step of its own and is not used.)"""
     entry_poses: torch.Tensor | None = None
     """(T, 5, 3) the predecessor pose of each entry action (rows of other steps are zeros)."""
     entry_velocities: torch.Tensor | None = None

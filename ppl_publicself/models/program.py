@@ -156,8 +156,10 @@ class EpisodeProgram:
                 idx[f] = pyro.sample(f"{pre}state_{t}_{f}", dist.Categorical(probs=K[idx[f]]),
                                      infer={"enumerate": "parallel"})
             for kind in ("entry", "exit"):
-                if (m.has_entry(t) if kind == "entry" else m.has_exit(t) and not bool(ev.action_observed[t])):
-                    # the observer's edges: the action it sees one end of, marginalised
+                if (m.has_entry(t) and self._observed(t - 1) if kind == "entry"
+                        else m.has_exit(t) and not bool(ev.action_observed[t]) and self._observed(t)):
+                    # the observer's edges: the action it sees one end of, marginalised (where the
+                    # actions are observed; sampled actions are not conditioned on the recorded edges)
                     shape, cell, h = self._joint(hyp, support, idx)
                     total, _ = m.action_terms(cell, h, t, vals["rationality"], kind=kind)
                     pyro.factor(f"{pre}{kind}_{t}", total.reshape(shape))

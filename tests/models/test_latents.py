@@ -274,3 +274,33 @@ def test_results_export_the_new_posteriors(tmp_path):
     assert idata.posterior["p_rationality"].shape[-1] == 4 and "p_goal_directed" in idata.posterior
     base = inference.infer(ep, models.make("btom", likelihood=H), inference.Enumeration(draws=0)).to_dataframe()
     assert not any(c.startswith("p_rationality") or c == "p_goal_directed" for c in base.columns)
+
+
+def test_new_settings_do_not_leak_fruits_the_observer_never_sees():
+    """With every new setting on, moving a fruit the observer never sees (to another cell it never
+    sees, same poses) leaves BToM's posteriors as they are, exact and SIS with one seed."""
+    import importlib.util
+    import pathlib
+
+    where = pathlib.Path(__file__).with_name("test_models.py")
+    mod = importlib.util.module_from_spec(spec := importlib.util.spec_from_file_location("_test_models", where))
+    spec.loader.exec_module(mod)
+    from ppl_publicself.paper.constructed import long_excursion_facing
+
+    found = None
+    for ep in (*seeded_episodes("full", 10), long_excursion_facing()):
+        ins = ep.flags("observer_sees_actor")
+        if (ins[:-1] & ~ins[1:]).any() and (~ins[:-1] & ins[1:]).any():  # an exit and an entry
+            found = next(mod._unseen_fruit_moves(ep), None)
+            if found is not None:
+                break
+    assert found is not None
+    f, moved = found
+    kw = dict(rationality_grid=GRID, epsilon=0.1, edge_actions=True, situation_prior="nearest_kind")
+    for belief, engine, extra in (("deterministic", inference.Enumeration(draws=0), {}),
+                                  ("probabilistic", inference.SIS(particles=300, seed=1, draws=0),
+                                   {"away_rule": "looked"})):
+        s = models.make("btom", belief=belief, likelihood=H, **kw, **extra)
+        a, b = inference.infer(ep, s, engine), inference.infer(moved, s, engine)
+        for name in ("p_intention", "p_rationality", "p_goal_directed", "p_known"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
