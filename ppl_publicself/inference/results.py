@@ -311,6 +311,18 @@ class Posterior:
                 out[k] = m[k]
         if m.get("prior") is not None:
             out["prior"] = [float(x) for x in m["prior"]]
+        # the intentionality latents, situation prior and edge rules, where they are on
+        if m.get("rationality_grid") is not None:
+            out["rationality_grid"] = [float(x) for x in m["rationality_grid"]]
+            out["rationality_prior"] = [float(x) for x in m["rationality_prior"]]
+        if m.get("epsilon"):
+            out["epsilon"] = float(m["epsilon"])
+        if m.get("situation_prior") is not None:
+            out["situation_prior"], out["situation_weight"] = m["situation_prior"], float(m["situation_weight"])
+        if m.get("edge_actions"):
+            out["edge_actions"] = 1
+        if m.get("away_rule") not in (None, "side"):
+            out["away_rule"] = m["away_rule"]
         settings = m.get("settings")
         if isinstance(settings, dict):
             out["engine_settings"] = json.dumps(settings, sort_keys=True, default=repr)
