@@ -118,13 +118,15 @@ NEW = dict(rationality_grid=(0.5, 1.0, 2.0, 4.0), epsilon=0.1, edge_actions=True
 
 @pytest.mark.parametrize("world, n, start, particles", [
     ("small", 6, 1000, 240), ("medium", 2, 0, 400),
-    pytest.param("medium", 8, 0, 400, marks=pytest.mark.slow)])
+    pytest.param("medium", 8, 0, 2000, marks=pytest.mark.slow)])
 def test_sis_within_tolerance_of_exact_with_the_new_latents_and_edge_rules(world, n, start, particles):
     """With the rationality grid (enumerated with the intention: Rao-Blackwellised, every particle
     carries a weight per (intention, rationality)), epsilon, the edges and the "looked" away rule
     on: SIS within ``TOL`` of exact, for P(intention), P(rationality) and P(goal-directed), at a
     particle count where SIS resamples (240 on the small world; at 60 the gaps reach 0.07 to 0.08
-    with or without the new settings)."""
+    with or without the new settings). ``slow``: 8 medium-world episodes at 2,000 particles
+    (largest gap 0.004 with the new settings, 0.012 without; at 400 particles 0.033 and 0.078,
+    both on seed 3)."""
     worst, resampled = 0.0, 0
     for i, ep in enumerate(seeded_episodes(world, n, start=start)):
         for perspective in ("btom", "publicself"):
