@@ -168,8 +168,10 @@ def test_twenty_participants_at_once(lab, site):
 def _start_server(site, db):
     """``publicself experiment serve SITE --db DB --port 0`` as a subprocess; ``(process, port)``."""
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    # SIGINT as at a terminal: a shell that starts a job in the background (as CI may) leaves it ignored
     proc = subprocess.Popen([sys.executable, "-m", "ppl_publicself.cli", "experiment", "serve", str(site), "--db",
-                             str(db), "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                             str(db), "--port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     line = proc.stdout.readline()  # "serving SITE at http://127.0.0.1:PORT/ ..."
     if "http://127.0.0.1:" not in line:
         proc.kill()
