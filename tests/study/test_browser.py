@@ -295,6 +295,8 @@ def test_compare_recovers_the_scripted_participants(browser_study, tmp_path):
                             exclude=False, bootstrap=100, progress=False)
     per = res["per_participant"]
     pub = per[(per["model"] == "publicself") & (per["belief"] == "deterministic")].set_index("participant")["r"]
+    print(f"per-participant r against deterministic PublicSelf: curve {pub['sim_curve']:.3f}, "
+          f"random {pub['sim_random']:.3f}")
     assert pub["sim_curve"] >= 0.95
     assert abs(pub["sim_random"]) < 0.2
     assert res["data"]["data"] == "experiment"
