@@ -117,9 +117,11 @@ def table_md(res: dict) -> str:
              "|---|---|---|---|---|---|---|---|"]
     for row in res["models"]:
         o, c = row["original"], row["cv"]
-        lines.append(f"| {row['model']} | {row['source']} | {o['beta']:g} | {o['r_desire']:.3f} | {o['r_belief']:.3f} | "
+        beta = "–" if not np.isfinite(o["beta"]) else f"{o['beta']:g}"  # the motion heuristic has no beta
+        cv_beta = "–" if not np.isfinite(c["beta_mean"]) else f"{c['beta_mean']:.2f} ± {c['beta_sd']:.2f}"
+        lines.append(f"| {row['model']} | {row['source']} | {beta} | {o['r_desire']:.3f} | {o['r_belief']:.3f} | "
                      f"{c['r_desire_mean']:.3f} ± {c['r_desire_sd']:.3f} | {c['r_belief_mean']:.3f} ± {c['r_belief_sd']:.3f} | "
-                     f"{c['beta_mean']:.2f} ± {c['beta_sd']:.2f} |")
+                     f"{cv_beta} |")
     return "\n".join(lines) + "\n"
 
 
