@@ -51,10 +51,11 @@ class FoodTruckPosterior:
         return rows
 
 
-def _forward_backward(m: FoodTruckModel, beta: float):
+def _forward_joint(m: FoodTruckModel, beta: float):
     """Scaled forward pass in probability space carrying the joint of (desire, initial belief,
-    current belief), so that every step's filtered desire and smoothed initial belief come out
-    of one pass (batched matrix products, one per desire)."""
+    current belief), so that every step's filtered desire, smoothed initial belief and the
+    student's own current belief (its mean) come out of one pass (batched matrix products, one
+    per desire)."""
     tab = m.tables(beta)
     ranks = m.solution.ranks.astype(float)  # (G, 3)
     B0 = m.beliefs[0]
@@ -64,6 +65,7 @@ def _forward_backward(m: FoodTruckModel, beta: float):
     joint[:, np.arange(Z0), np.arange(Z0)] = a0
     n = len(tab["M"]) + 1
     desire, belief, pdes, ev = np.empty((n, 3)), np.empty((n, B0.shape[1])), np.empty((n, G)), np.empty(n)
+    own = np.empty_like(belief)
     log_c = 0.0
     for t in range(n):
         if t > 0:
@@ -78,7 +80,8 @@ def _forward_backward(m: FoodTruckModel, beta: float):
         pdes[t] = pg
         desire[t] = pg @ ranks
         belief[t] = joint.sum((0, 2)) @ B0
-    return desire, belief, pdes, ev, joint.sum((0, 1))
+        own[t] = joint.sum((0, 1)) @ m.beliefs[t]
+    return {"desire": desire, "belief": belief, "p_desire": pdes, "log_evidence": ev, "own_belief": own}
 
 
 def infer_scenario(spec: FoodTruckSpec, scenario, *, beta: float | None = None, model: FoodTruckModel | None = None,
@@ -89,46 +92,44 @@ def infer_scenario(spec: FoodTruckSpec, scenario, *, beta: float | None = None, 
     if spec.model == "publicself":
         return _publicself(spec, scenario, beta)
     m = model if model is not None else spec.condition(scenario, world)
-    d, b, pd, ev, _ = _forward_backward(m, beta)
-    return FoodTruckPosterior(spec.model, float(beta), scenario.number, d, b, pd, ev)
+    r = _forward_joint(m, beta)
+    return FoodTruckPosterior(spec.model, float(beta), scenario.number, r["desire"], r["belief"], r["p_desire"],
+                              r["log_evidence"])
 
 
-def final_belief(m: FoodTruckModel, beta: float) -> np.ndarray:
-    """The student's expected belief over the far spot at each step (BToM's posterior mean,
-    filtering: step ``t`` uses the path up to ``t``)."""
-    tab = m.tables(beta)
-    a = tab["prior_desire"][:, None] * tab["init"][None, :]
-    out = [(a.sum(0) / a.sum()) @ m.beliefs[0]]
-    for t, M in enumerate(tab["M"]):
-        a = np.einsum("gz,gzy->gy", a, M)
-        a = a / a.sum()
-        out.append(a.sum(0) @ m.beliefs[t + 1])
-    return np.array(out)
+def _worlds(btom: FoodTruckSpec, scenario) -> dict[int, FoodTruckModel]:
+    """BToM conditioned on ``scenario`` in every world its path can happen in (the true one first)."""
+    out = {scenario.world: btom.condition(scenario)}
+    for w in range(scenario.campus.n_worlds):
+        if w != scenario.world:
+            try:
+                out[w] = btom.condition(scenario, w)
+            except InputError:
+                pass  # the path cannot happen in world w: the student cannot think it is there
+    return out
+
+
+def _mix(own: np.ndarray, parts: dict[int, dict], keys) -> dict[str, np.ndarray]:
+    """PublicSelf's answer: the observer's inference in each world of ``parts``, weighted by the
+    student's own belief ``own`` (``(..., W)``) renormalised over those worlds."""
+    weight = np.zeros_like(own)
+    for w in parts:
+        weight[..., w] = own[..., w]
+    weight = weight / weight.sum(-1, keepdims=True)
+    return {k: sum(weight[..., w, None] * p[k] for w, p in parts.items()) for k in keys}
 
 
 def _publicself(spec: FoodTruckSpec, scenario, beta: float) -> FoodTruckPosterior:
     """The student's estimate of BToM's inference: BToM under each world it cannot rule out,
     mixed, at each step, by the student's own belief (BToM's posterior mean of it)."""
-    btom = spec.replace(model="btom")
-    mine = final_belief(btom.condition(scenario), beta)  # (n, W)
-    parts = {}
-    for w in range(scenario.campus.n_worlds):
-        if np.any(mine[:, w] > 0):
-            try:
-                parts[w] = infer_scenario(btom, scenario, beta=beta, world=w)
-            except InputError:
-                mine[:, w] = 0.0  # a path impossible in world w: the student cannot think it is there
-    mix = mine / mine.sum(1, keepdims=True)
-    n = len(mine)
-    des = np.zeros((n, 3))
-    bel = np.zeros((n, mine.shape[1]))
-    pd = 0.0
-    for w, p in parts.items():
-        des += mix[:, w, None] * p.desire
-        bel += mix[:, w, None] * p.belief
-        pd = pd + mix[:, w, None] * p.p_desire
-    ev = parts[scenario.world].log_evidence if scenario.world in parts else np.full(n, np.nan)
-    return FoodTruckPosterior("publicself", float(beta), scenario.number, des, bel, np.asarray(pd), ev)
+    models = _worlds(spec.replace(model="btom"), scenario)
+    true = _forward_joint(models[scenario.world], beta)
+    own = true["own_belief"]
+    parts = {w: (true if w == scenario.world else _forward_joint(m, beta))
+             for w, m in models.items() if np.any(own[:, w] > 0)}
+    mix = _mix(own, parts, ("desire", "belief", "p_desire"))
+    return FoodTruckPosterior("publicself", float(beta), scenario.number, mix["desire"], mix["belief"],
+                              mix["p_desire"], true["log_evidence"])
 
 
 def final(m: FoodTruckModel, beta: float) -> dict[str, np.ndarray]:
@@ -165,26 +166,11 @@ def sweep(spec: FoodTruckSpec, scenarios, betas, *, progress: bool = True) -> di
     bel = np.empty_like(des)
     btom = spec.replace(model="btom") if spec.model == "publicself" else spec
     for j, sc in enumerate(tqdm(scenarios, desc=f"{spec.model} scenarios", disable=not progress)):
-        m = btom.condition(sc)
-        others = {}
-        if spec.model == "publicself":
-            for w in range(sc.campus.n_worlds):
-                if w != sc.world:
-                    try:
-                        others[w] = btom.condition(sc, w)
-                    except InputError:
-                        pass  # the path cannot happen in world w
+        models = _worlds(btom, sc) if spec.model == "publicself" else {sc.world: spec.condition(sc)}
         for i, b in enumerate(betas):
-            f = final(m, b)
-            if spec.model != "publicself":
-                des[i, j], bel[i, j] = f["desire"], f["belief"]
-                continue
-            mine = np.where([w == sc.world or w in others for w in range(sc.campus.n_worlds)], f["own_belief"], 0.0)
-            mine = mine / mine.sum()
-            d, bb = mine[sc.world] * f["desire"], mine[sc.world] * f["belief"]
-            for w, mw in others.items():
-                if mine[w] > 0:
-                    g = final(mw, b)
-                    d, bb = d + mine[w] * g["desire"], bb + mine[w] * g["belief"]
-            des[i, j], bel[i, j] = d, bb
+            f = final(models[sc.world], b)
+            if spec.model == "publicself":
+                parts = {w: (f if w == sc.world else final(m, b)) for w, m in models.items() if f["own_belief"][w] > 0}
+                f = _mix(f["own_belief"], parts, ("desire", "belief"))
+            des[i, j], bel[i, j] = f["desire"], f["belief"]
     return {"desire": des, "belief": bel, "betas": np.array(betas)}

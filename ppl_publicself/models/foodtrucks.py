@@ -91,9 +91,9 @@ class FoodTruckModel:
     """A :class:`FoodTruckSpec` conditioned on one scenario's path, in the true world ``world``.
 
     ``beliefs[t]`` holds the student's reachable beliefs at step ``t`` (after its sight at the
-    cell ``path[t]``), ``init`` the log-probability of each at ``t = 0``, ``steps[t]`` the
-    transition ``log M_t[g, z, z']`` from step ``t`` to ``t + 1`` (sight, action and the
-    observed move marginalised), see :meth:`tables`.
+    cell ``path[t]``), and :meth:`tables` the probability of each at ``t = 0`` and the transition
+    ``M_t[g, z, z']`` from step ``t`` to ``t + 1`` (sight, action and the observed move
+    marginalised).
     """
 
     def __init__(self, spec: FoodTruckSpec, scenario, world: int):
@@ -131,7 +131,6 @@ class FoodTruckModel:
         init = np.zeros(len(uniq))
         np.add.at(init, inv, O[w0, c0, os_] / len(b0))
         self.beliefs = [uniq]
-        self.init_origin = (zs, inv)  # which initial grid belief each first belief came from
         self._init = init
         self.steps = []  # per t: dict with src, dst, action, sight, weight (true-world likelihood)
         for t in range(len(path) - 1):
