@@ -31,6 +31,7 @@ from .._plugins import installed
 from ..errors import InputError
 from ..world import geometry
 from ..world.config import ObserverArea, WorldConfig
+from ..world.physics import kinematics
 from ..world.episode import Episode
 
 __all__ = ["Evidence", "PERSPECTIVES", "Perspective", "build_evidence", "register_perspective", "get_perspective",
@@ -323,22 +324,18 @@ def witnessed_next(in_area, view: Perspective, t: int) -> bool:
 
 
 def _push(cfg: WorldConfig, heading: float) -> np.ndarray:
-    """(5, 2) what each action adds to the kept velocity: ``(1 - inertia)`` times the forward or
-    backward speed along the heading for the moves, nothing for turns and doing nothing."""
-    c, s = np.cos(heading), np.sin(heading)
-    k = cfg.inertia
-    u = np.zeros((5, 2))
-    u[0] = (1.0 - k) * cfg.speed * np.array([c, s])
-    u[1] = -(1.0 - k) * cfg.backward_speed * np.array([c, s])
-    return u
+    """(5, 2) what each action adds to the kept velocity (the world's :func:`~ppl_publicself.world.physics.kinematics`
+    from rest): ``(1 - inertia)`` times the forward or backward speed along the heading for the
+    moves, nothing for turns and doing nothing."""
+    return np.array([kinematics(cfg, heading, (0.0, 0.0), a)[:2] for a in range(5)])
 
 
 def predicted_positions(cfg: WorldConfig, pose, velocity) -> np.ndarray:
     """(5, 2) where the actor is one step later after each action, in the observer's model of its
-    motion: the world's kinematics without walls or contacts (the new velocity is ``inertia``
-    times the old plus the action's push, and the actor moves by it for one step; a turn changes
-    the heading only)."""
-    v = cfg.inertia * np.asarray(velocity, float)[None, :] + _push(cfg, float(pose[2]))
+    motion: the world's kinematics (:func:`~ppl_publicself.world.physics.kinematics`) without walls
+    or contacts (the actor moves by the velocity the action sets for one step; a turn changes the
+    heading only)."""
+    v = np.array([kinematics(cfg, float(pose[2]), np.asarray(velocity, float), a)[:2] for a in range(5)])
     return np.asarray(pose[:2], float)[None, :] + v
 
 
@@ -355,9 +352,9 @@ def predecessor_poses(cfg: WorldConfig, pose, velocity) -> tuple[np.ndarray, np.
     heads = np.remainder(heads + np.pi, 2 * np.pi) - np.pi
     out_p = np.zeros((5, 3))
     out_v = np.zeros((5, 2))
+    pushes = _push(cfg, float(pose[2]))
     for a in range(5):
-        push = _push(cfg, float(pose[2]))[a]
-        out_v[a] = (v_after - push) / cfg.inertia if cfg.inertia > 0 else 0.0
+        out_v[a] = (v_after - pushes[a]) / cfg.inertia if cfg.inertia > 0 else 0.0
         out_p[a, :2] = pose[:2] - v_after
         out_p[a, 2] = heads[a]
     return out_p, out_v

@@ -24,7 +24,7 @@ from . import geometry
 from .config import BACKWARD, FORWARD, TURN_CCW, TURN_CW, WorldConfig
 from .scenario import Scenario
 
-__all__ = ["Simulator", "Visibility", "first_person_image", "N_CHANNELS", "CHANNELS"]
+__all__ = ["Simulator", "Visibility", "first_person_image", "kinematics", "N_CHANNELS", "CHANNELS"]
 
 #: Channels of the first-person image strip.
 CHANNELS = ("apple", "pear", "wall", "depth")
@@ -62,6 +62,30 @@ def first_person_image(depth: np.ndarray, hit: np.ndarray, view_range: float) ->
     img[2] = hit == geometry.HIT_WALL
     img[3] = depth / view_range
     return img
+
+
+
+def kinematics(cfg: WorldConfig, heading: float, velocity, action: int) -> tuple[float, float, float]:
+    """The actor's kinematics for one step, before walls and contacts: the velocity ``action``
+    sets (``inertia`` times the kept ``velocity`` plus, for a move, ``1 - inertia`` times the
+    forward or backward speed along ``heading``) and the heading after it (a turn changes only
+    the heading). The simulator steps with it; the observer's model of the actor's motion
+    (:func:`ppl_publicself.models.evidence.predicted_positions`) is this without walls."""
+    k = cfg.inertia
+    vx, vy = velocity
+    c, s = math.cos(heading), math.sin(heading)
+    tx, ty = k * vx, k * vy
+    if action == FORWARD:
+        tx += (1.0 - k) * cfg.speed * c
+        ty += (1.0 - k) * cfg.speed * s
+    elif action == BACKWARD:
+        tx -= (1.0 - k) * cfg.backward_speed * c
+        ty -= (1.0 - k) * cfg.backward_speed * s
+    elif action == TURN_CW:
+        heading = math.remainder(heading - math.radians(cfg.turn_deg), math.tau)
+    elif action == TURN_CCW:
+        heading = math.remainder(heading + math.radians(cfg.turn_deg), math.tau)
+    return tx, ty, heading
 
 
 class Simulator:
@@ -140,21 +164,7 @@ class Simulator:
         if not isinstance(action, (int, np.integer)) or isinstance(action, bool) or not 0 <= int(action) <= 4:
             raise InputError("action", action, "actions are integers 0..4 (forward, backward, turn_cw, turn_ccw, noop)")
         cfg = self.config
-        action = int(action)
-        k = cfg.inertia
-        vx, vy = self.velocity
-        c, s = math.cos(self.heading), math.sin(self.heading)
-        tx, ty = k * vx, k * vy
-        if action == FORWARD:
-            tx += (1.0 - k) * cfg.speed * c
-            ty += (1.0 - k) * cfg.speed * s
-        elif action == BACKWARD:
-            tx -= (1.0 - k) * cfg.backward_speed * c
-            ty -= (1.0 - k) * cfg.backward_speed * s
-        elif action == TURN_CW:
-            self.heading = math.remainder(self.heading - math.radians(cfg.turn_deg), math.tau)
-        elif action == TURN_CCW:
-            self.heading = math.remainder(self.heading + math.radians(cfg.turn_deg), math.tau)
+        tx, ty, self.heading = kinematics(cfg, self.heading, self.velocity, int(action))
         self.control.position = self.body.position
         self.control.velocity = (tx, ty)
         dt = 1.0 / cfg.substeps
