@@ -6,7 +6,7 @@ import functools
 
 import numpy as np
 
-from ppl_publicself import WorldConfig, random_scenario, rollout
+from ppl_publicself import InputError, WorldConfig, random_scenario, replay, rollout
 from ppl_publicself.policies import BeliefActor, HeuristicLikelihood
 
 LIK = HeuristicLikelihood(beta=2.0)
@@ -84,3 +84,27 @@ def seeded_episodes(config_name: str, n: int, start: int = 0, beta: float = 2.0)
                 break
     assert len(found) == n, "not enough episodes in which the observer sees an action"
     return tuple(found)
+
+
+def unseen_fruit_moves(ep):
+    """Edits of the scenario that move a fruit the observer never sees to another cell it never
+    sees, keeping the replayed poses identical."""
+    cfg = ep.config
+    bx0, bx1, _, _ = cfg.area_bounds()
+    inside = ep.flags("observer_sees_fruit")[0]
+    for f, fr in enumerate(ep.scenario.fruits):
+        if inside[f]:
+            continue
+        for col in (0, cfg.cols - 1, 1, cfg.cols - 2):
+            for row in range(cfg.rows):
+                cell = (row, col)
+                if cell == tuple(fr.cell) or any(tuple(g.cell) == cell for g in ep.scenario.fruits) \
+                        or cell == tuple(ep.scenario.actor_cell):
+                    continue
+                try:
+                    sc = ep.scenario.with_fruit(f, cell=cell, config=cfg)
+                except InputError:
+                    continue
+                new = replay(sc, ep.actions, cfg, target=ep.target)
+                if len(new.actions) == len(ep.actions) and np.array_equal(new.poses, ep.poses):
+                    yield f, new

@@ -13,7 +13,7 @@ from ppl_publicself import InputError, inference, models, replay
 from ppl_publicself.policies import HeuristicLikelihood
 from ppl_publicself.policies.features import phi
 
-from _episodes import observed_episodes, seeded_episodes
+from _episodes import observed_episodes, seeded_episodes, unseen_fruit_moves
 
 H = HeuristicLikelihood(2.0)
 GRID = (0.5, 1.0, 2.0, 4.0)
@@ -219,18 +219,10 @@ def test_situation_prior_from_what_the_subject_sees_at_spawn():
 def test_situation_prior_reads_only_what_the_subject_sees_at_step_0():
     """No leak: moving a fruit the observer never sees leaves the BToM situation prior as it
     is; PublicSelf counts only the fruits the actor itself sees in the area at step 0."""
-    import importlib.util
-    import pathlib
-
-    where = pathlib.Path(__file__).with_name("test_models.py")
-    mod = importlib.util.module_from_spec(spec := importlib.util.spec_from_file_location("_test_models", where))
-    spec.loader.exec_module(mod)
-    _unseen_fruit_moves = mod._unseen_fruit_moves
-
     for ep in seeded_episodes("full", 8):
         if not ep.flags("observer_sees_actor")[0]:
             continue
-        moved = next(_unseen_fruit_moves(ep), None)
+        moved = next(unseen_fruit_moves(ep), None)
         if moved is None:
             continue
         f, new = moved
@@ -281,19 +273,13 @@ def test_results_export_the_new_posteriors(tmp_path):
 def test_new_settings_do_not_leak_fruits_the_observer_never_sees():
     """With every new setting on, moving a fruit the observer never sees (to another cell it never
     sees, same poses) leaves BToM's posteriors as they are, exact and SIS with one seed."""
-    import importlib.util
-    import pathlib
-
-    where = pathlib.Path(__file__).with_name("test_models.py")
-    mod = importlib.util.module_from_spec(spec := importlib.util.spec_from_file_location("_test_models", where))
-    spec.loader.exec_module(mod)
     from ppl_publicself.paper.constructed import long_excursion_facing
 
     found = None
     for ep in (*seeded_episodes("full", 10), long_excursion_facing()):
         ins = ep.flags("observer_sees_actor")
         if (ins[:-1] & ~ins[1:]).any() and (~ins[:-1] & ins[1:]).any():  # an exit and an entry
-            found = next(mod._unseen_fruit_moves(ep), None)
+            found = next(unseen_fruit_moves(ep), None)
             if found is not None:
                 break
     assert found is not None

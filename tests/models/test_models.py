@@ -7,7 +7,7 @@ import pytest
 from ppl_publicself import InputError, ObserverArea, WorldConfig, inference, models, replay
 from ppl_publicself.models import build_evidence
 
-from _episodes import LIK, hand_forward, observed_episodes
+from _episodes import LIK, hand_forward, observed_episodes, unseen_fruit_moves
 
 PERSPECTIVES = ("privateself", "btom", "publicself")
 
@@ -45,33 +45,9 @@ def test_swap_apples_and_pears_swaps_posterior(perspective):
     np.testing.assert_allclose(a.mc_se, b.mc_se, rtol=0, atol=1e-12)
 
 
-def _unseen_fruit_moves(ep):
-    """Edits of the scenario that move a fruit the observer never sees to another cell it never
-    sees, keeping the replayed poses identical."""
-    cfg = ep.config
-    bx0, bx1, _, _ = cfg.area_bounds()
-    inside = ep.flags("observer_sees_fruit")[0]
-    for f, fr in enumerate(ep.scenario.fruits):
-        if inside[f]:
-            continue
-        for col in (0, cfg.cols - 1, 1, cfg.cols - 2):
-            for row in range(cfg.rows):
-                cell = (row, col)
-                if cell == tuple(fr.cell) or any(tuple(g.cell) == cell for g in ep.scenario.fruits) \
-                        or cell == tuple(ep.scenario.actor_cell):
-                    continue
-                try:
-                    sc = ep.scenario.with_fruit(f, cell=cell, config=cfg)
-                except InputError:
-                    continue
-                new = replay(sc, ep.actions, cfg, target=ep.target)
-                if len(new.actions) == len(ep.actions) and np.array_equal(new.poses, ep.poses):
-                    yield f, new
-
-
 def test_moving_fruits_the_observer_never_sees_does_not_leak():
     ep = observed_episodes("full")[0]
-    f, moved = next(_unseen_fruit_moves(ep))
+    f, moved = next(unseen_fruit_moves(ep))
     assert moved.scenario.fruits[f].cell != ep.scenario.fruits[f].cell
     for belief, engine in (("deterministic", inference.Enumeration()),
                            ("probabilistic", inference.SIS(particles=300, seed=1))):
