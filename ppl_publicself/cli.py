@@ -28,7 +28,7 @@ from pathlib import Path
 from .errors import InputError
 from .output import check_folder_writable, check_writable
 
-REPRODUCTION_PARTICLES = 40000  # the reproduction's SIS particles (ppl_publicself.paper.reproduce)
+REPRODUCTION_PARTICLES = 1000  # the reproduction's starting SIS particles (ppl_publicself.paper.reproduce)
 
 #: bounds of the command-line arguments, checked before any work (exit code 2 outside them)
 SEED_MAX = 2**32 - 1  # numpy's seeds are 0 <= seed < 2**32
@@ -360,6 +360,19 @@ def _cmd_evaluate(args) -> int:
     return 0
 
 
+def _ranges(steps) -> str:
+    """``[1, 2, 3, 7]`` as ``'1-3, 7'``."""
+    out, start, prev = [], None, None
+    for t in [int(x) for x in steps] + [None]:
+        if start is not None and (t is None or t != prev + 1):
+            out.append(f"{start}" if start == prev else f"{start}-{prev}")
+            start = None
+        if t is not None and start is None:
+            start = t
+        prev = t
+    return ", ".join(out)
+
+
 def _cmd_infer(args) -> int:
     import numpy as np
 
@@ -374,14 +387,24 @@ def _cmd_infer(args) -> int:
     else:
         if args.particles is None or args.particles < 1:
             raise InputError("--particles", args.particles, "SIS needs a whole number of particles >= 1 (e.g. --particles 1000)")
-        engine = inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed)
+        if args.max_particles is not None and args.max_particles < args.particles:
+            raise InputError("--max-particles", args.max_particles, f"at least --particles ({args.particles}): the "
+                             "effort grows from --particles up to --max-particles")
+        engine = inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed,
+                               populations=args.populations, target_error=args.target_error,
+                               max_particles=args.max_particles)
     post = inference.infer(ep, spec, engine, progress=True)
     post.to_csv(args.out)
     se = post.mc_se
     extra = "" if args.engine == "enumerate" else f", Monte Carlo s.e. at most {np.nanmax(se):.3f}"
     print(f"wrote {args.out}: {len(post)} steps, final P(apple) = {post.p_apple[-1]:.3f}, "
           f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine}{extra})")
-    if args.engine != "enumerate":
+    if post.unresolved is not None and post.unresolved.any():
+        bad = np.flatnonzero(post.unresolved)
+        print(f"unresolved: {len(bad)} of {len(post)} steps (t = {_ranges(bad)}) have a standard error above "
+              f"{args.target_error} at {int(post.particles.max()):,} particles; do not read them as decided (raise "
+              "--max-particles, or use --engine enumerate where the state space is small)", file=sys.stderr)
+    elif args.engine != "enumerate":
         bad = np.flatnonzero(~(se <= args.warn_se))
         if len(bad):
             print(f"warning: the Monte Carlo standard error exceeds {args.warn_se} at {len(bad)} of {len(post)} steps "
@@ -690,12 +713,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--engine", choices=["enumerate", "sis"], default=None,
                    help="default: enumerate for deterministic beliefs, sis for probabilistic")
     s.add_argument("--particles", type=PARTICLES, default=None, help="SIS particles (default 1000)")
+    s.add_argument("--target-error", type=finite_number(0.0, 0.5, "a standard error above 0 and at most 0.5", above=True),
+                   default=0.02, help="SIS: the standard error every step should reach; the particles double (from "
+                   "--particles, up to --max-particles) until it does, and steps that do not are reported unresolved "
+                   "(default 0.02)")
+    s.add_argument("--max-particles", type=PARTICLES, default=None, help="SIS: the most particles the effort may "
+                   "grow to (default 16000)")
+    s.add_argument("--populations", choices=["hypothesis", "shared"], default="hypothesis",
+                   help="SIS: independent populations per intention hypothesis, with the jackknife standard error "
+                        "(default), or one shared population with the genealogy's (the earlier scheme)")
     s.add_argument("--islands", type=whole_number(1, MAX_PARTICLES, "a number of islands"), default=1,
-                   help="SIS: independent filters the particles are split into (default 1: one population, whose "
-                        "standard error comes from its genealogy; k > 1: from the spread of k filters, less accurate)")
+                   help="SIS with --populations shared: independent filters the particles are split into (default 1: "
+                        "one population, whose standard error comes from its genealogy; k > 1: from the spread of k "
+                        "filters)")
     s.add_argument("--warn-se", type=finite_number(0.0, 1.0, "a standard error above 0 and at most 1", above=True),
                    default=0.02,
-                   help="SIS: warn when the Monte Carlo standard error of P(apple) exceeds this at some step (default 0.02)")
+                   help="SIS with --populations shared: warn when the Monte Carlo standard error of P(apple) exceeds this "
+                        "at some step (default 0.02)")
     s.add_argument("--likelihood", default="pi_meta", help="pi_meta (default), heuristic, or a pi_meta checkpoint")
     s.add_argument("--rationality", type=finite_number(0.0, MAX_RATIONALITY, f"a number from 0 to {MAX_RATIONALITY:g}"),
                    default=1.0)

@@ -1144,12 +1144,18 @@ def test_engines_take_numpy_integers_and_give_the_same_bits():
 
     ep = _episode()
     spec = models.make("publicself", belief="probabilistic", likelihood="heuristic")
-    py = dict(particles=40, islands=2, seed=3, draws=5, max_candidates=400, site_values=3, expand_factor=2)
+    py = dict(particles=40, islands=2, seed=3, draws=5, max_candidates=400, site_values=3, expand_factor=2,
+              populations="shared")
     a = inference.infer(ep, spec, inference.SIS(**py))
     b = inference.infer(ep, spec, inference.SIS(**{k: np.int64(v) if k != "draws" else np.uint8(v) for k, v in py.items()}))
     np.testing.assert_array_equal(a.p_intention, b.p_intention)
     np.testing.assert_array_equal(a.draws["intention"], b.draws["intention"])
     assert b.meta["settings"] == a.meta["settings"]
+    assert all(type(v) is int for k, v in b.meta["settings"].items() if k in py and k != "populations")
+    py = dict(particles=40, seed=3, draws=5, replicates=3, max_particles=80)
+    a = inference.infer(ep, spec, inference.SIS(**py))
+    b = inference.infer(ep, spec, inference.SIS(**{k: np.int64(v) for k, v in py.items()}))
+    np.testing.assert_array_equal(a.p_intention, b.p_intention)
     assert all(type(v) is int for k, v in b.meta["settings"].items() if k in py)
     spec = models.make("btom", likelihood="heuristic")
     py = dict(max_states=10**6, draws=5, seed=2, candidate_factor=8)
@@ -1165,7 +1171,10 @@ BAD_ENGINE_SETTINGS = [
     ("sis", "seed", 2**64), ("sis", "seed", 1.5), ("sis", "seed", True), ("sis", "draws", -1), ("sis", "draws", 2.5),
     ("sis", "draws", False), ("sis", "max_candidates", 10), ("sis", "max_candidates", 500.0),
     ("sis", "site_values", 1), ("sis", "site_values", np.int64(1)), ("sis", "expand_factor", -1),
-    ("sis", "expand_factor", 2.5), ("sis", "resample", "prior"),
+    ("sis", "expand_factor", 2.5), ("sis", "resample", "prior"), ("sis", "populations", "one"),
+    ("sis", "replicates", 1), ("sis", "replicates", 2.0), ("sis", "target_error", 0.0), ("sis", "target_error", float("nan")),
+    ("sis", "target_error", True), ("sis", "target_error", 0.7), ("sis", "target_error", "0.01"),
+    ("sis", "max_particles", 10),
     ("enumerate", "max_states", 0), ("enumerate", "max_states", True), ("enumerate", "max_states", 1e6),
     ("enumerate", "seed", -1), ("enumerate", "seed", "0"), ("enumerate", "draws", -1),
     ("enumerate", "candidate_factor", 0), ("enumerate", "candidate_factor", -2), ("enumerate", "candidate_factor", 1.5),

@@ -34,6 +34,7 @@ Pyro's own ``SMCFilter`` is not used: it does not support enumeration, and under
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -569,7 +570,7 @@ def _check_alive(particles, model, t: int, lost: bool = False):
                              "-inf to some actions?) or the episode")
 
 
-def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups):
+def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups, replicates=None):
     W = pts.W
     wp = torch.logsumexp(W, -1)  # (N,)
     lz = torch.logsumexp(wp, 0)
@@ -599,7 +600,11 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
     rec["p_kind_side"].append((p_n[:, None, None] * sums["kind_side"].double()).sum(0))
     rec["ess"].append(float(1.0 / (p_n ** 2).sum()))
     rec["states"].append(len(pts))
-    if n_islands > 1:
+    if replicates is not None:
+        se, n_eff = _jackknife(model, pts, wp - lz, n_islands, replicates)
+        rec["se"].append(se)
+        rec["islands_eff"].append(n_eff)
+    elif n_islands > 1:
         # islands are independent estimators: delta-method standard error of the ratio sum X / sum Y
         x = torch.zeros(n_islands, dtype=W.dtype).index_add(0, pts.island, torch.exp(Wi[:, 0] - lz))
         y = torch.zeros(n_islands, dtype=W.dtype).index_add(0, pts.island, p_n)
@@ -613,6 +618,8 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
         rec["se"].append(math.sqrt(max(lineage.variance(pts.anc, pts.frac, e[:, 0] - p_hat * e.sum(1)), 0.0)))
     else:
         rec["se"].append(0.0 if exact else float("nan"))
+    if replicates is None:
+        rec["islands_eff"].append(float("nan"))
     if n_draws:
         idx = torch.multinomial(p_n.float(), n_draws, replacement=True, generator=gen)
         cond = torch.exp(W[idx] - wp[idx, None])
@@ -628,26 +635,93 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
     return lz
 
 
+@functools.lru_cache(maxsize=None)
+def _t_factor(R: int) -> float:
+    """``t_{R-1}(0.99865) / 3``: the factor that makes three standard errors estimated from ``R``
+    replicates a 99.73% interval (Student's t with ``R - 1`` degrees of freedom)."""
+    from scipy.stats import t
+
+    return float(t.ppf(0.99865, R - 1)) / 3.0
+
+
+def _jackknife(model, pts, log_p: torch.Tensor, n_islands: int, replicates: int) -> tuple[float, float]:
+    """Standard error of P(apple) from ``R = replicates`` independent replicates, and the
+    effective number of replicates behind the answer.
+
+    With per-hypothesis populations, island ``j`` holds replicate ``r = j % R`` of hypothesis
+    ``h = j // R``, and its total weight is an unbiased estimate of ``prior_h Z_h / R``: the
+    pooled answer is ``sum_r A_r / sum_r (A_r + B_r)`` with ``A_r`` (``B_r``) replicate ``r``'s
+    weight on apple (pear) hypotheses. Its variance is estimated by the delete-one jackknife over
+    the replicates, ``(R - 1) / R sum_r (P_(r) - mean)**2``, which sees a replicate that carries the
+    answer alone (the delta method, linearised at the pooled answer, does not). A leave-one-out
+    answer with no weight at all counts as 0.5 (nothing known). The effective number of
+    replicates is ``(sum_r w_r)**2 / sum_r w_r**2`` of each intention's replicate weights ``w_r``,
+    the smaller of the two intentions' (among those with posterior above 0.001).
+
+    A variance estimated from ``R`` replicates is itself uncertain (``R - 1`` degrees of freedom),
+    so the standard error returned is the jackknife's times ``t_{R-1}(0.99865) / 3``: three of
+    them then make a 99.73% interval, as three exact standard errors would (with 8 replicates,
+    1.51 times the jackknife's)."""
+    R = replicates
+    A = torch.zeros(n_islands, dtype=log_p.dtype).index_add(0, pts.island, torch.exp(log_p))
+    hyp = torch.arange(n_islands) // R
+    inten = _hyp_intention(model)[hyp]
+    B = torch.zeros(R, 2, dtype=A.dtype)
+    B.index_put_((torch.arange(n_islands) % R, inten), A, accumulate=True)
+    tot = B.sum()
+    if R < 2 or not float(tot) > 0:
+        return float("nan"), float(R)
+    num = B[:, 0].sum() - B[:, 0]
+    den = tot - B.sum(1)
+    loo = torch.where(den > 0, num / torch.where(den > 0, den, torch.ones_like(den)), torch.full_like(den, 0.5))
+    # replicates that agree to the bit (every state held: exact) give exactly 0
+    var = 0.0 if bool((loo == loo[0]).all()) else \
+        (R - 1) / R * float(((loo - loo.mean()) ** 2).sum()) * _t_factor(R) ** 2
+    n_eff = []
+    for i in range(2):
+        w = B[:, i]
+        if float(w.sum() / tot) > 1e-3:
+            n_eff.append(float(w.sum() ** 2 / (w ** 2).sum()))
+    # an error above 0.5 says no more than 0.5 does (three of them span [0, 1]): capped there
+    return min(math.sqrt(max(var, 0.0)), 0.5), min(n_eff) if n_eff else float(R)
+
+
 def _groups(model, t: int) -> list:
     """The model's groups of exchangeable fruits at step ``t`` (none if it declares none)."""
     fn = getattr(model, "exchangeable", None)
     return fn(t) if fn is not None else []
 
 
-def _run(*args, **kwargs) -> Posterior:
-    """The forward algorithm on one torch thread: its tensors are small and many, where threads
-    cost more than they give, and one thread makes the bits independent of the machine's cores."""
+def _one_thread(fn):
+    """Run ``fn()`` on one torch thread: the forward algorithm's tensors are small and many, where
+    threads cost more than they give, and one thread makes the bits independent of the machine's cores."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return _forward(*args, **kwargs)
+        return fn()
     finally:
         torch.set_num_threads(threads)
 
 
+def _stream(seed: int, *key: int) -> torch.Generator:
+    """An independent random stream for ``(seed, *key)`` (SeedSequence-spawned): resampling at
+    each effort level and the equal-weight draws never share a generator."""
+    import numpy as np
+
+    state = np.random.SeedSequence([seed, *key]).generate_state(2, dtype=np.uint32)
+    return torch.Generator().manual_seed(int(state[0]) << 32 | int(state[1]))
+
+
 def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_island: int | None,
          max_candidates: int, max_expand: int, gen: torch.Generator, site_values: int | None = None,
-         expand_budget: int | None = None, defensive: bool = False) -> Posterior:
+         expand_budget: int | None = None, defensive: bool = False, replicates: int | None = None,
+         draw_gen: torch.Generator | None = None, desc: str = ""):
+    """One pass of the forward algorithm; returns its per-step records and draws.
+
+    ``replicates=R`` (SIS) gives every enumerated hypothesis ``R`` populations of its own
+    (``n_islands = K * R`` islands; island ``j`` holds hypothesis ``j // R`` only), so that no
+    hypothesis can lose the states that explain it to another's resampling; ``se`` is then the
+    jackknife over the ``R`` independent replicates (see :func:`_summarise`)."""
     from tqdm.auto import tqdm
 
     ev = model.evidence
@@ -656,18 +730,27 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     prior = tr.nodes["iota"]["fn"].log_prob(tr.nodes["iota"]["value"]).reshape(-1).double()
     state, inc, _ = _flatten(model, state, _site_logs(tr), 1)
     m = model.state_event_dims
+    K = _n_hyp(model)
+    if replicates is not None:
+        n_islands = K * replicates
     state = {k: (v.expand((n_islands,) + v.shape[1:]).clone() if k in m else v) for k, v in state.items()}
-    W = (prior[None, :] + inc - math.log(n_islands)).expand(n_islands, _n_hyp(model)).clone()
+    if replicates is None:
+        W = (prior[None, :] + inc - math.log(n_islands)).expand(n_islands, K).clone()
+    else:
+        # island h * R + r: replicate r of hypothesis h, carrying that hypothesis's weight only
+        own = torch.arange(n_islands)[:, None] // replicates == torch.arange(K)[None, :]
+        W = torch.where(own, prior[None, :] + inc - math.log(replicates), torch.full((), -math.inf, dtype=prior.dtype))
     pts = _Particles(model, state, W, torch.arange(n_islands))
     rec = {"p_intention": [], "p_known": [], "p_kind_side": [], "ess": [], "log_evidence": [], "resampled": [],
-           "se": [], "states": [], "p_rationality": [], "p_goal_directed": []}
+           "se": [], "states": [], "p_rationality": [], "p_goal_directed": [], "islands_eff": []}
     draws = {"intention": [], "known": []}
     n_draws = engine.draws
+    draw_gen = gen if draw_gen is None else draw_gen
     partial = None if site_values is None else _PartialExpand(site_values, -3, gen)
     lost = False  # some hypothesis of positive probability was dropped (SIS only)
     lineage = None if exact or n_islands > 1 else _Lineage()
     prev_groups: list = []  # groups of exchangeable fruits whose cells the states keep sorted
-    for t in tqdm(range(ev.n_steps), desc=f"{model.settings.perspective} ({engine.name})", unit="step",
+    for t in tqdm(range(ev.n_steps), desc=f"{model.settings.perspective} ({engine.name}{desc})", unit="step",
                   disable=not progress, leave=False):
         resampled = part_used = False
         groups = _groups(model, t)
@@ -723,7 +806,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                                  f"exact enumeration needs {len(pts):,} states at step {t}; "
                                  "use the SIS engine, a smaller world, or raise max_states")
         _check_alive(pts, model, t, lost)
-        lz = _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups)
+        lz = _summarise(model, pts, t, rec, draws, draw_gen, n_draws, n_islands, exact, lineage, groups, replicates)
         rec["log_evidence"].append(float(lz))
         if per_island is not None:
             pts, pruned = pts.prune(per_island, gen, n_islands, lineage, defensive)
@@ -732,7 +815,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
         lost = lost or resampled
     if exact:
         rec["ess"] = [float("nan")] * len(rec["ess"])
-    return Posterior.from_records(model, engine, rec, draws)
+    return rec, draws
 
 
 @dataclass
@@ -754,9 +837,12 @@ class Enumeration:
 
     def run(self, model, progress: bool = False) -> Posterior:
         eng = self.checked()
-        gen = torch.Generator().manual_seed(eng.seed)
-        return _run(eng, model, progress, exact=True, n_islands=1, per_island=None, max_candidates=eng.max_states,
-                    max_expand=eng.max_states * eng.candidate_factor, gen=gen)
+        rec, draws = _one_thread(lambda: _forward(
+            eng, model, progress, exact=True, n_islands=1, per_island=None, max_candidates=eng.max_states,
+            max_expand=eng.max_states * eng.candidate_factor, gen=_stream(eng.seed, 0, 0),
+            draw_gen=_stream(eng.seed, 1, 0)))
+        rec["unresolved"] = [False] * len(rec["se"])
+        return Posterior.from_records(model, eng, rec, draws)
 
     def checked(self) -> "Enumeration":
         """This engine with its settings checked, as plain ints (numpy integers are accepted)."""
@@ -768,37 +854,44 @@ class Enumeration:
 
 @dataclass
 class SIS:
-    """Sequential importance sampling with a fully adapted proposal and optimal resampling.
+    """Sequential importance sampling with a fully adapted proposal, optimal resampling, one
+    population per hypothesis and effort that adapts to a target error.
 
     At every step each particle is expanded into its successors (the values of the step's
-    discrete sites), weighted by the observed action, merged with equal states, and, when more
-    than ``particles`` states remain, resampled down to ``particles`` by Fearnhead-Clifford
-    resampling. When the states never outgrow the particles the answer is exact (and ``se`` is 0).
+    discrete sites), weighted by the observed action, merged with equal states, and, when a
+    population holds more than its share of ``particles``, resampled down by Fearnhead-Clifford
+    resampling. When the states never outgrow the particles the answer is exact (``se`` is 0).
 
-    The Monte Carlo standard error ``se`` of every step's P(intention) comes from the run itself
-    (``islands=1``, the default): every state that survived a random choice remembers it, and
-    the variance is estimated by Horvitz-Thompson over those choices (a genealogy estimator,
-    see :class:`_Lineage`; checked against the spread over repeated seeds in the tests).
-    ``islands=k`` instead runs ``k`` independent filters of ``particles // k`` each, pools them
-    and takes ``se`` from their spread: an independent check, much less accurate for the same
-    cost (Fearnhead-Clifford resampling gains more than linearly from particles kept together).
+    **Populations** (``populations="hypothesis"``, the default). The intention (with a rationality
+    grid, intention x rationality) is a static discrete hypothesis, so its posterior is a ratio
+    of evidences ``prior_h Z_h / sum``. Every hypothesis gets ``replicates`` independent
+    populations of its own (``particles // (hypotheses * replicates)`` states each), tracking the
+    beliefs that explain the actions *under that hypothesis*: no hypothesis can lose its
+    explanations to another's resampling. The pooled answer sums the populations' weights; its
+    standard error ``se`` is the delete-one jackknife over the replicates (see
+    :func:`_jackknife`), which cannot vanish while the replicates disagree.
+
+    **Effort** (``target_error``, ``max_particles``). A step whose ``se`` exceeds ``target_error``
+    makes the engine run again from step 0 with twice the particles (a fresh random stream), and
+    the answers from that step on come from the larger run; this repeats while the budget
+    ``max_particles`` (default 16,000, or ``particles`` if more) allows. The choice at step ``t`` reads steps up to ``t`` only, so the answers
+    stay causal (a prefix of the episode gets the same bits). Steps still above the target are
+    marked ``unresolved`` (:attr:`Posterior.unresolved`); ``target_error=None`` runs once.
+
+    ``populations="shared"`` is the earlier scheme: one population carrying every hypothesis's
+    weight (``islands=k``: k independent ones), with the genealogy estimate of ``se`` (see
+    :class:`_Lineage`) and ``resample="defensive"`` (states kept by the mean of the hypotheses'
+    own posteriors) or ``"posterior"``. It can be confidently wrong when every state that
+    explains a later action was resampled away; it is kept for comparison.
 
     A site is expanded into all its values when the successors fit in ``expand_factor *
     max_candidates``; otherwise each state is expanded into ``max(site_values, expand_factor *
     max_candidates // states)`` of its values, chosen by Fearnhead-Clifford resampling of the
     site's distribution (the heavy values, e.g. "not noticed", exactly; the others by chance,
-    weighted as importance samples; see :class:`_PartialExpand`). ``max_candidates`` (default 16 per particle) bounds the successors that
-    the action weighs within one step: more are resampled down the same way first. ``seed``
-    fixes every random draw; ``draws`` equal-weight samples per step are kept for ArviZ.
-    ``resample="defensive"`` (the default) keeps states by the mean of the intentions' own
-    posteriors (of every enumerated hypothesis's, with a rationality grid) rather than by their posterior weight (see :meth:`_Particles.prune`), so that an
-    intention that is unlikely now keeps hypotheses for later observations to revive; on the
-    medium-world episodes of the tests it roughly halves the largest gap to exact enumeration.
-    ``resample="posterior"`` keeps them by posterior weight (the textbook choice).
-
-    Known failure mode: when every state that explains a later observation was resampled away,
-    no error estimate made from the survivors can see it, and ``se`` is small; the log-evidence
-    increments (``log_evidence``) then drop sharply. Compare particle counts where that happens.
+    weighted as importance samples; see :class:`_PartialExpand`). ``max_candidates`` (default 2
+    per particle with per-hypothesis populations, 16 with a shared one) bounds the successors that the action weighs within one step. ``seed`` fixes
+    every random draw; ``draws`` equal-weight samples per step are kept for ArviZ, from a random
+    stream of their own (the posterior does not depend on ``draws``).
     """
 
     particles: int = 1000
@@ -809,17 +902,56 @@ class SIS:
     site_values: int = 4
     expand_factor: int = 4
     resample: str = "defensive"
+    populations: str = "hypothesis"
+    replicates: int = 8
+    target_error: float | None = 0.02
+    max_particles: int | None = None
 
     name = "sis"
 
     def run(self, model, progress: bool = False) -> Posterior:
         eng = self.checked()
-        cap = eng.max_candidates if eng.max_candidates is not None else 16 * eng.particles
-        gen = torch.Generator().manual_seed(eng.seed)
-        return _run(eng, model, progress, exact=False, n_islands=eng.islands,
-                    per_island=eng.particles // eng.islands, max_candidates=cap, max_expand=max(16 * cap, 1 << 20),
-                    gen=gen, site_values=eng.site_values, expand_budget=eng.expand_factor * cap,
-                    defensive=eng.resample == "defensive")
+        if eng.populations == "shared":
+            rec, draws = _one_thread(lambda: self._pass(eng, model, progress, eng.particles, 0))
+            T = len(rec["se"])
+            rec["particles"] = [eng.particles] * T
+            rec["unresolved"] = [False] * T
+            return Posterior.from_records(model, eng, rec, draws)
+        out = draws = None
+        n, level, t0 = eng.particles, 0, 0
+        while True:
+            r, d = _one_thread(lambda: self._pass(eng, model, progress, n, level))
+            T = len(r["se"])
+            r["particles"] = [n] * T
+            if out is None:
+                out, draws = r, d
+            else:  # the answers from step t0 on come from the larger run
+                for k, v in r.items():
+                    out[k][t0:] = v[t0:]
+                for k, v in d.items():
+                    draws[k][t0:] = v[t0:]
+            if eng.target_error is None:
+                break
+            bad = [t for t in range(t0, T) if not out["se"][t] <= eng.target_error]
+            if not bad or 2 * n > eng.max_particles:
+                break
+            t0, n, level = bad[0], 2 * n, level + 1
+        tgt = eng.target_error
+        out["unresolved"] = [tgt is not None and not se <= tgt for se in out["se"]]
+        return Posterior.from_records(model, eng, out, draws)
+
+    @staticmethod
+    def _pass(eng, model, progress, n, level):
+        split = eng.populations == "hypothesis"
+        cap = eng.max_candidates if eng.max_candidates is not None else (2 if split else 16) * n
+        cap = max(cap, n)
+        n_isl = _n_hyp(model) * eng.replicates if split else eng.islands
+        return _forward(eng, model, progress, exact=False, n_islands=n_isl,
+                        per_island=max(1, n // n_isl), max_candidates=cap, max_expand=max(16 * cap, 1 << 20),
+                        gen=_stream(eng.seed, 0, level), site_values=eng.site_values,
+                        expand_budget=eng.expand_factor * cap, defensive=eng.resample == "defensive",
+                        replicates=eng.replicates if split else None, draw_gen=_stream(eng.seed, 1, level),
+                        desc=f", {n:,} particles" if level else "")
 
     def checked(self) -> "SIS":
         """This engine with its settings checked, as plain ints (numpy integers are accepted)."""
@@ -835,8 +967,28 @@ class SIS:
         if self.resample not in ("posterior", "defensive"):
             raise InputError("resample", self.resample, "'defensive' (keep states by the mean of the intentions' own "
                              "posteriors, the default) or 'posterior' (by their posterior weight)")
+        if self.populations not in ("hypothesis", "shared"):
+            raise InputError("populations", self.populations, "'hypothesis' (independent populations per hypothesis, "
+                             "the default) or 'shared' (one population for every hypothesis, the earlier scheme)")
+        if islands > 1 and self.populations == "hypothesis":
+            raise InputError("islands", islands, "islands split a shared population (populations='shared'); "
+                             "per-hypothesis populations are replicated by `replicates` instead")
+        reps = whole("replicates", self.replicates, "a whole number >= 2 of independent populations per hypothesis "
+                     "(the standard error is their jackknife)", lo=2)
+        tgt = self.target_error
+        if tgt is not None:
+            ok = isinstance(tgt, (int, float)) and not isinstance(tgt, bool) and math.isfinite(float(tgt)) \
+                and 0 < float(tgt) <= 0.5
+            if not ok:
+                raise InputError("target_error", tgt, "a standard error in (0, 0.5] that every step should reach, "
+                                 "or None (run once at `particles`)")
+            tgt = float(tgt)
+        maxp = max(n, 16000) if self.max_particles is None else \
+            whole("max_particles", self.max_particles, f"a whole number >= particles ({n}) of particles that "
+                  "the effort may grow to, or None (16000, or `particles` if more)", lo=n)
         return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
-                       max_candidates=cap, site_values=site_values, expand_factor=expand)
+                       max_candidates=cap, site_values=site_values, expand_factor=expand, replicates=reps,
+                       target_error=tgt, max_particles=maxp)
 
 
 def _seed(seed) -> int:

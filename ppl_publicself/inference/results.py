@@ -23,7 +23,10 @@ class Posterior:
 
     Arrays have one row per step. ``p_intention[:, 0]`` is P(apple), ``[:, 1]`` P(pear).
     ``se[t]`` is the Monte Carlo standard error of ``p_intention[t]`` (0 for exact enumeration;
-    for SIS from the run's genealogy, or from independent islands) and ``states[t]`` the number of
+    for SIS the jackknife over independent replicate populations, or with a shared population its
+    genealogy's); ``unresolved[t]`` marks the steps whose ``se`` stayed above the engine's
+    ``target_error``, ``particles[t]`` the SIS particles of the run that step's answer comes from and
+    ``islands_eff[t]`` the effective number of replicates behind it and ``states[t]`` the number of
     distinct weighted states held at ``t`` (a state of exchangeable fruits stands for all its orderings). ``p_known[t, f]`` is the probability that the actor knows fruit ``f`` (scenario order) in the
     belief the model attributes. ``p_kind_side[t, k, s]`` is the probability that some fruit of
     kind ``k`` lies on side ``s`` (0 left, 1 right) outside the observer's area, in the subject's
@@ -59,6 +62,9 @@ class Posterior:
     actions: np.ndarray | None = None
     p_rationality: np.ndarray | None = None
     p_goal_directed: np.ndarray | None = None
+    unresolved: np.ndarray | None = None
+    particles: np.ndarray | None = None
+    islands_eff: np.ndarray | None = None
 
     @classmethod
     def from_records(cls, model, engine, rec, draws) -> "Posterior":
@@ -87,7 +93,10 @@ class Posterior:
                    torch.stack(rec["p_intention"]).numpy(), torch.stack(rec["p_known"]).numpy(),
                    torch.stack(rec["p_kind_side"]).numpy(), np.array(rec["ess"]), np.array(rec["log_evidence"]),
                    ev.action_observed.numpy(), ev.witnessed.numpy(), kinds, np.array(rec["se"]),
-                   np.array(rec["states"]), d, meta, ev.actions.numpy(), p_rat, p_goal)
+                   np.array(rec["states"]), d, meta, ev.actions.numpy(), p_rat, p_goal,
+                   np.array(rec.get("unresolved", [False] * len(rec["se"])), dtype=bool),
+                   np.array(rec["particles"]) if rec.get("particles") else None,
+                   np.array(rec["islands_eff"], dtype=float) if rec.get("islands_eff") else None)
 
     # ------------------------------------------------------------------ views
     @property
@@ -112,6 +121,13 @@ class Posterior:
         return self.se if self.se is not None else np.full(len(self), np.nan)
 
     @property
+    def unresolved_steps(self) -> np.ndarray:
+        """Boolean per step: the engine could not bring the standard error under its ``target_error``
+        within its budget (SIS; never for exact enumeration). Do not read such a step as decided."""
+        u = self.unresolved
+        return np.zeros(len(self), bool) if u is None or len(u) != len(self) else np.asarray(u, bool)
+
+    @property
     def n_states(self) -> np.ndarray:
         return self.states if self.states is not None else np.full(len(self), -1)
 
@@ -124,13 +140,14 @@ class Posterior:
         return np.clip(self.p_apple - z * se, 0, 1), np.clip(self.p_apple + z * se, 0, 1)
 
     def to_dataframe(self):
-        """One row per step: ``t, p_apple, p_pear, se`` (Monte Carlo standard error), ``ess, states,
+        """One row per step: ``t, p_apple, p_pear, se`` (Monte Carlo standard error), ``unresolved``
+        (1 where the engine could not bring ``se`` under its target; see :attr:`unresolved_steps`), ``ess, states,
         log_evidence, observed``, the attributed
         knowledge ``p_known_<f>_<kind>`` and ``p_<kind>_<side>``."""
         import pandas as pd
 
         cols: dict[str, Any] = {"t": self.t, "p_apple": self.p_apple, "p_pear": self.p_pear, "se": self.mc_se,
-                                "ess": self.ess, "states": self.n_states,
+                                "unresolved": self.unresolved_steps.astype(int), "ess": self.ess, "states": self.n_states,
                                 "log_evidence": self.log_evidence, "observed": self.action_observed.astype(int)}
         for f, k in enumerate(self.fruit_kinds):
             cols[f"p_known_{f}_{k}"] = self.p_known[:, f]
@@ -175,6 +192,7 @@ class Posterior:
         if rs is not None:
             rows["resampled"] = np.repeat(rs, 2)
         rows["observed"] = np.repeat(self.action_observed.astype(bool), 2)
+        rows["unresolved"] = np.repeat(self.unresolved_steps, 2)
         index = [f"p_intention[{t}, {i}]" for t in range(T) for i in INTENTIONS]
         return pd.DataFrame(rows, index=index)
 
@@ -264,6 +282,11 @@ class Posterior:
         if self.states is not None:
             stats["states"] = np.asarray(self.states, dtype=np.int64)
             desc["states"] = "number of distinct weighted states held at the step"
+        stats["unresolved"] = self.unresolved_steps
+        desc["unresolved"] = "the step's standard error stayed above the engine's target_error at its largest budget"
+        if self.particles is not None:
+            stats["particles"] = np.asarray(self.particles, dtype=np.int64)
+            desc["particles"] = "SIS particles of the run the step's answer comes from (the effort grew to it)"
         resampled = self.meta.get("resampled")
         if resampled is not None and len(resampled) == T:
             stats["resampled"] = np.asarray(resampled, dtype=bool)
@@ -372,6 +395,10 @@ class Posterior:
             lo, hi = self.interval(3.0)
             ax.fill_between(self.t, lo, hi, color=color, alpha=0.25, lw=0, label="P(apple) +/- 3 MC s.e.")
         ax.plot(self.t, self.p_pear, color="tab:olive", ls="--", label=f"{lab}: P(pear)")
+        bad = np.flatnonzero(self.unresolved_steps)
+        if len(bad):
+            ax.scatter(self.t[bad], self.p_apple[bad], marker="x", color="k", s=20, zorder=5,
+                       label="unresolved (s.e. above the target)")
         for t in np.flatnonzero(~self.action_observed.astype(bool)):
             ax.axvspan(t - 0.5, t + 0.5, color="0.9", lw=0)
         ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))

@@ -30,7 +30,7 @@ from ..world.config import WorldConfig
 from ..world.episode import Episode, rollout
 from ..world.scenario import random_scenario
 
-__all__ = ["EPISODE_TYPES", "classify", "meets", "search", "shipped_episode", "shipped_episode_names", "SHIPPED"]
+__all__ = ["EPISODE_TYPES", "classify", "meets", "search", "sweep_episodes", "shipped_episode", "shipped_episode_names", "SHIPPED"]
 
 EPISODE_TYPES = ("simple", "blind", "misleading")
 
@@ -132,6 +132,41 @@ def search(kind: str, policy: str, *, start: int = 0, limit: int = 5000, extra=N
             ep.meta = {**ep.meta, "episode_type": kind, "search": {"start": start, "seed": seed, "policy": policy}}
             return ep
     raise InputError("seeds", f"{start}..{start + limit - 1}", f"no {kind} episode of {policy} found; widen the search")
+
+
+#: First scenario seed of :func:`sweep_episodes` (well past the seeds the shipped episodes came from).
+SWEEP_START = 100_000
+
+
+def sweep_episodes(per_cell: int = 5, *, start: int = SWEEP_START, limit: int = 20_000) -> list[Episode]:
+    """A seeded set of ordinary full-world episodes, chosen by a rule rather than by hand.
+
+    For every episode type (simple, blind, misleading) and shipped policy (``pi_a``, ``pi_p``),
+    in that order, scenario seeds ``start, start + 1, ...`` are rolled out with the policy and
+    typed with :func:`classify`; the first ``per_cell`` seeds whose episode's type is that type
+    are kept (a seed may serve both policies). ``per_cell=5`` gives the 30 episodes of the
+    inference sweep (``benchmarks/sweep.py``). Each episode's ``meta`` records its name
+    (``sweep_<type>_<policy>_<seed>``), type and seed.
+    """
+    per_cell = int(per_cell)
+    if per_cell < 1:
+        raise InputError("per_cell", per_cell, "a whole number >= 1 of episodes per (type, policy)")
+    out = []
+    for policy in ("pi_a", "pi_p"):
+        found: dict[str, list[Episode]] = {k: [] for k in EPISODE_TYPES}
+        for seed in range(start, start + limit):
+            if all(len(v) >= per_cell for v in found.values()):
+                break
+            ep = rollout_seed(policy, seed)
+            kind = classify(ep)
+            if kind is not None and len(found[kind]) < per_cell:
+                ep.meta = {**ep.meta, "episode_type": kind, "name": f"sweep_{kind}_{policy}_{seed}",
+                           "search": {"start": start, "seed": seed, "policy": policy}}
+                found[kind].append(ep)
+        else:
+            raise InputError("seeds", f"{start}..{start + limit - 1}", "too few episodes of some type; widen the search")
+        out.extend(ep for k in EPISODE_TYPES for ep in found[k])
+    return sorted(out, key=lambda e: (EPISODE_TYPES.index(e.meta["episode_type"]), e.policy, e.seed))
 
 
 def paper_episode3(ep: Episode) -> bool:

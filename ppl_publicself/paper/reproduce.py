@@ -83,9 +83,10 @@ from ..world.episode import replay
 from ..output import write_json, write_text
 from .episodes import SHIPPED, paper_episode3, shipped_episode
 
-#: SIS particles of the reproduction (one population): the ten seeds 0..9 agree on every shipped
-#: episode within 0.02 or three reported standard errors at it (``benchmarks/seed_spread.py``)
-REPRODUCTION_PARTICLES = 40000
+#: SIS particles the reproduction starts from: the engine's default effort (per-hypothesis
+#: populations, doubling up to 16,000 particles until every step's standard error is at most 0.02,
+#: the steps it cannot resolve marked) decides the claims on its intervals
+REPRODUCTION_PARTICLES = 1000
 
 __all__ = ["run_models", "reproduce", "reproduce_into", "REPRODUCTION_FILES", "MODEL_RUNS", "ALL_SEEING_LABEL", "all_seeing_variant", "interval",
            "belief_feedback", "heads_right_step", "Z", "BAND"]
@@ -532,7 +533,7 @@ def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: i
           f"Six shipped episodes (found by `publicself episodes --search`, criteria in "
           f"`ppl_publicself/paper/episodes.py`), each under PublicSelf, BToM and PrivateSelf with the shipped "
           f"`pi_meta` likelihood ({lik!r}), and, on the blind episodes, deterministic BToM for an observer who sees the "
-          f"whole field; SIS with {particles} particles in one population (seed {seed}) for probabilistic beliefs, "
+          f"whole field; SIS from {particles} particles in per-hypothesis populations, grown to a 0.02 error (seed {seed}) for probabilistic beliefs, "
           f"exact enumeration for deterministic ones. Wall time {wall:.0f} s.",
           "",
           f"## Claims ({rep['hold']} of {rep['total']} reproduced results hold)",

@@ -119,7 +119,7 @@ def test_az_summary_mean_is_the_probability_and_summary_adds_the_samplers_diagno
     np.testing.assert_array_equal(table["mean"].to_numpy(), stats["mean"].to_numpy())
     np.testing.assert_array_equal(table.loc[[f"p_intention[{t}, apple]" for t in sis.t], "mcse_mean"], sis.mc_se)
     np.testing.assert_array_equal(table.loc[[f"p_intention[{t}, pear]" for t in sis.t], "ess"], sis.ess)
-    assert list(table.columns) == ["mean", "mcse_mean", "ess", "states", "resampled", "observed"]
+    assert list(table.columns) == ["mean", "mcse_mean", "ess", "states", "resampled", "observed", "unresolved"]
 
 
 def test_draws_are_a_separate_group_labelled_as_draws(sis, episode):

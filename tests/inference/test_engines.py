@@ -24,11 +24,11 @@ def test_sis_is_exact_when_the_states_fit_and_says_so():
     n = int(exact.n_states.max())
     assert n > 4
     np.testing.assert_allclose(exact.p_intention.sum(1), 1.0, atol=1e-12)
-    big = inference.infer(ep, spec, inference.SIS(particles=4 * n, islands=4, seed=0))
+    big = inference.infer(ep, spec, inference.SIS(particles=4 * n, islands=4, seed=0, populations="shared"))
     np.testing.assert_allclose(big.p_intention, exact.p_intention, atol=1e-12)
     np.testing.assert_allclose(big.log_evidence, exact.log_evidence, atol=1e-9)
     assert (big.mc_se < 1e-12).all() and not any(big.meta["resampled"])
-    small = inference.infer(ep, spec, inference.SIS(particles=8, islands=4, seed=0, max_candidates=16))
+    small = inference.infer(ep, spec, inference.SIS(particles=8, islands=4, seed=0, max_candidates=16, populations="shared"))
     assert small.mc_se.max() > 1e-6 and any(small.meta["resampled"])
 
 
@@ -38,7 +38,7 @@ def test_islands_and_settings_are_checked():
     for bad in (dict(islands=0), dict(particles=3, islands=4), dict(islands=2.0), dict(site_values=1), dict(resample="prior"),
                 dict(max_candidates=10)):
         with pytest.raises(InputError, match=next(iter(bad)) if "particles" not in bad else "islands"):
-            inference.infer(ep, spec, inference.SIS(**{"particles": 100, **bad}))
+            inference.infer(ep, spec, inference.SIS(**{"particles": 100, "populations": "shared", **bad}))
 
 
 def test_same_seed_same_bits_and_other_seed_differs():

@@ -1,0 +1,199 @@
+"""Probabilistic-mode inference over a seeded distribution of full-world episodes: agreement
+across SIS seeds, flags, gaps to exact enumeration, and cost per step.
+
+    python benchmarks/sweep.py [--per-cell 5] [--seeds 10] [--perspectives privateself btom publicself]
+        [--rationality 1] [--first N (episodes)] [--max-states 300000 (0: no exact runs)]
+        [--procs 2] [--save sweep.json] [--engine KEY=VALUE ...]
+
+The episodes come from :func:`ppl_publicself.paper.episodes.sweep_episodes` (a seed rule, not a
+choice: per type and shipped policy, the first ``--per-cell`` scenario seeds from 100,000 whose
+rollout the package's classifier gives that type), 30 by default. For every episode, perspective
+and SIS seed it runs the default :class:`~ppl_publicself.inference.SIS` (``--engine`` overrides
+its settings) and, where it fits in ``--max-states`` states, exact enumeration. It prints:
+
+* agreement: over (episode, step) cells, the count where two seeds differ by more than 0.1 while
+  both report an error below 0.01 (confidently contradicting each other); the count where some
+  pair of seeds is outside ``3 sqrt(e_i**2 + e_j**2) + 0.01`` and neither seed flags the step
+  (unexplained disagreement); and the share of cells some seed flags unresolved;
+* exact: per run, ``max_t |SIS - exact| - 3 se_t - 0.01`` (positive: outside the band), the
+  largest gap and how many episodes exact reached;
+* cost: median, 90th percentile and worst ms/step per perspective (each run's time over its steps),
+  with the ratio to a bare batched ``pi_meta`` forward over ``2 x particles`` rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import machine, median_time, table  # noqa: E402
+
+_EPISODES = None
+
+
+def _episodes(per_cell):
+    global _EPISODES
+    if _EPISODES is None:
+        from ppl_publicself.paper.episodes import sweep_episodes
+
+        _EPISODES = sweep_episodes(per_cell)
+    return _EPISODES
+
+
+def _task(args):
+    import torch
+
+    from ppl_publicself import inference, models
+
+    torch.set_num_threads(1)
+    kind, i, persp, beta, seed, per_cell, engine_kw, max_states = args
+    ep = _episodes(per_cell)[i]
+    spec = models.make(persp, belief="probabilistic", rationality=beta)
+    t0 = time.perf_counter()
+    try:
+        if kind == "exact":
+            post = inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=max_states))
+        else:
+            post = inference.infer(ep, spec, inference.SIS(seed=seed, draws=0, **engine_kw))
+    except inference.InferenceError as e:
+        return {"kind": kind, "i": i, "persp": persp, "beta": beta, "seed": seed, "error": str(e)}
+    dt = time.perf_counter() - t0
+    return {"kind": kind, "i": i, "persp": persp, "beta": beta, "seed": seed, "s": dt, "p": post.p_apple.tolist(),
+            "se": post.mc_se.tolist(), "unresolved": post.unresolved.astype(int).tolist(),
+            "particles": (post.particles.tolist() if post.particles is not None else None),
+            "states": post.n_states.tolist(), "name": ep.meta["name"]}
+
+
+def analyse(results: list[dict], *, seeds_needed: int = 2) -> dict:
+    """Agreement, flag and exact-gap counts from the runs of :func:`_task` (see the module doc)."""
+    runs, exact = {}, {}
+    for r in results:
+        if "error" in r:
+            if r["kind"] == "exact":
+                exact[(r["i"], r["persp"], r["beta"])] = None
+            continue
+        key = (r["i"], r["persp"], r["beta"])
+        if r["kind"] == "exact":
+            exact[key] = np.array(r["p"])
+        else:
+            runs.setdefault(key, []).append(r)
+    out = {"cells": 0, "confident_contradictions": 0, "unexplained": 0, "flagged_cells": 0, "pairs_outside": 0,
+           "exact_runs": 0, "exact_reached": 0, "exact_outside": 0, "exact_max_gap": 0.0, "exact_steps": 0,
+           "exact_steps_outside": 0, "final_side_split": 0, "final_side_split_unflagged": 0}
+    for key, rs in runs.items():
+        if len(rs) < seeds_needed:
+            continue
+        p = np.array([r["p"] for r in rs])
+        e = np.array([r["se"] for r in rs])
+        f = np.array([r["unresolved"] for r in rs]).astype(bool)
+        S, T = p.shape
+        out["cells"] += T
+        out["flagged_cells"] += int(f.any(0).sum())
+        conf = np.zeros(T, bool)
+        unexp = np.zeros(T, bool)
+        for a in range(S):
+            for b in range(a + 1, S):
+                d = np.abs(p[a] - p[b])
+                conf |= (d > 0.1) & (e[a] < 0.01) & (e[b] < 0.01)
+                outside = d > 3 * np.sqrt(e[a] ** 2 + e[b] ** 2) + 0.01
+                out["pairs_outside"] += int(outside.sum())
+                unexp |= outside & ~f[a] & ~f[b]
+        out["confident_contradictions"] += int(conf.sum())
+        out["unexplained"] += int(unexp.sum())
+        side = p[:, -1] > 0.5
+        if side.any() and not side.all():
+            out["final_side_split"] += 1
+            if not f[:, -1].all():
+                out["final_side_split_unflagged"] += 1
+        if key in exact:
+            out["exact_runs"] += 1
+            if exact[key] is not None:
+                out["exact_reached"] += 1
+                gap = np.abs(p - exact[key][None])
+                bad = gap > 3 * e + 0.01
+                out["exact_max_gap"] = max(out["exact_max_gap"], float(gap.max()))
+                out["exact_steps"] += gap.size
+                out["exact_steps_outside"] += int(bad.sum())
+                out["exact_outside"] += int(bad.any())
+    return out
+
+
+def cost_table(results, bare_ms) -> list[list[str]]:
+    rows = []
+    for persp in sorted({r["persp"] for r in results}):
+        for kind in ("sis", "exact"):
+            rs = [r for r in results if r["persp"] == persp and r["kind"] == kind and "error" not in r]
+            if not rs:
+                continue
+            ms = np.array([1e3 * r["s"] / len(r["p"]) for r in rs])
+            n_top = [max(r["particles"]) if r.get("particles") else 0 for r in rs]
+            ratio = np.array([m / bare_ms(2 * n) for m, n in zip(ms, n_top)]) if kind == "sis" else None
+            rows.append([persp, kind, str(len(rs)), f"{np.median(ms):.1f}", f"{np.percentile(ms, 90):.1f}",
+                         f"{ms.max():.1f}", f"{np.median(ratio):.0f}x" if ratio is not None else ""])
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--per-cell", type=int, default=5)
+    ap.add_argument("--first", type=int, default=None, help="only the first N episodes of the sweep")
+    ap.add_argument("--every", type=int, default=1, help="every k-th episode of the sweep (10 of 30: --every 3)")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--perspectives", nargs="*", default=["privateself", "btom", "publicself"])
+    ap.add_argument("--rationality", type=float, default=1.0)
+    ap.add_argument("--max-states", type=int, default=300_000)
+    ap.add_argument("--procs", type=int, default=2)
+    ap.add_argument("--engine", nargs="*", default=[], help="SIS settings, KEY=VALUE (Python literals)")
+    ap.add_argument("--save", default=None, help="write every run to this JSON file")
+    args = ap.parse_args()
+    import ast
+    from multiprocessing import get_context
+
+    import torch
+    from tqdm.auto import tqdm
+
+    engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
+    eps = _episodes(args.per_cell)
+    idx = list(range(len(eps)))[:: args.every][: args.first]
+    tasks = [("exact", i, p, args.rationality, 0, args.per_cell, engine_kw, args.max_states)
+             for i in idx for p in args.perspectives if args.max_states > 0]
+    tasks += [("sis", i, p, args.rationality, s, args.per_cell, engine_kw, args.max_states)
+              for i in idx for p in args.perspectives for s in range(args.seeds)]
+    t0 = time.perf_counter()
+    results = []
+    with get_context("fork").Pool(args.procs) as pool:
+        for r in tqdm(pool.imap_unordered(_task, tasks), total=len(tasks), desc="sweep", unit="run"):
+            results.append(r)
+    wall = time.perf_counter() - t0
+    if args.save:
+        Path(args.save).write_text(json.dumps({"args": vars(args), "results": results}))
+    from ppl_publicself.policies.likelihood import get_likelihood
+
+    torch.set_num_threads(1)
+    lik = get_likelihood("pi_meta")
+    bare = {}
+
+    def bare_ms(n):
+        if n not in bare:
+            from ppl_publicself.policies.features import feature_dim
+
+            x = torch.randn(n, feature_dim())
+            bare[n] = 1e3 * median_time(lambda: lik(x), 5, number=10)
+        return bare[n]
+
+    a = analyse(results)
+    print(f"{len(idx)} episodes x {len(args.perspectives)} perspectives, rationality {args.rationality:g}, SIS seeds "
+          f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; {args.procs} processes, {wall:.0f} s")
+    print(table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()], ["measure", "value"]))
+    print(table(cost_table(results, bare_ms), ["perspective", "engine", "runs", "median ms/step", "90th pct ms/step",
+                                               "worst ms/step", "median ratio to bare pi_meta forward"]))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""Per-hypothesis populations, the replicates' jackknife error, effort that adapts, and the
+separate random stream of the draws."""
+
+import numpy as np
+import pytest
+import torch
+
+from ppl_publicself import inference, models
+from ppl_publicself.inference.engines import _jackknife, _t_factor
+
+from _episodes import LIK, observed_episodes, seeded_episodes
+
+
+class _Pts:
+    def __init__(self, island):
+        self.island = torch.as_tensor(island)
+
+
+class _Model:
+    hypothesis_intention = torch.tensor([0, 1])
+
+
+def _jk(weights):
+    """``weights[h][r]``: replicate r's weight on hypothesis h (0 apple, 1 pear)."""
+    w = torch.tensor(weights, dtype=torch.float64)
+    K, R = w.shape
+    island = torch.arange(K * R)
+    return _jackknife(_Model(), _Pts(island), torch.log(w.reshape(-1) / w.sum()), K * R, R)
+
+
+def test_jackknife_is_zero_only_when_the_replicates_agree():
+    se, n_eff = _jk([[1.0] * 8, [3.0] * 8])
+    assert se == 0.0 and n_eff == pytest.approx(8.0)
+    se, _ = _jk([[1.0] * 7 + [1.1], [3.0] * 8])
+    assert se > 0
+
+
+def test_jackknife_sees_a_replicate_that_carries_the_answer_alone():
+    """One replicate of eight found the explanation of apple (evidence e^-42) the others missed
+    (e^-62), pear at e^-50 everywhere: the pooled answer is P(apple) ~ 1 and its delta-method
+    error at the pooled answer is ~0; the jackknife's is large, and one replicate is effective."""
+    a = [np.exp(-42.0)] + [np.exp(-62.0)] * 7
+    se, n_eff = _jk([a, [np.exp(-50.0)] * 8])
+    assert se > 0.3
+    assert n_eff == pytest.approx(1.0, abs=1e-6)
+
+
+def test_t_factor_makes_three_errors_a_99_7_percent_interval():
+    from scipy.stats import t
+
+    for R in (2, 4, 8, 16):
+        assert t.cdf(3 * _t_factor(R), R - 1) == pytest.approx(0.99865, abs=1e-9)
+    assert _t_factor(8) == pytest.approx(1.51, abs=0.01)
+
+
+def test_sis_with_populations_is_exact_when_the_states_fit():
+    ep = observed_episodes("small", n=3, min_observed=3, need_attributed=False)[1]
+    for persp in ("btom", "publicself"):
+        spec = models.make(persp, belief="probabilistic", likelihood=LIK)
+        exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
+        n = int(exact.n_states.max())
+        sis = inference.infer(ep, spec, inference.SIS(particles=16 * 4 * n, seed=0, draws=0))
+        np.testing.assert_allclose(sis.p_intention, exact.p_intention, atol=1e-12)
+        np.testing.assert_allclose(sis.log_evidence, exact.log_evidence, atol=1e-9)
+        assert (sis.mc_se == 0).all() and not sis.unresolved_steps.any()
+        assert (sis.particles == 16 * 4 * n).all()  # nothing to grow
+
+
+def test_no_hypothesis_loses_its_states_to_another():
+    """Every population holds one hypothesis: its weight column alone is finite, so no resampling
+    can leave a hypothesis of positive prior without states (the failure of a shared population)."""
+    ep = seeded_episodes("medium", 1, start=5)[0]
+    spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
+    post = inference.infer(ep, spec, inference.SIS(particles=64, seed=0, draws=0, target_error=None))
+    assert any(post.meta["resampled"])
+    assert (post.p_intention > 0).all()
+    assert np.isfinite(post.islands_eff).all() and (post.islands_eff >= 1 - 1e-9).all()
+
+
+def test_effort_grows_until_the_target_and_flags_what_it_cannot_reach():
+    ep = seeded_episodes("medium", 1, start=5)[0]
+    spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
+    once = inference.infer(ep, spec, inference.SIS(particles=32, seed=1, draws=0, target_error=None))
+    tgt = 0.5 * float(once.mc_se.max())
+    assert tgt > 0.001
+    stuck = inference.infer(ep, spec, inference.SIS(particles=32, seed=1, draws=0, target_error=tgt, max_particles=32))
+    np.testing.assert_array_equal(stuck.p_intention, once.p_intention)  # no budget to grow: the same run
+    np.testing.assert_array_equal(stuck.unresolved_steps, stuck.mc_se > tgt)
+    assert stuck.unresolved_steps.any()
+    grown = inference.infer(ep, spec, inference.SIS(particles=32, seed=1, draws=0, target_error=tgt,
+                                                    max_particles=32 * 64))
+    first = int(np.flatnonzero(once.mc_se > tgt)[0])
+    # the steps before the first one above the target keep the first run's answers, bit for bit
+    np.testing.assert_array_equal(grown.p_intention[:first], once.p_intention[:first])
+    assert grown.particles[first] > 32 and (grown.particles[:first] == 32).all()
+    assert grown.unresolved_steps.sum() < stuck.unresolved_steps.sum()
+    np.testing.assert_array_equal(grown.unresolved_steps, ~(grown.mc_se <= tgt))
+
+
+@pytest.mark.parametrize("engine", [
+    inference.SIS(particles=48, seed=4, max_particles=200),
+    inference.SIS(particles=48, seed=4, populations="shared"),
+    inference.Enumeration(seed=4)], ids=["sis", "sis-shared", "exact"])
+def test_the_posterior_does_not_depend_on_draws(engine):
+    """The equal-weight draws come from a random stream of their own."""
+    import dataclasses
+
+    ep = seeded_episodes("medium", 1, start=5)[0]
+    spec = models.make("btom", belief="probabilistic", likelihood=LIK)
+    a = inference.infer(ep, spec, dataclasses.replace(engine, draws=0))
+    b = inference.infer(ep, spec, dataclasses.replace(engine, draws=200))
+    for f in ("p_intention", "p_known", "se", "ess", "log_evidence", "states"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    assert b.draws["intention"].shape[0] == 200 and not a.draws
+
+
+def test_unresolved_reaches_the_csv_arviz_and_plot(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import pandas as pd
+
+    ep = seeded_episodes("medium", 1, start=5)[0]
+    spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
+    post = inference.infer(ep, spec, inference.SIS(particles=16, seed=1, draws=0, target_error=0.001, max_particles=16))
+    assert post.unresolved_steps.any()
+    post.to_csv(tmp_path / "p.csv")
+    df = pd.read_csv(tmp_path / "p.csv")
+    np.testing.assert_array_equal(df["unresolved"].to_numpy().astype(bool), post.unresolved_steps)
+    idata = post.to_inference_data(draws=False)
+    np.testing.assert_array_equal(idata.sample_stats["unresolved"].values.reshape(-1), post.unresolved_steps)
+    assert post.summary()["unresolved"].any()
+    ax = post.plot()
+    assert any("unresolved" in t.get_text() for t in ax.get_legend().get_texts())
