@@ -38,11 +38,12 @@ _EPISODES = None
 
 
 def _episodes(per_cell):
+    """The sweep's episodes (``per_cell`` per type and policy), or the six shipped ones (``per_cell=0``)."""
     global _EPISODES
     if _EPISODES is None:
-        from ppl_publicself.paper.episodes import sweep_episodes
+        from ppl_publicself.paper.episodes import SHIPPED, shipped_episode, sweep_episodes
 
-        _EPISODES = sweep_episodes(per_cell)
+        _EPISODES = [shipped_episode(n) for n in SHIPPED] if per_cell == 0 else sweep_episodes(per_cell)
     return _EPISODES
 
 
@@ -139,9 +140,29 @@ def cost_table(results, bare_ms) -> list[list[str]]:
     return rows
 
 
+_COST_HEADER = ["perspective", "engine", "runs", "median ms/step", "90th pct ms/step", "worst ms/step",
+                "median ratio to bare pi_meta forward"]
+_BARE: dict = {}
+
+
+def _bare_ms(n: int) -> float:
+    """Milliseconds of one batched forward of the shipped ``pi_meta`` over ``n`` feature rows."""
+    import torch
+
+    from ppl_publicself.policies.features import feature_dim
+    from ppl_publicself.policies.likelihood import get_likelihood
+
+    if n not in _BARE:
+        torch.set_num_threads(1)
+        lik = get_likelihood("pi_meta")
+        x = torch.randn(n, feature_dim())
+        _BARE[n] = 1e3 * median_time(lambda: lik(x), 5, number=10)
+    return _BARE[n]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--per-cell", type=int, default=5)
+    ap.add_argument("--per-cell", type=int, default=5, help="episodes per (type, policy); 0: the six shipped episodes")
     ap.add_argument("--first", type=int, default=None, help="only the first N episodes of the sweep")
     ap.add_argument("--every", type=int, default=1, help="every k-th episode of the sweep (10 of 30: --every 3)")
     ap.add_argument("--seeds", type=int, default=10)
@@ -151,6 +172,7 @@ def main() -> None:
     ap.add_argument("--procs", type=int, default=2)
     ap.add_argument("--engine", nargs="*", default=[], help="SIS settings, KEY=VALUE (Python literals)")
     ap.add_argument("--save", default=None, help="write every run to this JSON file")
+    ap.add_argument("--analyse", default=None, help="only print the tables of a saved JSON file")
     args = ap.parse_args()
     import ast
     from multiprocessing import get_context
@@ -158,6 +180,12 @@ def main() -> None:
     import torch
     from tqdm.auto import tqdm
 
+    if args.analyse:
+        saved = json.loads(Path(args.analyse).read_text())
+        print(table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in analyse(saved["results"]).items()],
+                    ["measure", "value"]))
+        print(table(cost_table(saved["results"], _bare_ms), _COST_HEADER))
+        return
     engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
     eps = _episodes(args.per_cell)
     idx = list(range(len(eps)))[:: args.every][: args.first]
@@ -170,29 +198,16 @@ def main() -> None:
     with get_context("fork").Pool(args.procs) as pool:
         for r in tqdm(pool.imap_unordered(_task, tasks), total=len(tasks), desc="sweep", unit="run"):
             results.append(r)
+            if args.save and len(results) % 20 == 0:  # what is done so far, should the sweep be stopped
+                Path(args.save).write_text(json.dumps({"args": vars(args), "results": results}))
     wall = time.perf_counter() - t0
     if args.save:
         Path(args.save).write_text(json.dumps({"args": vars(args), "results": results}))
-    from ppl_publicself.policies.likelihood import get_likelihood
-
-    torch.set_num_threads(1)
-    lik = get_likelihood("pi_meta")
-    bare = {}
-
-    def bare_ms(n):
-        if n not in bare:
-            from ppl_publicself.policies.features import feature_dim
-
-            x = torch.randn(n, feature_dim())
-            bare[n] = 1e3 * median_time(lambda: lik(x), 5, number=10)
-        return bare[n]
-
     a = analyse(results)
     print(f"{len(idx)} episodes x {len(args.perspectives)} perspectives, rationality {args.rationality:g}, SIS seeds "
           f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; {args.procs} processes, {wall:.0f} s")
     print(table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()], ["measure", "value"]))
-    print(table(cost_table(results, bare_ms), ["perspective", "engine", "runs", "median ms/step", "90th pct ms/step",
-                                               "worst ms/step", "median ratio to bare pi_meta forward"]))
+    print(table(cost_table(results, _bare_ms), _COST_HEADER))
 
 
 if __name__ == "__main__":

@@ -635,55 +635,70 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
     return lz
 
 
+def _split(pts, model, K: int, R: int) -> "_Particles":
+    """One population holding every hypothesis's weight, split into ``K * R`` islands: island
+    ``h * R + r`` holds every state with hypothesis ``h``'s weight only, divided by ``R``."""
+    n, J = len(pts), K * R
+    m = model.state_event_dims
+    idx = torch.arange(n).repeat(J)
+    isl = torch.arange(J).repeat_interleave(n)
+    own = (isl // R)[:, None] == torch.arange(K)[None, :]
+    W = torch.where(own, pts.W[idx] - math.log(R), torch.full((), -math.inf, dtype=pts.W.dtype))
+    return _Particles(model, {k: (v[idx] if k in m else v) for k, v in pts.state.items()}, W, isl).merge()
+
+
 @functools.lru_cache(maxsize=None)
 def _t_factor(R: int) -> float:
     """``t_{R-1}(0.99865) / 3``: the factor that makes three standard errors estimated from ``R``
     replicates a 99.73% interval (Student's t with ``R - 1`` degrees of freedom)."""
-    from scipy.stats import t
+    from scipy.special import stdtrit  # Student's t quantile (scipy.stats costs seconds to import)
 
-    return float(t.ppf(0.99865, R - 1)) / 3.0
+    return float(stdtrit(R - 1, 0.99865)) / 3.0
 
 
 def _jackknife(model, pts, log_p: torch.Tensor, n_islands: int, replicates: int) -> tuple[float, float]:
-    """Standard error of P(apple) from ``R = replicates`` independent replicates, and the
-    effective number of replicates behind the answer.
+    """Standard error of the posterior's hypothesis probabilities from ``R = replicates``
+    independent replicates, and the effective number of replicates behind the answer.
 
     With per-hypothesis populations, island ``j`` holds replicate ``r = j % R`` of hypothesis
-    ``h = j // R``, and its total weight is an unbiased estimate of ``prior_h Z_h / R``: the
-    pooled answer is ``sum_r A_r / sum_r (A_r + B_r)`` with ``A_r`` (``B_r``) replicate ``r``'s
-    weight on apple (pear) hypotheses. Its variance is estimated by the delete-one jackknife over
-    the replicates, ``(R - 1) / R sum_r (P_(r) - mean)**2``, which sees a replicate that carries the
-    answer alone (the delta method, linearised at the pooled answer, does not). A leave-one-out
-    answer with no weight at all counts as 0.5 (nothing known). The effective number of
-    replicates is ``(sum_r w_r)**2 / sum_r w_r**2`` of each intention's replicate weights ``w_r``,
-    the smaller of the two intentions' (among those with posterior above 0.001).
+    ``h = j // R``, and its total weight ``A[r, h]`` is an unbiased estimate of ``prior_h Z_h / R``:
+    the pooled P(apple) is ``sum_r A[r, apple hypotheses] / sum_r A[r, all]``. Its variance is
+    estimated by the delete-one jackknife over the replicates, ``(R - 1) / R sum_r (P_(r) -
+    mean)**2``, which sees a replicate that carries the answer alone (the delta method, linearised
+    at the pooled answer, does not). With a rationality grid the same is done for every
+    P(rationality = beta), and the largest of these errors is returned: every hypothesis
+    probability the posterior reports is then within it. A leave-one-out answer with no weight at
+    all counts as 0.5 (nothing known). The effective number of replicates is
+    ``(sum_r w_r)**2 / sum_r w_r**2`` of each intention's replicate weights ``w_r``, the smaller of
+    the two intentions' (among those with posterior above 0.001).
 
     A variance estimated from ``R`` replicates is itself uncertain (``R - 1`` degrees of freedom),
     so the standard error returned is the jackknife's times ``t_{R-1}(0.99865) / 3``: three of
     them then make a 99.73% interval, as three exact standard errors would (with 8 replicates,
-    1.51 times the jackknife's)."""
+    1.51 times the jackknife's). It is capped at 0.5 (three of them then span [0, 1])."""
     R = replicates
-    A = torch.zeros(n_islands, dtype=log_p.dtype).index_add(0, pts.island, torch.exp(log_p))
-    hyp = torch.arange(n_islands) // R
-    inten = _hyp_intention(model)[hyp]
-    B = torch.zeros(R, 2, dtype=A.dtype)
-    B.index_put_((torch.arange(n_islands) % R, inten), A, accumulate=True)
-    tot = B.sum()
+    K = n_islands // R
+    A = torch.zeros(n_islands, dtype=log_p.dtype).index_add(0, pts.island, torch.exp(log_p)).reshape(K, R).T
+    tot = A.sum()
+    inten = _hyp_intention(model)
     if R < 2 or not float(tot) > 0:
         return float("nan"), float(R)
-    num = B[:, 0].sum() - B[:, 0]
-    den = tot - B.sum(1)
-    loo = torch.where(den > 0, num / torch.where(den > 0, den, torch.ones_like(den)), torch.full_like(den, 0.5))
+    # the reported hypothesis probabilities as indicator columns over the K hypotheses
+    cols = [inten == 0]
+    hr = getattr(model, "hypothesis_rationality", None)
+    if hr is not None and int(hr.max()) > 0:
+        cols += [hr == g for g in range(int(hr.max()) + 1)]
+    M = torch.stack(cols, 1).to(A.dtype)  # (K, Q)
+    num = (A @ M).sum(0)[None, :] - A @ M  # (R, Q): the quantities' weight without replicate r
+    den = (tot - A.sum(1))[:, None]
+    loo = torch.where(den > 0, num / torch.where(den > 0, den, torch.ones_like(den)), torch.full_like(num, 0.5))
     # replicates that agree to the bit (every state held: exact) give exactly 0
-    var = 0.0 if bool((loo == loo[0]).all()) else \
-        (R - 1) / R * float(((loo - loo.mean()) ** 2).sum()) * _t_factor(R) ** 2
-    n_eff = []
-    for i in range(2):
-        w = B[:, i]
-        if float(w.sum() / tot) > 1e-3:
-            n_eff.append(float(w.sum() ** 2 / (w ** 2).sum()))
+    same = (loo == loo[:1]).all(0)
+    var = torch.where(same, torch.zeros(()), (R - 1) / R * ((loo - loo.mean(0)) ** 2).sum(0)) * _t_factor(R) ** 2
+    B = torch.stack([A[:, inten == i].sum(1) for i in range(2)], 1)  # (R, 2) per intention
+    n_eff = [float(B[:, i].sum() ** 2 / (B[:, i] ** 2).sum()) for i in range(2) if float(B[:, i].sum() / tot) > 1e-3]
     # an error above 0.5 says no more than 0.5 does (three of them span [0, 1]): capped there
-    return min(math.sqrt(max(var, 0.0)), 0.5), min(n_eff) if n_eff else float(R)
+    return min(math.sqrt(max(float(var.max()), 0.0)), 0.5), min(n_eff) if n_eff else float(R)
 
 
 def _groups(model, t: int) -> list:
@@ -731,16 +746,22 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     state, inc, _ = _flatten(model, state, _site_logs(tr), 1)
     m = model.state_event_dims
     K = _n_hyp(model)
+    # per-hypothesis populations start as one exact population holding every hypothesis's weight;
+    # they split (see _split) at the first random approximation, so while the states fit the
+    # answer is exact and computed once, not once per replicate
+    split = replicates is None
     if replicates is not None:
-        n_islands = K * replicates
+        n_islands, budget = 1, per_island * K * replicates
     state = {k: (v.expand((n_islands,) + v.shape[1:]).clone() if k in m else v) for k, v in state.items()}
-    if replicates is None:
-        W = (prior[None, :] + inc - math.log(n_islands)).expand(n_islands, K).clone()
-    else:
-        # island h * R + r: replicate r of hypothesis h, carrying that hypothesis's weight only
-        own = torch.arange(n_islands)[:, None] // replicates == torch.arange(K)[None, :]
-        W = torch.where(own, prior[None, :] + inc - math.log(replicates), torch.full((), -math.inf, dtype=prior.dtype))
+    W = (prior[None, :] + inc - math.log(n_islands)).expand(n_islands, K).clone()
     pts = _Particles(model, state, W, torch.arange(n_islands))
+
+    def split_now(pts):
+        nonlocal split, n_islands
+        split, n_islands = True, K * replicates
+        out = _split(pts, model, K, replicates)
+        return out.prune(per_island, gen, n_islands)[0]
+
     rec = {"p_intention": [], "p_known": [], "p_kind_side": [], "ess": [], "log_evidence": [], "resampled": [],
            "se": [], "states": [], "p_rationality": [], "p_goal_directed": [], "islands_eff": []}
     draws = {"intention": [], "known": []}
@@ -748,7 +769,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     draw_gen = gen if draw_gen is None else draw_gen
     partial = None if site_values is None else _PartialExpand(site_values, -3, gen)
     lost = False  # some hypothesis of positive probability was dropped (SIS only)
-    lineage = None if exact or n_islands > 1 else _Lineage()
+    lineage = None if exact or n_islands > 1 or replicates is not None else _Lineage()
     prev_groups: list = []  # groups of exchangeable fruits whose cells the states keep sorted
     for t in tqdm(range(ev.n_steps), desc=f"{model.settings.perspective} ({engine.name}{desc})", unit="step",
                   disable=not progress, leave=False):
@@ -761,6 +782,11 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
             active = sub.active(pts.state)
             n_act = len(pts) if active is None else int(active.sum())
             part = None
+            if not split and partial is not None and len(pts) + n_act * (sub.branching - 1) > expand_budget:
+                pts = split_now(pts)  # a partial expansion is random: the replicates start here
+                resampled = True
+                active = sub.active(pts.state)
+                n_act = len(pts) if active is None else int(active.sum())
             if partial is not None and len(pts) + n_act * (sub.branching - 1) > expand_budget:
                 # the full expansion does not fit: expand each state into as many values as fit
                 part = partial
@@ -769,6 +795,10 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
             lost = lost or part_used
             width = sub.branching if part is None else min(sub.branching, part.values)
             n_new = len(pts) + n_act * (width - 1)
+            if n_new > max_expand and not split:
+                pts, resampled = split_now(pts), True
+                n_act = len(pts) if sub.active(pts.state) is None else int(sub.active(pts.state).sum())
+                n_new = len(pts) + n_act * (width - 1)
             if n_new > max_expand:
                 # memory guard: never hold more than max_expand successors at once
                 if exact:
@@ -793,6 +823,8 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
             if not exact and len(pts) > max_candidates:
                 # within a step, keep at most max_candidates successors (the heaviest, and an
                 # unbiased resample of the rest) before the action weighs them
+                if not split:
+                    pts, resampled = split_now(pts), True
                 pts, pruned = pts.prune(max(1, max_candidates // n_islands), gen, n_islands, lineage, defensive)
                 resampled = resampled or pruned
                 lost = lost or pruned
@@ -806,9 +838,14 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                                  f"exact enumeration needs {len(pts):,} states at step {t}; "
                                  "use the SIS engine, a smaller world, or raise max_states")
         _check_alive(pts, model, t, lost)
-        lz = _summarise(model, pts, t, rec, draws, draw_gen, n_draws, n_islands, exact, lineage, groups, replicates)
+        lz = _summarise(model, pts, t, rec, draws, draw_gen, n_draws, n_islands, exact or not split, lineage, groups,
+                        replicates if split and replicates is not None else None)
+        if not split:  # still one exact population: every replicate would agree
+            rec["islands_eff"][-1] = float(replicates)
         rec["log_evidence"].append(float(lz))
-        if per_island is not None:
+        if not split and len(pts) > budget:
+            pts, resampled = split_now(pts), True
+        elif per_island is not None and split:
             pts, pruned = pts.prune(per_island, gen, n_islands, lineage, defensive)
             resampled = resampled or pruned
         rec["resampled"].append(resampled)
@@ -869,10 +906,12 @@ class SIS:
     beliefs that explain the actions *under that hypothesis*: no hypothesis can lose its
     explanations to another's resampling. The pooled answer sums the populations' weights; its
     standard error ``se`` is the delete-one jackknife over the replicates (see
-    :func:`_jackknife`), which cannot vanish while the replicates disagree.
+    :func:`_jackknife`; with a rationality grid the largest over P(apple) and each
+    P(rationality)), which cannot vanish while the replicates disagree.
 
     **Effort** (``target_error``, ``max_particles``). A step whose ``se`` exceeds ``target_error``
-    makes the engine run again from step 0 with twice the particles (a fresh random stream), and
+    makes the engine run again from step 0 with more particles (a fresh random stream): the power of
+    two, at least 2, that ``se ~ 1 / sqrt(particles)`` says should reach the target there; and
     the answers from that step on come from the larger run; this repeats while the budget
     ``max_particles`` (default 16,000, or ``particles`` if more) allows. The choice at step ``t`` reads steps up to ``t`` only, so the answers
     stay causal (a prefix of the episode gets the same bits). Steps still above the target are
@@ -933,9 +972,13 @@ class SIS:
             if eng.target_error is None:
                 break
             bad = [t for t in range(t0, T) if not out["se"][t] <= eng.target_error]
-            if not bad or 2 * n > eng.max_particles:
+            if not bad or n >= eng.max_particles:
                 break
-            t0, n, level = bad[0], 2 * n, level + 1
+            # an error falls as 1 / sqrt(particles): grow by the power of two that should bring the
+            # first unresolved step under the target (at least 2, at most to the budget)
+            ratio = (min(out["se"][bad[0]], 0.5) / eng.target_error) ** 2
+            grow = 2 ** max(1, math.ceil(math.log2(ratio))) if math.isfinite(ratio) else 2
+            t0, n, level = bad[0], min(n * grow, eng.max_particles), level + 1
         tgt = eng.target_error
         out["unresolved"] = [tgt is not None and not se <= tgt for se in out["se"]]
         return Posterior.from_records(model, eng, out, draws)

@@ -23,8 +23,8 @@ class Posterior:
 
     Arrays have one row per step. ``p_intention[:, 0]`` is P(apple), ``[:, 1]`` P(pear).
     ``se[t]`` is the Monte Carlo standard error of ``p_intention[t]`` (0 for exact enumeration;
-    for SIS the jackknife over independent replicate populations, or with a shared population its
-    genealogy's); ``unresolved[t]`` marks the steps whose ``se`` stayed above the engine's
+    for SIS the jackknife over independent replicate populations, the largest over P(apple) and,
+    with a rationality grid, each P(rationality); with a shared population its genealogy's); ``unresolved[t]`` marks the steps whose ``se`` stayed above the engine's
     ``target_error``, ``particles[t]`` the SIS particles of the run that step's answer comes from and
     ``islands_eff[t]`` the effective number of replicates behind it and ``states[t]`` the number of
     distinct weighted states held at ``t`` (a state of exchangeable fruits stands for all its orderings). ``p_known[t, f]`` is the probability that the actor knows fruit ``f`` (scenario order) in the

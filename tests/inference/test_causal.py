@@ -58,8 +58,11 @@ def _check(ep, perspective, belief, engine_name, cuts, likelihood, **settings):
         cut = inference.infer(ep.prefix(t + 1), spec, ENGINES[engine_name]())
         assert len(cut) == t + 1
         for name in FIELDS:
+            if getattr(full, name) is None:  # e.g. the particles of exact enumeration
+                assert getattr(cut, name) is None, name
+                continue
             a, b = getattr(full, name)[: t + 1], getattr(cut, name)
-            if engine_name == "exact":
+            if engine_name == "exact" and a.dtype.kind == "f":
                 np.testing.assert_allclose(b, a, rtol=0, atol=1e-9, err_msg=name, equal_nan=True)
             else:
                 np.testing.assert_array_equal(b, a, err_msg=name)

@@ -73,9 +73,15 @@ def test_medium_world_has_every_episode_type_and_exact_runs():
     assert (post.mc_se == 0).all() and post.n_states.max() > 1
 
 
-@pytest.mark.parametrize("settings", [dict(islands=1), dict(islands=4), dict(islands=1, expand_factor=1, max_candidates=100),
-                                      dict(islands=1, resample="posterior")],
-                         ids=["genealogy", "islands", "genealogy-partial-expansion", "genealogy-posterior"])
+SHARED = dict(populations="shared")
+
+
+@pytest.mark.parametrize("settings", [dict(islands=1, **SHARED), dict(islands=4, **SHARED),
+                                      dict(islands=1, expand_factor=1, max_candidates=100, **SHARED),
+                                      dict(islands=1, resample="posterior", **SHARED),
+                                      dict(target_error=None), dict(target_error=None, expand_factor=1, max_candidates=100)],
+                         ids=["genealogy", "islands", "genealogy-partial-expansion", "genealogy-posterior",
+                              "jackknife", "jackknife-partial-expansion"])
 def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypatch):
     """The standard error is validated against repeated runs, for the single-population
     (genealogy) estimator, for the islands' spread, and for the genealogy estimator where
