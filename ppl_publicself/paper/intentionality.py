@@ -60,7 +60,7 @@ def misleading_figures(perspectives=("btom", "publicself"), belief: str = "deter
             for label, kw in LATENTS.items():
                 spec = models.make(persp, belief=belief, likelihood=likelihood, **kw)
                 eng = inference.Enumeration(draws=0) if belief == "deterministic" else \
-                    inference.SIS(particles=particles, seed=seed, draws=0)
+                    inference.SIS(particles=particles, seed=seed, draws=0, max_particles=particles)
                 post = inference.infer(ep, spec, eng)
                 seen = post.action_observed.astype(bool)
                 p = np.clip(post.p_apple, 1e-300, 1 - 1e-16)
@@ -99,7 +99,8 @@ def excursion_figures(perspectives=("btom", "publicself"), particles: int = 2000
                 spec = models.make(persp, belief="probabilistic", likelihood=likelihood, away_rule=rule)
                 before, after = [], []
                 for s in seeds:
-                    post = inference.infer(ep, spec, inference.SIS(particles=particles, seed=s, draws=0))
+                    post = inference.infer(ep, spec, inference.SIS(particles=particles, seed=s, draws=0,
+                                                                                max_particles=particles))
                     before.append(post.p_known[t_out, fruit])
                     after.append(post.p_known[t_back, fruit])
                 d = np.array(after) - np.array(before)

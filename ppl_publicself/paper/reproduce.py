@@ -110,15 +110,18 @@ BAND = 0.05
 RIGHT_COS = 0.7
 
 
-def run_models(ep, likelihood, *, particles: int = REPRODUCTION_PARTICLES, seed: int = 0, islands: int = 1) -> dict[str, Any]:
+def run_models(ep, likelihood, *, particles: int = REPRODUCTION_PARTICLES, seed: int = 0, islands: int = 1,
+               max_particles: int | None = None) -> dict[str, Any]:
     """Posteriors of every model in :data:`MODEL_RUNS` on ``ep``: exact enumeration for
-    deterministic beliefs, SIS with ``particles`` particles (in ``islands`` islands, default one
-    population) for probabilistic ones."""
+    deterministic beliefs, SIS from ``particles`` particles for probabilistic ones (its effort grown
+    up to ``max_particles``, default the engine's, until every step's error is at most 0.02; with
+    ``islands > 1``, that many islands of a shared population)."""
     out = {}
     for label, persp, belief in MODEL_RUNS:
         spec = models.make(persp, belief=belief, likelihood=likelihood)
         engine = inference.Enumeration(draws=0) if belief == "deterministic" else \
-            inference.SIS(particles=particles, islands=islands, seed=seed, draws=0)
+            inference.SIS(particles=particles, islands=islands, seed=seed, draws=0, max_particles=max_particles,
+                          populations="shared" if islands > 1 else "hypothesis")
         out[label] = inference.infer(ep, spec, engine)
     return out
 
@@ -477,7 +480,8 @@ REPRODUCTION_FILES = ("report.md", "report.html", "claims.json", "figures", "pos
 
 
 def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", particles: int = REPRODUCTION_PARTICLES,
-              seed: int = 0, progress: bool = True, study_table: str | None = None) -> dict[str, Any]:
+              seed: int = 0, progress: bool = True, study_table: str | None = None,
+              max_particles: int | None = None) -> dict[str, Any]:
     """Run every model on the six shipped episodes (and the all-seeing observer on the blind ones);
     write figures, posterior CSVs (with the Monte Carlo s.e. column ``se``) and the report to
     ``out``. Returns ``out``, the ``claims``, ``summary`` (per kind: how many hold of how many) and
@@ -491,12 +495,13 @@ def reproduce(out: str | os.PathLike = "reproduction", *, likelihood="pi_meta", 
 
     with output_folder(out, "out", known=REPRODUCTION_FILES) as stage:
         res = reproduce_into(stage, likelihood=likelihood, particles=particles, seed=seed, progress=progress,
-                             study_table=study_table)
+                             study_table=study_table, max_particles=max_particles)
     return {**res, "out": str(out)}
 
 
 def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: int = REPRODUCTION_PARTICLES,
-                   seed: int = 0, progress: bool = True, study_table: str | None = None) -> dict[str, Any]:
+                   seed: int = 0, progress: bool = True, study_table: str | None = None,
+                   max_particles: int | None = None) -> dict[str, Any]:
     """:func:`reproduce`, writing file by file into the existing folder ``out`` (no swap; for a
     caller that stages the folder itself, like ``publicself demo``)."""
     from tqdm.auto import tqdm
@@ -511,7 +516,7 @@ def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: i
     eps = {name: shipped_episode(name) for name in SHIPPED}
     results, seeing = {}, {}
     for name, ep in tqdm(eps.items(), desc="reproduce", unit="episode", disable=not progress):
-        posts = run_models(ep, lik, particles=particles, seed=seed)
+        posts = run_models(ep, lik, particles=particles, seed=seed, max_particles=max_particles)
         results[name] = posts
         for label, post in posts.items():
             post.to_csv(out / "posteriors" / f"{name}__{label.split()[0].lower()}_{post.belief}.csv")

@@ -109,11 +109,13 @@ def _infer(ep, spec, particles: int, seed: int, retried: list):
     if spec.belief == "deterministic":
         return inference.infer(ep, spec, inference.Enumeration(draws=0))
     try:
-        return inference.infer(ep, spec, inference.SIS(particles=particles, seed=seed, draws=0))
+        return inference.infer(ep, spec, inference.SIS(particles=particles, seed=seed, draws=0,
+                                                                  max_particles=particles))
     except inference.InferenceError as e:
         if "SIS lost" not in str(e):
             raise
-    for how, engine in ((f"SIS, {4 * particles} particles", inference.SIS(particles=4 * particles, seed=seed, draws=0)),
+    for how, engine in ((f"SIS, {4 * particles} particles", inference.SIS(particles=4 * particles, seed=seed, draws=0,
+                                                                                     max_particles=4 * particles)),
                         ("exact", inference.Enumeration(draws=0, max_states=500_000))):
         try:
             post = inference.infer(ep, spec, engine)

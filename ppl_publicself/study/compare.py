@@ -262,11 +262,13 @@ class PosteriorCache:
         if variant.belief == "deterministic":
             return inference.infer(ep, spec, inference.Enumeration(draws=0))
         try:
-            return inference.infer(ep, spec, inference.SIS(particles=self.particles, seed=self.seed, draws=0))
+            return inference.infer(ep, spec, inference.SIS(particles=self.particles, seed=self.seed, draws=0,
+                                                                      max_particles=self.particles))
         except inference.InferenceError as e:
             if "SIS lost" not in str(e):
                 raise
-        post = inference.infer(ep, spec, inference.SIS(particles=4 * self.particles, seed=self.seed, draws=0))
+        post = inference.infer(ep, spec, inference.SIS(particles=4 * self.particles, seed=self.seed, draws=0,
+                                                                  max_particles=4 * self.particles))
         self.notes.append(f"{variant.label} on {name} ({settings.text(variant.belief)}): SIS lost every hypothesis "
                           f"with {self.particles} particles; rerun with {4 * self.particles}")
         return post

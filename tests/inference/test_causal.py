@@ -23,7 +23,7 @@ BELIEFS = ("deterministic", "probabilistic")
 ENGINES = {"exact": lambda: inference.Enumeration(draws=20, max_states=300_000),
            # per-hypothesis populations with effort that adapts (the default scheme): the choice to
            # grow at step t must read nothing after t
-           "sis": lambda: inference.SIS(particles=200, seed=3, draws=20, max_particles=800),
+           "sis": lambda: inference.SIS(particles=100, seed=3, draws=20, max_particles=200),
            "sis_shared": lambda: inference.SIS(particles=200, islands=4, seed=3, draws=20, populations="shared")}
 FIELDS = ("p_intention", "p_known", "p_kind_side", "ess", "log_evidence", "se", "states", "p_rationality",
           "p_goal_directed", "unresolved", "particles", "islands_eff")

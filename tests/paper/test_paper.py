@@ -55,7 +55,7 @@ def repro(tmp_path_factory):
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        res = reproduce(out, particles=PARTICLES, progress=False, study_table=STUDY)
+        res = reproduce(out, particles=PARTICLES, progress=False, study_table=STUDY, max_particles=PARTICLES)
     finally:
         torch.set_num_threads(threads)
     return out, res
