@@ -34,7 +34,7 @@ def episode():
 @pytest.fixture(scope="module")
 def sis(episode):
     spec = models.make("publicself", belief="probabilistic", likelihood="heuristic")
-    return inference.infer(episode, spec, inference.SIS(particles=100, seed=3, draws=50))
+    return inference.infer(episode, spec, inference.SIS(particles=100, max_particles=100, seed=3, draws=50))
 
 
 @pytest.fixture(scope="module")

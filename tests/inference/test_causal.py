@@ -23,8 +23,8 @@ BELIEFS = ("deterministic", "probabilistic")
 ENGINES = {"exact": lambda: inference.Enumeration(draws=20, max_states=300_000),
            # per-hypothesis populations with effort that adapts (the default scheme): the choice to
            # grow at step t must read nothing after t
-           "sis": lambda: inference.SIS(particles=100, seed=3, draws=20, max_particles=200),
-           "sis_shared": lambda: inference.SIS(particles=200, islands=4, seed=3, draws=20, populations="shared")}
+           "sis": lambda: inference.SIS(particles=100, seed=3, draws=20, max_particles=200)}
+SHARED = lambda: inference.SIS(particles=200, islands=4, seed=3, draws=20, populations="shared")  # noqa: E731
 FIELDS = ("p_intention", "p_known", "p_kind_side", "ess", "log_evidence", "se", "states", "p_rationality",
           "p_goal_directed", "unresolved", "particles", "islands_eff")
 
@@ -39,10 +39,11 @@ def _cuts(ep, n, seed):
     return sorted(set(int(c) for c in rng.integers(0, T - 1, size=n))) if T > 1 else []
 
 
-def _check(ep, perspective, belief, engine_name, cuts, likelihood, **settings):
+def _check(ep, perspective, belief, engine_name, cuts, likelihood, make_engine=None, **settings):
     spec = models.make(perspective, belief=belief, likelihood=likelihood, **settings)
+    make_engine = make_engine or ENGINES[engine_name]
     try:
-        full = inference.infer(ep, spec, ENGINES[engine_name]())
+        full = inference.infer(ep, spec, make_engine())
     except InferenceError as e:
         if engine_name == "exact":  # exact enumeration too big for this episode: it says so
             assert "states" in str(e)
@@ -52,10 +53,10 @@ def _check(ep, perspective, belief, engine_name, cuts, likelihood, **settings):
         assert "SIS lost every hypothesis" in str(e), str(e)
         s = int(str(e).split("actions[")[1].split("]")[0])
         with pytest.raises(InferenceError, match=rf"actions\[{s}\].*SIS lost"):
-            inference.infer(ep.prefix(s + 1), spec, ENGINES[engine_name]())
+            inference.infer(ep.prefix(s + 1), spec, make_engine())
         return 0
     for t in cuts:
-        cut = inference.infer(ep.prefix(t + 1), spec, ENGINES[engine_name]())
+        cut = inference.infer(ep.prefix(t + 1), spec, make_engine())
         assert len(cut) == t + 1
         for name in FIELDS:
             if getattr(full, name) is None:  # e.g. the particles of exact enumeration
@@ -81,6 +82,15 @@ def test_posterior_at_t_ignores_the_future_on_shipped_episodes(perspective, engi
         for belief in BELIEFS:
             checked += _check(ep, perspective, belief, engine_name, _cuts(ep, 1, i), "pi_meta")
     assert checked > 0
+
+
+@pytest.mark.parametrize("perspective", PERSPECTIVES)
+def test_the_shared_population_is_causal_too(perspective):
+    """The earlier scheme (one shared population in 4 islands, genealogy or islands' errors), on
+    the misleading episodes in probabilistic mode."""
+    for i, name in enumerate(("misleading_pi_a", "misleading_pi_p")):
+        ep = shipped_episode(name)
+        _check(ep, perspective, "probabilistic", "sis", _cuts(ep, 1, i), "pi_meta", make_engine=SHARED)
 
 
 @pytest.mark.parametrize("n, cuts, start", [(5, 1, 100), pytest.param(20, 2, 200, marks=pytest.mark.slow)],
@@ -120,10 +130,10 @@ def test_publicself_no_longer_reads_the_end_of_episode_memory():
         if seen_late.any():
             break
     spec = models.make("publicself", belief="probabilistic")
-    full = inference.infer(ep, spec, inference.SIS(particles=300, seed=0, draws=0))
+    full = inference.infer(ep, spec, inference.SIS(particles=300, max_particles=300, seed=0, draws=0))
     first_seen = int(np.flatnonzero(ep.flags("memory")[:, np.flatnonzero(seen_late)[0]])[0])
     t = max(first_seen - 2, 0)
-    cut = inference.infer(ep.prefix(t + 1), spec, inference.SIS(particles=300, seed=0, draws=0))
+    cut = inference.infer(ep.prefix(t + 1), spec, inference.SIS(particles=300, max_particles=300, seed=0, draws=0))
     np.testing.assert_array_equal(cut.p_intention, full.p_intention[: t + 1])
 
 

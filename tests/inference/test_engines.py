@@ -44,9 +44,9 @@ def test_islands_and_settings_are_checked():
 def test_same_seed_same_bits_and_other_seed_differs():
     ep = observed_episodes("full")[0]
     spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
-    a = inference.infer(ep, spec, inference.SIS(particles=300, seed=7))
-    b = inference.infer(ep, spec, inference.SIS(particles=300, seed=7))
-    c = inference.infer(ep, spec, inference.SIS(particles=300, seed=8))
+    a = inference.infer(ep, spec, inference.SIS(particles=300, max_particles=300, seed=7))
+    b = inference.infer(ep, spec, inference.SIS(particles=300, max_particles=300, seed=7))
+    c = inference.infer(ep, spec, inference.SIS(particles=300, max_particles=300, seed=8))
     np.testing.assert_array_equal(a.p_intention, b.p_intention)
     np.testing.assert_array_equal(a.ess, b.ess)
     np.testing.assert_array_equal(a.draws["intention"], b.draws["intention"])
@@ -71,7 +71,7 @@ def test_impossible_action_gives_a_clear_error_not_nan():
         return lp - torch.logsumexp(lp, -1, keepdim=True)
 
     assert 0 in ep.actions
-    for engine in (inference.Enumeration(), inference.SIS(particles=50)):
+    for engine in (inference.Enumeration(), inference.SIS(particles=50, max_particles=50)):
         with pytest.raises(InferenceError, match=r"actions\[\d+\] = 0: this action has probability 0"):
             inference.infer(ep, models.make("privateself", likelihood=never_forward), engine)
 
@@ -89,7 +89,7 @@ def test_results_dataframe_csv_and_arviz_roundtrip(tmp_path):
 
     ep = observed_episodes("full")[0]
     post = inference.infer(ep, models.make("btom", belief="probabilistic", likelihood=LIK),
-                           inference.SIS(particles=200, seed=0))
+                           inference.SIS(particles=200, max_particles=200, seed=0))
     df = post.to_dataframe()
     for col in ("t", "p_apple", "p_pear", "se", "ess", "states", "log_evidence"):
         assert col in df.columns

@@ -33,7 +33,8 @@ def _gaps(world, n, start, particles=2000):
             for perspective in PERSPECTIVES:
                 spec = models.make(perspective, belief="probabilistic", likelihood=HeuristicLikelihood(beta))
                 exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
-                approx = inference.infer(ep, spec, inference.SIS(particles=particles, seed=i, draws=0))
+                approx = inference.infer(ep, spec, inference.SIS(particles=particles, seed=i, draws=0,
+                                                                    max_particles=4 * particles))
                 gap = np.abs(exact.p_apple - approx.p_apple)
                 out.append((float(gap.max()), ep.seed, beta, perspective))
                 outside += int((gap > 3 * approx.mc_se + 1e-9).sum())
@@ -138,7 +139,8 @@ def test_sis_within_tolerance_of_exact_with_the_new_latents_and_edge_rules(world
         for perspective in ("btom", "publicself"):
             spec = models.make(perspective, belief="probabilistic", likelihood=HeuristicLikelihood(2.0), **NEW)
             exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
-            approx = inference.infer(ep, spec, inference.SIS(particles=particles, seed=i, draws=0))
+            approx = inference.infer(ep, spec, inference.SIS(particles=particles, seed=i, draws=0,
+                                                              max_particles=4 * particles))
             resampled += int(np.any(approx.meta["resampled"]))
             for name in ("p_intention", "p_rationality", "p_goal_directed"):
                 worst = max(worst, float(np.abs(getattr(exact, name) - getattr(approx, name)).max()))

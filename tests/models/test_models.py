@@ -37,8 +37,8 @@ def test_swap_apples_and_pears_swaps_posterior(perspective):
     b = inference.infer(sw, det, inference.Enumeration())
     np.testing.assert_allclose(a.p_apple, b.p_pear, atol=1e-12)
     prob = models.make(perspective, belief="probabilistic", likelihood=LIK)
-    a = inference.infer(ep, prob, inference.SIS(particles=500, seed=3))
-    b = inference.infer(sw, prob, inference.SIS(particles=500, seed=3))
+    a = inference.infer(ep, prob, inference.SIS(particles=500, max_particles=500, seed=3))
+    b = inference.infer(sw, prob, inference.SIS(particles=500, max_particles=500, seed=3))
     # an identity of the construction (phi's slots are "target or not", never the kind), so the
     # same seed gives the same bits with the roles swapped, Monte Carlo error included
     np.testing.assert_array_equal(a.p_apple, b.p_pear)
@@ -50,7 +50,7 @@ def test_moving_fruits_the_observer_never_sees_does_not_leak():
     f, moved = next(unseen_fruit_moves(ep))
     assert moved.scenario.fruits[f].cell != ep.scenario.fruits[f].cell
     for belief, engine in (("deterministic", inference.Enumeration()),
-                           ("probabilistic", inference.SIS(particles=300, seed=1))):
+                           ("probabilistic", inference.SIS(particles=300, max_particles=300, seed=1))):
         spec = models.make("btom", belief=belief, likelihood=LIK)
         np.testing.assert_array_equal(inference.infer(ep, spec, engine).p_intention,
                                       inference.infer(moved, spec, engine).p_intention)
