@@ -570,7 +570,8 @@ def _check_alive(particles, model, t: int, lost: bool = False):
                              "-inf to some actions?) or the episode")
 
 
-def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups, replicates=None):
+def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups, replicates=None,
+               possible=None):
     W = pts.W
     wp = torch.logsumexp(W, -1)  # (N,)
     lz = torch.logsumexp(wp, 0)
@@ -601,7 +602,7 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
     rec["ess"].append(float(1.0 / (p_n ** 2).sum()))
     rec["states"].append(len(pts))
     if replicates is not None:
-        se, n_eff = _jackknife(model, pts, wp - lz, n_islands, replicates)
+        se, n_eff = _jackknife(model, pts, wp - lz, n_islands, replicates, possible)
         rec["se"].append(se)
         rec["islands_eff"].append(n_eff)
     elif n_islands > 1:
@@ -656,7 +657,8 @@ def _t_factor(R: int) -> float:
     return float(stdtrit(R - 1, 0.99865)) / 3.0
 
 
-def _jackknife(model, pts, log_p: torch.Tensor, n_islands: int, replicates: int) -> tuple[float, float]:
+def _jackknife(model, pts, log_p: torch.Tensor, n_islands: int, replicates: int,
+               possible: torch.Tensor | None = None) -> tuple[float, float]:
     """Standard error of the posterior's hypothesis probabilities from ``R = replicates``
     independent replicates, and the effective number of replicates behind the answer.
 
@@ -675,7 +677,13 @@ def _jackknife(model, pts, log_p: torch.Tensor, n_islands: int, replicates: int)
     A variance estimated from ``R`` replicates is itself uncertain (``R - 1`` degrees of freedom),
     so the standard error returned is the jackknife's times ``t_{R-1}(0.99865) / 3``: three of
     them then make a 99.73% interval, as three exact standard errors would (with 8 replicates,
-    1.51 times the jackknife's). It is capped at 0.5 (three of them then span [0, 1])."""
+    1.51 times the jackknife's). It is capped at 0.5 (three of them then span [0, 1]).
+
+    A hypothesis of positive prior (``possible``) whose every population died, while another
+    hypothesis's survive, was lost by the resampling, not refuted: the layout evidence (the
+    subject's view) does not depend on the hypothesis and the likelihood gives every action a
+    positive probability, so the states that explain the others explain it too, with positive
+    weight. Its zero is then no answer, and the error is 0.5."""
     R = replicates
     K = n_islands // R
     A = torch.zeros(n_islands, dtype=log_p.dtype).index_add(0, pts.island, torch.exp(log_p)).reshape(K, R).T
@@ -688,6 +696,8 @@ def _jackknife(model, pts, log_p: torch.Tensor, n_islands: int, replicates: int)
     hr = getattr(model, "hypothesis_rationality", None)
     if hr is not None and int(hr.max()) > 0:
         cols += [hr == g for g in range(int(hr.max()) + 1)]
+    if possible is not None and bool((possible & (A.sum(0) == 0)).any()):
+        return 0.5, 0.0
     M = torch.stack(cols, 1).to(A.dtype)  # (K, Q)
     num = (A @ M).sum(0)[None, :] - A @ M  # (R, Q): the quantities' weight without replicate r
     den = (tot - A.sum(1))[:, None]
@@ -839,7 +849,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                                  "use the SIS engine, a smaller world, or raise max_states")
         _check_alive(pts, model, t, lost)
         lz = _summarise(model, pts, t, rec, draws, draw_gen, n_draws, n_islands, exact or not split, lineage, groups,
-                        replicates if split and replicates is not None else None)
+                        replicates if split and replicates is not None else None, torch.isfinite(prior))
         if not split:  # still one exact population: every replicate would agree
             rec["islands_eff"][-1] = float(replicates)
         rec["log_evidence"].append(float(lz))
@@ -991,7 +1001,10 @@ class SIS:
         n_isl = _n_hyp(model) * eng.replicates if split else eng.islands
         return _forward(eng, model, progress, exact=False, n_islands=n_isl,
                         per_island=max(1, n // n_isl), max_candidates=cap, max_expand=max(16 * cap, 1 << 20),
-                        gen=_stream(eng.seed, 0, level), site_values=eng.site_values,
+                        # level 0 resamples from the seed's own generator (the earlier scheme's bits are
+                        # unchanged); every larger level has a stream of its own
+                        gen=torch.Generator().manual_seed(eng.seed) if level == 0 else _stream(eng.seed, 0, level),
+                        site_values=eng.site_values,
                         expand_budget=eng.expand_factor * cap, defensive=eng.resample == "defensive",
                         replicates=eng.replicates if split else None, draw_gen=_stream(eng.seed, 1, level),
                         desc=f", {n:,} particles" if level else "")

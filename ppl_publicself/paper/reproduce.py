@@ -83,10 +83,11 @@ from ..world.episode import replay
 from ..output import write_json, write_text
 from .episodes import SHIPPED, paper_episode3, shipped_episode
 
-#: SIS particles the reproduction starts from: the engine's default effort (per-hypothesis
-#: populations, doubling up to 16,000 particles until every step's standard error is at most 0.02,
-#: the steps it cannot resolve marked) decides the claims on its intervals
-REPRODUCTION_PARTICLES = 1000
+#: SIS particles of the reproduction, in one shared population (``populations="shared"``): the ten
+#: seeds 0..9 agree on every shipped episode within 0.02 or three reported standard errors at it
+#: (``benchmarks/seed_spread.py``). The per-hypothesis default at its default budget (16,000) ends
+#: ``misleading_pi_p`` on the wrong side (see the README), so the reproduction keeps this setting.
+REPRODUCTION_PARTICLES = 40000
 
 __all__ = ["run_models", "reproduce", "reproduce_into", "REPRODUCTION_FILES", "MODEL_RUNS", "ALL_SEEING_LABEL", "all_seeing_variant", "interval",
            "belief_feedback", "heads_right_step", "Z", "BAND"]
@@ -111,17 +112,18 @@ RIGHT_COS = 0.7
 
 
 def run_models(ep, likelihood, *, particles: int = REPRODUCTION_PARTICLES, seed: int = 0, islands: int = 1,
-               max_particles: int | None = None) -> dict[str, Any]:
+               max_particles: int | None = None, populations: str = "shared") -> dict[str, Any]:
     """Posteriors of every model in :data:`MODEL_RUNS` on ``ep``: exact enumeration for
-    deterministic beliefs, SIS from ``particles`` particles for probabilistic ones (its effort grown
-    up to ``max_particles``, default the engine's, until every step's error is at most 0.02; with
-    ``islands > 1``, that many islands of a shared population)."""
+    deterministic beliefs, SIS with ``particles`` particles for probabilistic ones: by default in one
+    shared population (``islands`` islands of it), the setting the reproduction was validated with;
+    ``populations="hypothesis"`` uses the per-hypothesis populations, their effort grown up to
+    ``max_particles``."""
     out = {}
     for label, persp, belief in MODEL_RUNS:
         spec = models.make(persp, belief=belief, likelihood=likelihood)
         engine = inference.Enumeration(draws=0) if belief == "deterministic" else \
             inference.SIS(particles=particles, islands=islands, seed=seed, draws=0, max_particles=max_particles,
-                          populations="shared" if islands > 1 else "hypothesis")
+                          populations=populations)
         out[label] = inference.infer(ep, spec, engine)
     return out
 
@@ -538,7 +540,7 @@ def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: i
           f"Six shipped episodes (found by `publicself episodes --search`, criteria in "
           f"`ppl_publicself/paper/episodes.py`), each under PublicSelf, BToM and PrivateSelf with the shipped "
           f"`pi_meta` likelihood ({lik!r}), and, on the blind episodes, deterministic BToM for an observer who sees the "
-          f"whole field; SIS from {particles} particles in per-hypothesis populations, grown to a 0.02 error (seed {seed}) for probabilistic beliefs, "
+          f"whole field; SIS with {particles} particles in one population (seed {seed}) for probabilistic beliefs, "
           f"exact enumeration for deterministic ones. Wall time {wall:.0f} s.",
           "",
           f"## Claims ({rep['hold']} of {rep['total']} reproduced results hold)",

@@ -132,3 +132,14 @@ def test_unresolved_reaches_the_csv_arviz_and_plot(tmp_path):
     assert post.summary()["unresolved"].any()
     ax = post.plot()
     assert any("unresolved" in t.get_text() for t in ax.get_legend().get_texts())
+
+
+def test_a_hypothesis_whose_every_population_died_is_no_answer():
+    """All eight apple populations died (their states resampled away, then contradicted) while the
+    pear ones live: P(apple) = 0 is a loss, not a refutation, and the error says so (0.5)."""
+    se, n_eff = _jk([[1e-300 * 0] * 8, [1.0] * 8])
+    assert se == 0.0  # without the prior's word, a zero looks like a refutation ...
+    w = torch.tensor([[0.0] * 8, [1.0] * 8], dtype=torch.float64)
+    se, _ = _jackknife(_Model(), _Pts(torch.arange(16)), torch.log(w.reshape(-1) / w.sum()), 16, 8,
+                       possible=torch.tensor([True, True]))
+    assert se == 0.5  # ... with a positive prior it is a lost hypothesis
