@@ -140,15 +140,18 @@ class Posterior:
         return np.clip(self.p_apple - z * se, 0, 1), np.clip(self.p_apple + z * se, 0, 1)
 
     def to_dataframe(self):
-        """One row per step: ``t, p_apple, p_pear, se`` (Monte Carlo standard error), ``unresolved``
-        (1 where the engine could not bring ``se`` under its target; see :attr:`unresolved_steps`), ``ess, states,
-        log_evidence, observed``, the attributed
-        knowledge ``p_known_<f>_<kind>`` and ``p_<kind>_<side>``."""
+        """One row per step: ``t, p_apple, p_pear, se`` (Monte Carlo standard error), ``ess, states,
+        log_evidence, observed``, ``unresolved`` (1 where the engine could not bring ``se`` under its
+        target; see :attr:`unresolved_steps`), ``particles`` (SIS: the budget the step's answer
+        comes from), the attributed knowledge ``p_known_<f>_<kind>`` and ``p_<kind>_<side>``."""
         import pandas as pd
 
         cols: dict[str, Any] = {"t": self.t, "p_apple": self.p_apple, "p_pear": self.p_pear, "se": self.mc_se,
-                                "unresolved": self.unresolved_steps.astype(int), "ess": self.ess, "states": self.n_states,
-                                "log_evidence": self.log_evidence, "observed": self.action_observed.astype(int)}
+                                "ess": self.ess, "states": self.n_states,
+                                "log_evidence": self.log_evidence, "observed": self.action_observed.astype(int),
+                                "unresolved": self.unresolved_steps.astype(int)}
+        if self.particles is not None and len(self.particles) == len(self):
+            cols["particles"] = np.asarray(self.particles, dtype=np.int64)
         for f, k in enumerate(self.fruit_kinds):
             cols[f"p_known_{f}_{k}"] = self.p_known[:, f]
         for k, kind in enumerate(("apple", "pear")):

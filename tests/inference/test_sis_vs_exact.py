@@ -80,7 +80,9 @@ SHARED = dict(populations="shared")
 @pytest.mark.parametrize("settings", [dict(islands=1, **SHARED), dict(islands=4, **SHARED),
                                       dict(islands=1, expand_factor=1, max_candidates=100, **SHARED),
                                       dict(islands=1, resample="posterior", **SHARED),
-                                      dict(target_error=None), dict(target_error=None, expand_factor=1, max_candidates=100)],
+                                      dict(target_error=None),
+                                      pytest.param(dict(target_error=None, expand_factor=1, max_candidates=100),
+                                                   marks=pytest.mark.slow)],
                          ids=["genealogy", "islands", "genealogy-partial-expansion", "genealogy-posterior",
                               "jackknife", "jackknife-partial-expansion"])
 def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypatch):

@@ -180,8 +180,10 @@ def test_latents_keep_the_apple_pear_swap(perspective):
     np.testing.assert_allclose(a.p_rationality, b.p_rationality, atol=1e-12)
     np.testing.assert_allclose(a.p_goal_directed, b.p_goal_directed, atol=1e-12)
     prob = models.make(perspective, belief="probabilistic", likelihood=H, away_rule="looked", **kw)
-    a = inference.infer(ep, prob, inference.SIS(particles=300, max_particles=300, seed=3, draws=0))
-    b = inference.infer(sw, prob, inference.SIS(particles=300, max_particles=300, seed=3, draws=0))
+    # an identity of the shared population's construction (per-hypothesis populations keep the
+    # swap in distribution only, see test_models)
+    a = inference.infer(ep, prob, inference.SIS(particles=300, seed=3, draws=0, populations="shared"))
+    b = inference.infer(sw, prob, inference.SIS(particles=300, seed=3, draws=0, populations="shared"))
     np.testing.assert_allclose(a.p_apple, b.p_pear, atol=1e-12)
     np.testing.assert_allclose(a.p_rationality, b.p_rationality, atol=1e-12)
 

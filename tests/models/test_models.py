@@ -37,12 +37,19 @@ def test_swap_apples_and_pears_swaps_posterior(perspective):
     b = inference.infer(sw, det, inference.Enumeration())
     np.testing.assert_allclose(a.p_apple, b.p_pear, atol=1e-12)
     prob = models.make(perspective, belief="probabilistic", likelihood=LIK)
-    a = inference.infer(ep, prob, inference.SIS(particles=500, max_particles=500, seed=3))
-    b = inference.infer(sw, prob, inference.SIS(particles=500, max_particles=500, seed=3))
-    # an identity of the construction (phi's slots are "target or not", never the kind), so the
-    # same seed gives the same bits with the roles swapped, Monte Carlo error included
+    shared = dict(particles=500, seed=3, populations="shared")
+    a = inference.infer(ep, prob, inference.SIS(**shared))
+    b = inference.infer(sw, prob, inference.SIS(**shared))
+    # an identity of the construction (phi's slots are "target or not", never the kind), so with
+    # one shared population the same seed gives the same bits with the roles swapped, Monte Carlo
+    # error included
     np.testing.assert_array_equal(a.p_apple, b.p_pear)
     np.testing.assert_allclose(a.mc_se, b.mc_se, rtol=0, atol=1e-12)
+    # per-hypothesis populations draw their random numbers in the order of the hypotheses, so the
+    # swap holds in distribution only: within the reported errors (evidence, not an identity)
+    a = inference.infer(ep, prob, inference.SIS(particles=500, max_particles=500, seed=3))
+    b = inference.infer(sw, prob, inference.SIS(particles=500, max_particles=500, seed=3))
+    assert (np.abs(a.p_apple - b.p_pear) <= 3 * np.hypot(a.mc_se, b.mc_se) + 0.01).all()
 
 
 def test_moving_fruits_the_observer_never_sees_does_not_leak():
