@@ -131,12 +131,13 @@ NEW = dict(rationality_grid=(0.5, 1.0, 2.0, 4.0), epsilon=0.1, edge_actions=True
 def test_sis_within_tolerance_of_exact_with_the_new_latents_and_edge_rules(world, n, start, particles):
     """With the rationality grid (enumerated with the intention: Rao-Blackwellised, every particle
     carries a weight per (intention, rationality)), epsilon, the edges and the "looked" away rule
-    on: SIS within ``TOL`` of exact, for P(intention), P(rationality) and P(goal-directed), at a
+    on: SIS within three reported errors + 0.01 of exact for P(intention) and P(rationality) (the
+    error covers both) and within ``TOL`` for P(goal-directed), at a
     particle count where SIS resamples (240 on the small world; at 60 the gaps reach 0.07 to 0.08
     with or without the new settings). ``slow``: 8 medium-world episodes at 2,000 particles
     (largest gap 0.004 with the new settings, 0.012 without; at 400 particles 0.033 and 0.078,
     both on seed 3)."""
-    worst, resampled = 0.0, 0
+    worst, resampled, outside, goal = 0.0, 0, -1.0, 0.0
     for i, ep in enumerate(seeded_episodes(world, n, start=start)):
         for perspective in ("btom", "publicself"):
             spec = models.make(perspective, belief="probabilistic", likelihood=HeuristicLikelihood(2.0), **NEW)
@@ -144,9 +145,16 @@ def test_sis_within_tolerance_of_exact_with_the_new_latents_and_edge_rules(world
             approx = inference.infer(ep, spec, inference.SIS(particles=particles, seed=i, draws=0,
                                                               max_particles=4 * particles))
             resampled += int(np.any(approx.meta["resampled"]))
-            for name in ("p_intention", "p_rationality", "p_goal_directed"):
-                worst = max(worst, float(np.abs(getattr(exact, name) - getattr(approx, name)).max()))
+            # the issue's band: within three reported errors + 0.01 at every step (the error is the
+            # largest over P(apple) and every P(rationality)); P(goal-directed) within TOL
+            band = 3 * approx.mc_se[:, None] + 0.01
+            for name in ("p_intention", "p_rationality"):
+                gap = np.abs(getattr(exact, name) - getattr(approx, name))
+                outside = max(outside, float((gap - band).max()))
+                worst = max(worst, float(gap.max()))
+            goal = max(goal, float(np.abs(exact.p_goal_directed - approx.p_goal_directed).max()))
             np.testing.assert_allclose(approx.p_rationality.sum(1), 1.0, atol=1e-12)
-    print(f"{world}: largest gap {worst:.4f}; runs that resampled: {resampled}")
-    assert worst < TOL
+    print(f"{world}: largest gap {worst:.4f} (furthest beyond 3 errors + 0.01: {outside:+.4f}); P(goal-directed) "
+          f"{goal:.4f}; runs that resampled: {resampled}")
+    assert outside <= 0 and goal < TOL
     assert resampled > 0, "SIS never resampled: the comparison would be vacuous"
