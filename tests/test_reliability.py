@@ -1147,7 +1147,8 @@ def test_engines_take_numpy_integers_and_give_the_same_bits():
     py = dict(particles=40, islands=2, seed=3, draws=5, max_candidates=400, site_values=3, expand_factor=2,
               populations="shared")
     a = inference.infer(ep, spec, inference.SIS(**py))
-    b = inference.infer(ep, spec, inference.SIS(**{k: np.int64(v) if k != "draws" else np.uint8(v) for k, v in py.items()}))
+    b = inference.infer(ep, spec, inference.SIS(**{k: (np.uint8(v) if k == "draws" else np.int64(v)) if isinstance(v, int) else v
+                                                   for k, v in py.items()}))
     np.testing.assert_array_equal(a.p_intention, b.p_intention)
     np.testing.assert_array_equal(a.draws["intention"], b.draws["intention"])
     assert b.meta["settings"] == a.meta["settings"]

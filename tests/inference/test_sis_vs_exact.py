@@ -77,9 +77,11 @@ def test_medium_world_has_every_episode_type_and_exact_runs():
 SHARED = dict(populations="shared")
 
 
-@pytest.mark.parametrize("settings", [dict(islands=1, **SHARED), dict(islands=4, **SHARED),
-                                      dict(islands=1, expand_factor=1, max_candidates=100, **SHARED),
-                                      dict(islands=1, resample="posterior", **SHARED),
+@pytest.mark.parametrize("settings", [dict(islands=1, **SHARED),
+                                      pytest.param(dict(islands=4, **SHARED), marks=pytest.mark.slow),
+                                      pytest.param(dict(islands=1, expand_factor=1, max_candidates=100, **SHARED),
+                                                   marks=pytest.mark.slow),
+                                      pytest.param(dict(islands=1, resample="posterior", **SHARED), marks=pytest.mark.slow),
                                       dict(target_error=None),
                                       pytest.param(dict(target_error=None, expand_factor=1, max_candidates=100),
                                                    marks=pytest.mark.slow)],
