@@ -470,7 +470,8 @@ class _Particles:
             out.anc, out.frac = _Lineage.merge(p, inv, U, out.anc, out.frac)
         return out
 
-    def prune(self, per_island: int, gen: torch.Generator, n_islands: int, lineage=None, defensive: bool = False):
+    def prune(self, per_island: int, gen: torch.Generator, n_islands: int, lineage=None, defensive: bool = False,
+              strata_share: float = 0.0):
         """Fearnhead-Clifford resampling of every island down to ``per_island`` states.
 
         Within an island with normalised weights ``p``, ``kappa`` solves
@@ -481,7 +482,16 @@ class _Particles:
         ``defensive``: ``p`` is instead the mean of the intentions' own posteriors over the states
         (``W[:, k]`` normalised over the island), and a state kept by chance is reweighted by
         ``kappa / p_i``: still unbiased, and each intention keeps states of its own however
-        unlikely it is (an intention that later observations revive finds its hypotheses)."""
+        unlikely it is (an intention that later observations revive finds its hypotheses).
+
+        ``strata_share``: that share of every island's selection mass is spread equally over the
+        model's strata present in the island (:meth:`TheoryOfMindModel.strata`: which fruits the
+        belief holds), within a stratum in proportion to ``p``; a state kept by chance is still
+        reweighted by ``kappa / p_i`` of that mixture, so the resampling stays unbiased. A stratum
+        whose states are unlikely now (the actor has not noticed a fruit it could see) keeps
+        representatives, and when later actions favour it (the actor ignores that fruit) its
+        states are there to be weighted up, instead of lost for good.
+        """
         counts = torch.bincount(self.island, minlength=n_islands)
         u_isl = torch.rand(n_islands, generator=gen, dtype=torch.float64)
         if int(counts.max()) <= per_island:
@@ -503,6 +513,8 @@ class _Particles:
             tc = torch.zeros(n_islands, K, dtype=wp.dtype).index_add(0, isl, ec)
             pc = ec / torch.where(tc > 0, tc, torch.ones_like(tc))[isl]
             p = pc.sum(1) / (tc > 0).sum(1).clamp(min=1)[isl].to(pc.dtype)
+        if strata_share > 0.0:
+            p = (1.0 - strata_share) * p + strata_share * _by_stratum(self.model, self.state, p, isl, n_islands)
         order = torch.argsort(isl.double() * 4.0 + (1.0 - p), stable=True)  # by island, heaviest first
         ps, gi = p[order], isl[order]
         start = torch.cumsum(counts, 0) - counts
@@ -552,6 +564,26 @@ class _Particles:
             rank2[o2] = torch.arange(len(o2))
             lineage.event(out, torch.where(chosen, 1.0 - ps / k_g, torch.zeros_like(ps))[keep][srt], rank2[keep][srt])
         return out, True
+
+
+def _by_stratum(model, state: dict, p: torch.Tensor, isl: torch.Tensor, n_islands: int) -> torch.Tensor:
+    """The selection measure that gives every stratum present in an island the same mass (each
+    island's sums to 1), spread within the stratum in proportion to ``p``; ``p`` itself for a
+    model that declares no strata."""
+    fn = getattr(model, "strata", None)
+    if fn is None:
+        return p
+    lab = fn(state).long()
+    lab = lab - lab.min()
+    span = int(lab.max()) + 1
+    uk, kinv = torch.unique(isl.long() * span + lab, return_inverse=True)  # one int64 key (1-D unique is fast)
+    uk = torch.stack([uk // span, uk % span], 1)
+    mass = torch.zeros(len(uk), dtype=p.dtype).index_add(0, kinv, p)
+    share = torch.where(mass[kinv] > 0, p / torch.where(mass[kinv] > 0, mass[kinv], torch.ones_like(p)),
+                        torch.zeros_like(p))
+    # a stratum with no mass at all (every state dead) gets none: the others share the island's
+    live = torch.zeros(n_islands, dtype=p.dtype).index_add(0, uk[:, 0], (mass > 0).to(p.dtype))
+    return share / live.clamp(min=1.0)[isl]
 
 
 def _check_alive(particles, model, t: int, lost: bool = False):
@@ -740,7 +772,7 @@ def _stream(seed: int, *key: int) -> torch.Generator:
 def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_island: int | None,
          max_candidates: int, max_expand: int, gen: torch.Generator, site_values: int | None = None,
          expand_budget: int | None = None, defensive: bool = False, replicates: int | None = None,
-         draw_gen: torch.Generator | None = None, desc: str = ""):
+         draw_gen: torch.Generator | None = None, desc: str = "", strata_share: float = 0.0):
     """One pass of the forward algorithm; returns its per-step records and draws.
 
     ``replicates=R`` (SIS) gives every enumerated hypothesis ``R`` populations of its own
@@ -770,7 +802,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
         nonlocal split, n_islands
         split, n_islands = True, K * replicates
         out = _split(pts, model, K, replicates)
-        return out.prune(per_island, gen, n_islands)[0]
+        return out.prune(per_island, gen, n_islands, strata_share=strata_share)[0]
 
     rec = {"p_intention": [], "p_known": [], "p_kind_side": [], "ess": [], "log_evidence": [], "resampled": [],
            "se": [], "states": [], "p_rationality": [], "p_goal_directed": [], "islands_eff": []}
@@ -817,7 +849,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                                          f"{sub.name} ({n_new:,} successors, more than {max_expand:,}) at step {t}; "
                                          "use the SIS engine, a smaller world, or raise max_states")
                 target = max(1, max_expand // (width * n_islands))
-                pts, pruned = pts.prune(target, gen, n_islands, lineage, defensive)
+                pts, pruned = pts.prune(target, gen, n_islands, lineage, defensive, strata_share)
                 resampled = resampled or pruned
                 lost = lost or pruned
             pts = pts.apply(sub, part, lineage)
@@ -835,7 +867,8 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                 # unbiased resample of the rest) before the action weighs them
                 if not split:
                     pts, resampled = split_now(pts), True
-                pts, pruned = pts.prune(max(1, max_candidates // n_islands), gen, n_islands, lineage, defensive)
+                pts, pruned = pts.prune(max(1, max_candidates // n_islands), gen, n_islands, lineage, defensive,
+                                         strata_share)
                 resampled = resampled or pruned
                 lost = lost or pruned
             if exact and len(pts) > engine.max_states:
@@ -856,7 +889,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
         if not split and len(pts) > budget:
             pts, resampled = split_now(pts), True
         elif per_island is not None and split:
-            pts, pruned = pts.prune(per_island, gen, n_islands, lineage, defensive)
+            pts, pruned = pts.prune(per_island, gen, n_islands, lineage, defensive, strata_share)
             resampled = resampled or pruned
         rec["resampled"].append(resampled)
         lost = lost or resampled
@@ -927,6 +960,16 @@ class SIS:
     stay causal (a prefix of the episode gets the same bits). Steps still above the target are
     marked ``unresolved`` (:attr:`Posterior.unresolved`); ``target_error=None`` runs once.
 
+    **Strata** (``strata_share``, default 0.5 with per-hypothesis populations). When a population
+    is resampled, that share of its selection mass is spread equally over the model's strata (the
+    kinds of explanation: which fruits the belief holds, :meth:`TheoryOfMindModel.strata`), the
+    rest in proportion to the weights; the survivors are reweighted by the inverse of their
+    selection probability, so the answer stays unbiased. An explanation that is unlikely when it
+    arises (the actor has missed a fruit it could see: a factor ``1 - p_detect`` at every step it
+    stays missed) keeps representatives until the later actions (the actor ignores that fruit)
+    decide it; with the weights alone it was resampled away first, and every replicate missed it
+    alike, so that they agreed on a wrong answer.
+
     ``populations="shared"`` is the earlier scheme: one population carrying every hypothesis's
     weight (``islands=k``: k independent ones), with the genealogy estimate of ``se`` (see
     :class:`_Lineage`) and ``resample="defensive"`` (states kept by the mean of the hypotheses'
@@ -955,6 +998,7 @@ class SIS:
     replicates: int = 8
     target_error: float | None = 0.02
     max_particles: int | None = None
+    strata_share: float | None = None
 
     name = "sis"
 
@@ -1007,7 +1051,7 @@ class SIS:
                         site_values=eng.site_values,
                         expand_budget=eng.expand_factor * cap, defensive=eng.resample == "defensive",
                         replicates=eng.replicates if split else None, draw_gen=_stream(eng.seed, 1, level),
-                        desc=f", {n:,} particles" if level else "")
+                        desc=f", {n:,} particles" if level else "", strata_share=eng.strata_share)
 
     def checked(self) -> "SIS":
         """This engine with its settings checked, as plain ints (numpy integers are accepted)."""
@@ -1042,9 +1086,19 @@ class SIS:
         maxp = max(n, 16000) if self.max_particles is None else \
             whole("max_particles", self.max_particles, f"a whole number >= particles ({n}) of particles that "
                   "the effort may grow to, or None (16000, or `particles` if more)", lo=n)
+        share = self.strata_share
+        if share is None:
+            share = 0.5 if self.populations == "hypothesis" else 0.0
+        else:
+            ok = isinstance(share, (int, float)) and not isinstance(share, bool) and 0.0 <= float(share) <= 1.0
+            if not ok:
+                raise InputError("strata_share", share, "a share in [0, 1] of the resampling mass spread over the "
+                                 "model's strata (kinds of explanation), or None (0.5 with per-hypothesis "
+                                 "populations, 0 with a shared one)")
+            share = float(share)
         return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
                        max_candidates=cap, site_values=site_values, expand_factor=expand, replicates=reps,
-                       target_error=tgt, max_particles=maxp)
+                       target_error=tgt, max_particles=maxp, strata_share=share)
 
 
 def _seed(seed) -> int:

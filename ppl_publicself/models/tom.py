@@ -640,6 +640,15 @@ class TheoryOfMindModel:
         with pyro.plate("particles", cell.shape[-2], dim=-1):
             pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=self.evidence.actions[t])
 
+    def strata(self, state: dict) -> torch.Tensor:
+        """(N,) long: which fruits each state's belief holds, one bit per fruit. States with the
+        same label are the same kind of explanation of the actions (the actor knows these fruits
+        and not the others); an engine may keep representatives of every label when it drops
+        states, so that an explanation that is unlikely now (the actor has missed a fruit it could
+        see) is still there when later actions favour it."""
+        known = (state["cell"] != self.bucket).long()
+        return (known * (2 ** torch.arange(known.shape[-1]))).sum(-1)
+
     # ------------------------------------------------------------------ summaries
     def summaries(self, state: dict, t: int) -> dict[str, torch.Tensor]:
         """Per-particle quantities the results report after step ``t``: ``known`` (N, F) and, for

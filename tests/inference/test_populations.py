@@ -143,3 +143,62 @@ def test_a_hypothesis_whose_every_population_died_is_no_answer():
     se, _ = _jackknife(_Model(), _Pts(torch.arange(16)), torch.log(w.reshape(-1) / w.sum()), 16, 8,
                        possible=torch.tensor([True, True]))
     assert se == 0.5  # ... with a positive prior it is a lost hypothesis
+
+
+class _StrataModel:
+    """A stand-in model for the resampling: one state tensor, a stratum label per state."""
+    state_event_dims = {"cell": 1}
+    hypothesis_intention = torch.tensor([0, 1])
+
+    def strata(self, state):
+        return state["cell"][:, 0]
+
+
+def _particles(labels, weights, islands):
+    from ppl_publicself.inference.engines import _Particles
+
+    n = len(labels)
+    cell = torch.stack([torch.as_tensor(labels), torch.arange(n)], 1).long()
+    w = torch.as_tensor(weights, dtype=torch.float64)
+    W = torch.stack([torch.log(w), torch.full_like(w, -float("inf"))], 1)  # one hypothesis per population
+    return _Particles(_StrataModel(), {"cell": cell}, W, torch.as_tensor(islands).long())
+
+
+def test_every_stratum_gets_the_same_selection_mass_within_an_island():
+    from ppl_publicself.inference.engines import _by_stratum
+
+    pts = _particles([0, 0, 0, 1, 2, 0, 1], [0.5, 0.3, 0.1, 1e-9, 0.1 - 1e-9, 0.9, 0.1], [0, 0, 0, 0, 0, 1, 1])
+    p = torch.tensor([0.5, 0.3, 0.1, 1e-9, 0.1 - 1e-9, 0.9, 0.1], dtype=torch.float64)
+    q = _by_stratum(pts.model, pts.state, p, pts.island, 2)
+    # island 0: strata {0, 1, 2} get 1/3 each, stratum 0 split as 5:3:1; island 1: 1/2 and 1/2
+    np.testing.assert_allclose(q.numpy(), [5 / 27, 3 / 27, 1 / 27, 1 / 3, 1 / 3, 1 / 2, 1 / 2], rtol=1e-12)
+
+
+def test_resampling_with_strata_is_unbiased_and_keeps_a_rare_stratum():
+    """Each stratum's expected weight after Fearnhead-Clifford resampling with a strata share
+    equals its weight before (over 1000 seeded resamplings, within 4 Monte Carlo errors), and the
+    one state of a rare stratum (weight 1e-6 of 200) survives every time with the share 0.5, where
+    the weights alone keep it about 1e-4 of the time."""
+    rng = np.random.default_rng(0)
+    n = 200
+    labels = rng.integers(0, 3, n)
+    labels[0] = 3
+    w = rng.gamma(0.5, size=n)
+    w[0] = 1e-6 * w.sum()
+    pts = _particles(labels, w / w.sum(), [0] * n)
+    before = np.array([float(w[labels == k].sum() / w.sum()) for k in range(4)])
+    draws, kept_rare = [], 0
+    for seed in range(1000):
+        out, _ = pts.prune(20, torch.Generator().manual_seed(seed), 1, strata_share=0.5)
+        lab = out.state["cell"][:, 0].numpy()
+        wt = torch.exp(torch.logsumexp(out.W, 1)).numpy()
+        draws.append([wt[lab == k].sum() for k in range(4)])
+        kept_rare += int((lab == 3).any())
+        assert len(out) <= 20
+    draws = np.array(draws)
+    err = draws.std(0) / np.sqrt(len(draws))
+    assert (np.abs(draws.mean(0) - before) <= 4 * err + 1e-12).all(), (draws.mean(0), before, err)
+    assert kept_rare == 1000
+    plain = sum(int((pts.prune(20, torch.Generator().manual_seed(s), 1)[0].state["cell"][:, 0] == 3).any())
+                for s in range(400))
+    assert plain <= 2

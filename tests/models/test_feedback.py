@@ -37,7 +37,7 @@ def test_coming_back_heading_elsewhere_lowers_a_target_on_that_side(perspective)
     exit_t = int(np.flatnonzero(~inside)[0]) - 1
     back_t = int(np.flatnonzero(inside[exit_t + 1:])[0]) + exit_t + 1
     prob = inference.infer(ep, models.make(perspective, belief="probabilistic", likelihood=LIK),
-                           inference.SIS(particles=2000, max_particles=2000, seed=0))
+                           inference.SIS(particles=8000, max_particles=8000, seed=0))  # 2,000: s.e. ~0.16 at the end
     right = prob.p_kind_side[:, :, 1]  # P(some apple / some pear lies right of the area)
     for k in range(2):
         assert right[-1, k] < right[exit_t, k] - 0.2, (k, right[exit_t, k], right[-1, k])
