@@ -70,7 +70,7 @@ def main() -> None:
             rows.append([name, persp, f"{spread.max():.4f}", f"{se.max():.4f}", f"{in_se.max():.1f}",
                          f"{p[:, -1].min():.4f} to {p[:, -1].max():.4f}", exact, gap])
             print(rows[-1], flush=True)
-    print(f"SIS seeds 0..{args.seeds - 1}, {args.particles:,} particles (one population), probabilistic mode, shipped pi_meta; "
+    print(f"SIS seeds 0..{args.seeds - 1}, the default engine from {args.particles:,} particles, probabilistic mode, shipped pi_meta; "
           f"{machine()}; {time.perf_counter() - t0:.0f} s")
     print(table(rows, ["episode", "model", "max spread", "max s.e.", "max spread / s.e. (spread > 0.001)", "final P(apple) over seeds",
                        "exact final P(apple)", "max abs(SIS - exact)"]))

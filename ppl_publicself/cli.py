@@ -28,7 +28,7 @@ from pathlib import Path
 from .errors import InputError
 from .output import check_folder_writable, check_writable
 
-REPRODUCTION_PARTICLES = 40000  # the reproduction's SIS particles (ppl_publicself.paper.reproduce)
+REPRODUCTION_PARTICLES = 1000  # the reproduction's starting SIS particles (ppl_publicself.paper.reproduce)
 
 #: bounds of the command-line arguments, checked before any work (exit code 2 outside them)
 SEED_MAX = 2**32 - 1  # numpy's seeds are 0 <= seed < 2**32

@@ -17,10 +17,12 @@ dropped. The two engines differ in what they do when the states outgrow a budget
   Fearnhead and Clifford's (2003) optimal resampling (states heavier than a threshold ``kappa`` are
   kept with their weight, the others survive with probability ``weight / kappa`` and then carry
   ``kappa``; systematic, in order of each state's P(intention)), which is unbiased and leaves the
-  answer exact whenever the states fit. Because the successors are weighted by the current action
-  *before* resampling, the proposal is fully adapted to it. Every state remembers the random
-  choices it survived, which gives each step's Monte Carlo standard error from the one run
-  (:class:`_Lineage`); independent ``islands`` are an option.
+  answer exact whenever the states fit; by default one population per hypothesis, and half of the
+  selection mass spread over the model's strata (kinds of explanation), see :class:`SIS`. Because
+  the successors are weighted by the current action *before* resampling, the proposal is fully
+  adapted to it. The error comes from the replicate populations' jackknife; with the earlier
+  shared population, every state remembers the random choices it survived, which gives each
+  step's Monte Carlo standard error from the one run (:class:`_Lineage`).
 
 Where the model declares groups of exchangeable fruits (:meth:`TheoryOfMindModel.exchangeable`:
 fruits of one kind that the subject has seen alike so far), both engines keep each group's cells

@@ -83,11 +83,12 @@ from ..world.episode import replay
 from ..output import write_json, write_text
 from .episodes import SHIPPED, paper_episode3, shipped_episode
 
-#: SIS particles of the reproduction, in one shared population (``populations="shared"``): the ten
-#: seeds 0..9 agree on every shipped episode within 0.02 or three reported standard errors at it
-#: (``benchmarks/seed_spread.py``). The per-hypothesis default at its default budget (16,000) ends
-#: ``misleading_pi_p`` on the wrong side (see the README), so the reproduction keeps this setting.
-REPRODUCTION_PARTICLES = 40000
+#: SIS particles the reproduction starts from: the engine's defaults (per-hypothesis populations
+#: with strata, the effort grown until the error is below 0.02 or 16,000 particles are spent),
+#: so that the demo shows what a user gets. (The earlier shared population needed 40,000
+#: particles to hold the claims, and the per-hypothesis one without strata ended
+#: ``misleading_pi_p`` on the wrong side.)
+REPRODUCTION_PARTICLES = 1000
 
 __all__ = ["run_models", "reproduce", "reproduce_into", "REPRODUCTION_FILES", "MODEL_RUNS", "ALL_SEEING_LABEL", "all_seeing_variant", "interval",
            "belief_feedback", "heads_right_step", "Z", "BAND"]
@@ -112,12 +113,11 @@ RIGHT_COS = 0.7
 
 
 def run_models(ep, likelihood, *, particles: int = REPRODUCTION_PARTICLES, seed: int = 0, islands: int = 1,
-               max_particles: int | None = None, populations: str = "shared") -> dict[str, Any]:
+               max_particles: int | None = None, populations: str = "hypothesis") -> dict[str, Any]:
     """Posteriors of every model in :data:`MODEL_RUNS` on ``ep``: exact enumeration for
-    deterministic beliefs, SIS with ``particles`` particles for probabilistic ones: by default in one
-    shared population (``islands`` islands of it), the setting the reproduction was validated with;
-    ``populations="hypothesis"`` uses the per-hypothesis populations, their effort grown up to
-    ``max_particles``."""
+    deterministic beliefs, SIS from ``particles`` particles for probabilistic ones, at the
+    engine's defaults (per-hypothesis populations, effort grown up to ``max_particles``);
+    ``populations="shared"`` is the earlier scheme (``islands`` islands of one population)."""
     out = {}
     for label, persp, belief in MODEL_RUNS:
         spec = models.make(persp, belief=belief, likelihood=likelihood)
@@ -540,7 +540,8 @@ def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: i
           f"Six shipped episodes (found by `publicself episodes --search`, criteria in "
           f"`ppl_publicself/paper/episodes.py`), each under PublicSelf, BToM and PrivateSelf with the shipped "
           f"`pi_meta` likelihood ({lik!r}), and, on the blind episodes, deterministic BToM for an observer who sees the "
-          f"whole field; SIS with {particles} particles in one population (seed {seed}) for probabilistic beliefs, "
+          f"whole field; SIS at the engine's defaults (seed {seed}: per-hypothesis populations from {particles} "
+          f"particles, grown until every step's error is below 0.02 or the budget is spent) for probabilistic beliefs, "
           f"exact enumeration for deterministic ones. Wall time {wall:.0f} s.",
           "",
           f"## Claims ({rep['hold']} of {rep['total']} reproduced results hold)",

@@ -3,8 +3,9 @@
 For every perspective x belief mode x engine, with the observer's assumed cone equal to the true
 one and wider (180 degrees), the posterior rows 0..t of the full episode are compared with those
 of the episode cut after t (``Episode.prefix(t + 1)``): exact enumeration to 1e-9, SIS with the
-same seed bit for bit. The default run covers the six shipped episodes and 5 seeded random ones
-at one cut point each; the ``slow`` run 20 random episodes at two cut points each.
+same seed bit for bit. The default run covers the equal cone on the six shipped episodes and 5
+seeded random ones at one cut point each; the ``slow`` run adds the wider cone and 20 random
+episodes at two cut points each.
 """
 
 import dataclasses
@@ -72,7 +73,7 @@ def _check(ep, perspective, belief, engine_name, cuts, likelihood, make_engine=N
     return len(cuts)
 
 
-@pytest.mark.parametrize("fov", [None, 180.0], ids=["equal_cone", "wide_cone"])
+@pytest.mark.parametrize("fov", [None, pytest.param(180.0, marks=pytest.mark.slow)], ids=["equal_cone", "wide_cone"])
 @pytest.mark.parametrize("engine_name", list(ENGINES))
 @pytest.mark.parametrize("perspective", PERSPECTIVES)
 def test_posterior_at_t_ignores_the_future_on_shipped_episodes(perspective, engine_name, fov):
@@ -95,7 +96,7 @@ def test_the_shared_population_is_causal_too(perspective):
 
 @pytest.mark.parametrize("n, cuts, start", [(5, 1, 100), pytest.param(20, 2, 200, marks=pytest.mark.slow)],
                          ids=["5_episodes", "20_episodes"])
-@pytest.mark.parametrize("fov", [None, 180.0], ids=["equal_cone", "wide_cone"])
+@pytest.mark.parametrize("fov", [None, pytest.param(180.0, marks=pytest.mark.slow)], ids=["equal_cone", "wide_cone"])
 @pytest.mark.parametrize("perspective", PERSPECTIVES)
 def test_posterior_at_t_ignores_the_future_on_random_episodes(perspective, fov, n, cuts, start):
     for i, ep in enumerate(seeded_episodes("full", n, start=start)):

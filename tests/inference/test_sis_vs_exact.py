@@ -77,7 +77,7 @@ def test_medium_world_has_every_episode_type_and_exact_runs():
 SHARED = dict(populations="shared")
 
 
-@pytest.mark.parametrize("settings", [dict(islands=1, **SHARED),
+@pytest.mark.parametrize("settings", [pytest.param(dict(islands=1, **SHARED), marks=pytest.mark.slow),
                                       pytest.param(dict(islands=4, **SHARED), marks=pytest.mark.slow),
                                       pytest.param(dict(islands=1, expand_factor=1, max_candidates=100, **SHARED),
                                                    marks=pytest.mark.slow),
