@@ -78,9 +78,10 @@ def main() -> None:
                           args.repeats) / n_l
         rows.append([f"publicself, probabilistic, SIS, 1,000 particles, misleading_pi_p, {label}", f"{t_l * 1e3:.2f}",
                      f"{bare_ms(2000) * 1e3:.3f}", f"{t_l / bare_ms(2000):.1f}x"])
-    t_one = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=1000, islands=4, seed=0, draws=0)),
+    t_one = median_time(lambda: inference.infer(ep, spec, inference.SIS(particles=1000, islands=4, seed=0, draws=0,
+                                                                              populations="shared")),
                         args.repeats) / T
-    rows.append(["publicself, probabilistic, SIS, 1,000 particles, 4 islands of 250", f"{t_one * 1e3:.2f}",
+    rows.append(["publicself, probabilistic, SIS, 1,000 particles, shared population, 4 islands of 250", f"{t_one * 1e3:.2f}",
                  f"{bare_ms(2000) * 1e3:.3f}", f"{t_one / bare_ms(2000):.1f}x"])
     det = models.make("publicself", belief="deterministic", likelihood=lik)
     t_det = median_time(lambda: inference.infer(ep, det, inference.Enumeration(draws=0)), args.repeats) / T

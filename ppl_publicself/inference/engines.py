@@ -578,13 +578,12 @@ def _by_stratum(model, state: dict, p: torch.Tensor, isl: torch.Tensor, n_island
     lab = fn(state).long()
     lab = lab - lab.min()
     span = int(lab.max()) + 1
-    uk, kinv = torch.unique(isl.long() * span + lab, return_inverse=True)  # one int64 key (1-D unique is fast)
-    uk = torch.stack([uk // span, uk % span], 1)
-    mass = torch.zeros(len(uk), dtype=p.dtype).index_add(0, kinv, p)
-    share = torch.where(mass[kinv] > 0, p / torch.where(mass[kinv] > 0, mass[kinv], torch.ones_like(p)),
-                        torch.zeros_like(p))
+    key, kinv = torch.unique(isl.long() * span + lab, return_inverse=True)  # one int64 key (1-D unique is fast)
+    mass = torch.zeros(len(key), dtype=p.dtype).index_add(0, kinv, p)
+    m = mass[kinv]
+    share = torch.where(m > 0, p / torch.where(m > 0, m, torch.ones_like(m)), torch.zeros_like(p))
     # a stratum with no mass at all (every state dead) gets none: the others share the island's
-    live = torch.zeros(n_islands, dtype=p.dtype).index_add(0, uk[:, 0], (mass > 0).to(p.dtype))
+    live = torch.zeros(n_islands, dtype=p.dtype).index_add(0, key // span, (mass > 0).to(p.dtype))
     return share / live.clamp(min=1.0)[isl]
 
 

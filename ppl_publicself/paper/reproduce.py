@@ -113,11 +113,14 @@ RIGHT_COS = 0.7
 
 
 def run_models(ep, likelihood, *, particles: int = REPRODUCTION_PARTICLES, seed: int = 0, islands: int = 1,
-               max_particles: int | None = None, populations: str = "hypothesis") -> dict[str, Any]:
+               max_particles: int | None = None, populations: str | None = None) -> dict[str, Any]:
     """Posteriors of every model in :data:`MODEL_RUNS` on ``ep``: exact enumeration for
     deterministic beliefs, SIS from ``particles`` particles for probabilistic ones, at the
     engine's defaults (per-hypothesis populations, effort grown up to ``max_particles``);
-    ``populations="shared"`` is the earlier scheme (``islands`` islands of one population)."""
+    ``populations="shared"`` (the default when ``islands > 1``) is the earlier scheme (``islands``
+    islands of one population)."""
+    if populations is None:
+        populations = "shared" if islands > 1 else "hypothesis"
     out = {}
     for label, persp, belief in MODEL_RUNS:
         spec = models.make(persp, belief=belief, likelihood=likelihood)
