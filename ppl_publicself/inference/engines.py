@@ -48,6 +48,7 @@ from pyro.poutine.messenger import Messenger
 
 from .._checks import SEED_MAX, whole
 from ..errors import InputError
+from .interface import RECORD_KEYS, check_model
 from .results import Posterior
 
 __all__ = ["Enumeration", "SIS", "InferenceError"]
@@ -143,10 +144,10 @@ def _trace(fn, first_dim: int, partial: "_PartialExpand | None" = None):
         raise e.original() from None
 
 
-def _site_logs(trace, corrections: dict | None = None) -> torch.Tensor:
+def _site_logs(trace, corrections: dict | None = None, skip: str | None = None) -> torch.Tensor:
     total = torch.zeros((), dtype=torch.float64)
     for name, site in trace.nodes.items():
-        if site["type"] != "sample" or name == "iota" or type(site["fn"]).__name__ == "_Subsample":
+        if site["type"] != "sample" or name == skip or type(site["fn"]).__name__ == "_Subsample":
             continue
         total = total + site["fn"].log_prob(site["value"]).to(torch.float64)
         if corrections and name in corrections:
@@ -195,22 +196,27 @@ def _flatten(model, state: dict, total: torch.Tensor, n_parent: int):
 
 
 def _n_hyp(model) -> int:
-    """How many hypotheses the model enumerates at dim -2 (2: the intentions)."""
-    return int(getattr(model, "n_hypotheses", 2))
+    """How many hypotheses the model enumerates at dim -2."""
+    return int(model.n_hypotheses)
 
 
-def _hyp_intention(model) -> torch.Tensor:
-    """(K,) the intention of each enumerated hypothesis."""
-    h = getattr(model, "hypothesis_intention", None)
-    return torch.arange(2) if h is None else h
+def _hyp_group(model) -> torch.Tensor:
+    """(K,) the answer (group) of each enumerated hypothesis (the intention, for the fruit field)."""
+    return model.hypothesis_group
 
 
-def _by_intention(model, W: torch.Tensor) -> torch.Tensor:
-    """(N, 2) log-weights per intention (the hypotheses' columns summed); ``W`` itself for two."""
-    if W.shape[-1] == 2:
+def _n_groups(model) -> int:
+    return int(_hyp_group(model).max()) + 1
+
+
+def _by_group(model, W: torch.Tensor) -> torch.Tensor:
+    """(N, Q) log-weights per answer (the hypotheses' columns summed); ``W`` itself where every
+    hypothesis is its own answer."""
+    hi = _hyp_group(model)
+    Q = _n_groups(model)
+    if W.shape[-1] == Q and bool((hi == torch.arange(Q)).all()):
         return W
-    hi = _hyp_intention(model)
-    return torch.stack([torch.logsumexp(W[..., hi == i], -1) for i in range(2)], -1)
+    return torch.stack([torch.logsumexp(W[..., hi == i], -1) for i in range(Q)], -1)
 
 
 def _lse(W: torch.Tensor) -> torch.Tensor:
@@ -374,7 +380,8 @@ class _Particles:
         uniq_state = dict(part.state) if rep is None else {k: (v[rep] if k in m else v) for k, v in part.state.items()}
         sub_state = dict(uniq_state)
         tr = _trace(lambda: sub.fn(sub_state), -3, partial)
-        new, inc, parent = _flatten(self.model, sub_state, _site_logs(tr, partial and partial.corrections), U)
+        new, inc, parent = _flatten(self.model, sub_state, _site_logs(tr, partial and partial.corrections,
+                                                                     self.model.hypothesis_site), U)
         if rep is not None:
             # successors of distinct state u, handed to every particle whose state is u
             order = torch.argsort(parent, stable=True)
@@ -414,15 +421,15 @@ class _Particles:
         return out
 
     def sort_groups(self, groups):
-        """Keep the cells of every group of exchangeable fruits sorted (the lumped state), and merge."""
-        cell = self.state["cell"]
-        if not groups or cell.shape[0] == 0:
+        """Keep the columns of every exchangeable group sorted (the lumped state), and merge."""
+        if not groups or len(self) == 0:
             return self.merge()
-        cell = cell.clone()
+        key = self.model.lumped_key
+        cell = self.state[key].clone()
         for g in groups:
             idx = list(g)
             cell[:, idx] = torch.sort(cell[:, idx], -1).values
-        out = _Particles(self.model, {**self.state, "cell": cell}, self.W, self.island, self.anc, self.frac)
+        out = _Particles(self.model, {**self.state, key: cell}, self.W, self.island, self.anc, self.frac)
         return out.merge()
 
     def unlump(self, before, after):
@@ -434,15 +441,16 @@ class _Particles:
         for g in before:
             if g in after:
                 continue
+            key = self.model.lumped_key
             perms = list(itertools.permutations(range(len(g))))
-            cell = out.state["cell"]
+            cell = out.state[key]
             copies = []
             for perm in perms:
                 c = cell.clone()
                 c[:, list(g)] = cell[:, [g[i] for i in perm]]
                 copies.append(c)
             n = len(out)
-            out = _Particles(self.model, {**out.state, "cell": torch.cat(copies)},
+            out = _Particles(self.model, {**out.state, key: torch.cat(copies)},
                              out.W.repeat(len(perms), 1) - math.log(len(perms)), out.island.repeat(len(perms)),
                              out.anc.repeat(len(perms), 1), out.frac.repeat(len(perms), 1))
             assert len(out) == n * len(perms)
@@ -539,10 +547,7 @@ class _Particles:
         # order runs from the less to the more likely intention overall (so that swapping the
         # intentions' roles gives the same selection, bit for bit)
         light = ~sure
-        Wi = _by_intention(self.model, self.W)
-        d = Wi[:, 0] - Wi[:, 1]
-        lead = float(torch.logsumexp(Wi[:, 0], 0) - torch.logsumexp(Wi[:, 1], 0))
-        d = d if lead > 0 else (-d if lead < 0 else d.abs())
+        d = _lead_margin(self.model, self.W)
         pa = torch.sigmoid(d).nan_to_num(0.5)[order]
         o2 = torch.argsort(gi.double() * 4.0 + torch.where(light, 1.0 + pa, torch.zeros_like(pa)), stable=True)
         lp = torch.where(light, ps, torch.zeros_like(ps))[o2]
@@ -568,6 +573,19 @@ class _Particles:
         return out, True
 
 
+def _lead_margin(model, W: torch.Tensor) -> torch.Tensor:
+    """(N,) each state's log-odds of the answer that leads overall against the others (for two
+    answers tied overall, the absolute log-odds): the order of the systematic selection, so that
+    swapping the answers' roles gives the same selection, bit for bit."""
+    Wi = _by_group(model, W)
+    tot = torch.logsumexp(Wi, 0)
+    top = torch.topk(tot, min(2, len(tot))).values
+    lead_i = int(torch.argmax(tot))
+    rest = torch.cat([Wi[:, :lead_i], Wi[:, lead_i + 1:]], 1)
+    d = Wi[:, lead_i] - torch.logsumexp(rest, 1) if rest.shape[1] != 1 else Wi[:, lead_i] - rest[:, 0]
+    return d.abs() if len(top) == 2 and bool(top[0] == top[1]) else d
+
+
 def _by_stratum(model, state: dict, p: torch.Tensor, isl: torch.Tensor, n_islands: int) -> torch.Tensor:
     """The selection measure that gives every stratum present in an island the same mass (each
     island's sums to 1), spread within the stratum in proportion to ``p``; ``p`` itself for a
@@ -589,18 +607,16 @@ def _by_stratum(model, state: dict, p: torch.Tensor, isl: torch.Tensor, n_island
 
 def _check_alive(particles, model, t: int, lost: bool = False):
     if len(particles) == 0 or not bool(torch.isfinite(particles.W).any()):
-        ev = model.evidence
-        a = int(ev.actions[t])
+        field, value = model.observation(t)
         if lost:
-            raise InferenceError(f"actions[{t}]", a,
-                                 f"SIS lost every hypothesis that explains step {t} of the {model.settings.perspective}/"
-                                 f"{model.settings.belief} model: the ones left were contradicted (by the action or the "
-                                 "subject's own view) and those that explain it were resampled away earlier; use more "
-                                 "particles or exact enumeration (inference.Enumeration)")
-        raise InferenceError(f"actions[{t}]", a,
-                             f"this action has probability 0 under every hypothesis of the {model.settings.perspective}/"
-                             f"{model.settings.belief} model (every weight vanished); check the likelihood (does it give "
-                             "-inf to some actions?) or the episode")
+            raise InferenceError(field, value,
+                                 f"SIS lost every hypothesis that explains step {t} of the {model.name} model: the ones "
+                                 "left were contradicted (by the evidence or the subject's own view) and those that "
+                                 "explain it were resampled away earlier; use more particles or exact enumeration "
+                                 "(inference.Enumeration)")
+        raise InferenceError(field, value,
+                             f"this evidence has probability 0 under every hypothesis of the {model.name} model (every "
+                             "weight vanished); check the likelihood (does it give -inf to some actions?) or the episode")
 
 
 def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups, replicates=None,
@@ -611,11 +627,12 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
     p_n = torch.exp(wp - lz)
     p_hyp = torch.exp(torch.logsumexp(W, 0) - lz)
     K = W.shape[1]
-    if K == 2:
-        p_iota = p_hyp
-    else:
-        p_iota = torch.zeros(2, dtype=p_hyp.dtype).index_add(0, _hyp_intention(model), p_hyp)
+    Q = _n_groups(model)
+    hg = _hyp_group(model)
+    p_iota = p_hyp if K == Q and bool((hg == torch.arange(Q)).all()) else \
+        torch.zeros(Q, dtype=p_hyp.dtype).index_add(0, hg, p_hyp)
     sums = model.summaries(pts.state, t)
+    rec["p_hypothesis"].append(p_hyp)
     rec["p_intention"].append(p_iota)
     hr = getattr(model, "hypothesis_rationality", None)
     G = 1 if hr is None else int(hr.max()) + 1
@@ -626,12 +643,19 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
         rec["p_goal_directed"].append(float((post * sums["goal"]).sum()))
     else:
         rec["p_goal_directed"].append(1.0)
-    Wi = _by_intention(model, W)
-    p_known = (p_n[:, None] * sums["known"].double()).sum(0)
-    for g in groups:  # a lumped state stands for every ordering of its group
-        p_known[list(g)] = p_known[list(g)].mean()
-    rec["p_known"].append(p_known)
-    rec["p_kind_side"].append((p_n[:, None, None] * sums["kind_side"].double()).sum(0))
+    Wi = _by_group(model, W)
+    lumped = getattr(model, "lumped_summaries", ())
+    means = {}
+    for key, v in sums.items():
+        if key == "goal":
+            continue
+        v = v.double()
+        mean = (p_n.reshape((-1,) + (1,) * (v.dim() - 1)) * v).sum(0)
+        if key in lumped:
+            for g in groups:  # a lumped state stands for every ordering of its group
+                mean[list(g)] = mean[list(g)].mean()
+        means[key] = mean
+    rec["means"].append(means)
     rec["ess"].append(float(1.0 / (p_n ** 2).sum()))
     rec["states"].append(len(pts))
     if replicates is not None:
@@ -658,14 +682,15 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
         idx = torch.multinomial(p_n.float(), n_draws, replacement=True, generator=gen)
         cond = torch.exp(W[idx] - wp[idx, None])
         iota = torch.multinomial(cond.float(), 1, generator=gen)[:, 0]
-        if K != 2:
-            iota = _hyp_intention(model)[iota]
+        if not (K == Q and bool((hg == torch.arange(Q)).all())):
+            iota = hg[iota]
         draws["intention"].append(iota)
-        known = sums["known"][idx]
-        for g in groups:  # each draw gets one of its group's orderings at random
-            perm = torch.argsort(torch.rand(n_draws, len(g), generator=gen), -1)
-            known[:, list(g)] = known[:, list(g)].gather(1, perm)
-        draws["known"].append(known)
+        for key in lumped:
+            known = sums[key][idx]
+            for g in groups:  # each draw gets one of its group's orderings at random
+                perm = torch.argsort(torch.rand(n_draws, len(g), generator=gen), -1)
+                known[:, list(g)] = known[:, list(g)].gather(1, perm)
+            draws.setdefault(key, []).append(known)
     return lz
 
 
@@ -721,11 +746,13 @@ def _jackknife(model, pts, log_p: torch.Tensor, n_islands: int, replicates: int,
     K = n_islands // R
     A = torch.zeros(n_islands, dtype=log_p.dtype).index_add(0, pts.island, torch.exp(log_p)).reshape(K, R).T
     tot = A.sum()
-    inten = _hyp_intention(model)
+    inten = _hyp_group(model)
+    Q = _n_groups(model)
     if R < 2 or not float(tot) > 0:
         return float("nan"), float(R)
-    # the reported hypothesis probabilities as indicator columns over the K hypotheses
-    cols = [inten == 0]
+    # the reported hypothesis probabilities as indicator columns over the K hypotheses (with two
+    # answers, one of them says it all)
+    cols = [inten == q for q in range(max(Q - 1, 1))]
     hr = getattr(model, "hypothesis_rationality", None)
     if hr is not None and int(hr.max()) > 0:
         cols += [hr == g for g in range(int(hr.max()) + 1)]
@@ -738,8 +765,8 @@ def _jackknife(model, pts, log_p: torch.Tensor, n_islands: int, replicates: int,
     # replicates that agree to the bit (every state held: exact) give exactly 0
     same = (loo == loo[:1]).all(0)
     var = torch.where(same, torch.zeros(()), (R - 1) / R * ((loo - loo.mean(0)) ** 2).sum(0)) * _t_factor(R) ** 2
-    B = torch.stack([A[:, inten == i].sum(1) for i in range(2)], 1)  # (R, 2) per intention
-    n_eff = [float(B[:, i].sum() ** 2 / (B[:, i] ** 2).sum()) for i in range(2) if float(B[:, i].sum() / tot) > 1e-3]
+    B = torch.stack([A[:, inten == i].sum(1) for i in range(Q)], 1)  # (R, Q) per answer
+    n_eff = [float(B[:, i].sum() ** 2 / (B[:, i] ** 2).sum()) for i in range(Q) if float(B[:, i].sum() / tot) > 1e-3]
     # an error above 0.5 says no more than 0.5 does (three of them span [0, 1]): capped there
     return min(math.sqrt(max(float(var.max()), 0.0)), 0.5), min(n_eff) if n_eff else float(R)
 
@@ -782,11 +809,11 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     jackknife over the ``R`` independent replicates (see :func:`_summarise`)."""
     from tqdm.auto import tqdm
 
-    ev = model.evidence
     state: dict = {}
     tr = _trace(lambda: model.init(state, 1), -2)
-    prior = tr.nodes["iota"]["fn"].log_prob(tr.nodes["iota"]["value"]).reshape(-1).double()
-    state, inc, _ = _flatten(model, state, _site_logs(tr), 1)
+    site = tr.nodes[model.hypothesis_site]
+    prior = site["fn"].log_prob(site["value"]).reshape(-1).double()
+    state, inc, _ = _flatten(model, state, _site_logs(tr, skip=model.hypothesis_site), 1)
     m = model.state_event_dims
     K = _n_hyp(model)
     # per-hypothesis populations start as one exact population holding every hypothesis's weight;
@@ -805,16 +832,15 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
         out = _split(pts, model, K, replicates)
         return out.prune(per_island, gen, n_islands, strata_share=strata_share)[0]
 
-    rec = {"p_intention": [], "p_known": [], "p_kind_side": [], "ess": [], "log_evidence": [], "resampled": [],
-           "se": [], "states": [], "p_rationality": [], "p_goal_directed": [], "islands_eff": []}
-    draws = {"intention": [], "known": []}
+    rec = {k: [] for k in RECORD_KEYS}
+    draws = {"intention": []}
     n_draws = engine.draws
     draw_gen = gen if draw_gen is None else draw_gen
     partial = None if site_values is None else _PartialExpand(site_values, -3, gen)
     lost = False  # some hypothesis of positive probability was dropped (SIS only)
     lineage = None if exact or n_islands > 1 or replicates is not None else _Lineage()
     prev_groups: list = []  # groups of exchangeable fruits whose cells the states keep sorted
-    for t in tqdm(range(ev.n_steps), desc=f"{model.settings.perspective} ({engine.name}{desc})", unit="step",
+    for t in tqdm(range(model.n_steps), desc=f"{model.name} ({engine.name}{desc})", unit="step",
                   disable=not progress, leave=False):
         resampled = part_used = False
         groups = _groups(model, t)
@@ -917,13 +943,14 @@ class Enumeration:
     name = "enumerate"
 
     def run(self, model, progress: bool = False) -> Posterior:
+        check_model(model)
         eng = self.checked()
         rec, draws = _one_thread(lambda: _forward(
             eng, model, progress, exact=True, n_islands=1, per_island=None, max_candidates=eng.max_states,
             max_expand=eng.max_states * eng.candidate_factor, gen=_stream(eng.seed, 0, 0),
             draw_gen=_stream(eng.seed, 1, 0)))
         rec["unresolved"] = [False] * len(rec["se"])
-        return Posterior.from_records(model, eng, rec, draws)
+        return _result(model, eng, rec, draws)
 
     def checked(self) -> "Enumeration":
         """This engine with its settings checked, as plain ints (numpy integers are accepted)."""
@@ -1004,13 +1031,14 @@ class SIS:
     name = "sis"
 
     def run(self, model, progress: bool = False) -> Posterior:
+        check_model(model)
         eng = self.checked()
         if eng.populations == "shared":
             rec, draws = _one_thread(lambda: self._pass(eng, model, progress, eng.particles, 0))
             T = len(rec["se"])
             rec["particles"] = [eng.particles] * T
             rec["unresolved"] = [False] * T
-            return Posterior.from_records(model, eng, rec, draws)
+            return _result(model, eng, rec, draws)
         out = draws = None
         n, level, t0 = eng.particles, 0, 0
         while True:
@@ -1036,7 +1064,7 @@ class SIS:
             t0, n, level = bad[0], min(n * grow, eng.max_particles), level + 1
         tgt = eng.target_error
         out["unresolved"] = [tgt is not None and not se <= tgt for se in out["se"]]
-        return Posterior.from_records(model, eng, out, draws)
+        return _result(model, eng, out, draws)
 
     @staticmethod
     def _pass(eng, model, progress, n, level):
@@ -1100,6 +1128,13 @@ class SIS:
         return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
                        max_candidates=cap, site_values=site_values, expand_factor=expand, replicates=reps,
                        target_error=tgt, max_particles=maxp, strata_share=share)
+
+
+def _result(model, engine, rec: dict, draws: dict):
+    """The model's own result from the engine's records (``model.posterior``), or the fruit
+    field's :class:`Posterior`."""
+    build = getattr(model, "posterior", None)
+    return build(engine, rec, draws) if build is not None else Posterior.from_records(model, engine, rec, draws)
 
 
 def _seed(seed) -> int:

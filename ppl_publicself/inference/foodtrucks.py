@@ -1,87 +1,30 @@
-"""Exact inference for the food-truck models: the forward-backward algorithm on their tables.
+"""Exact inference for the food-truck models, on the shared engine.
 
-For a conditioned :class:`~ppl_publicself.models.foodtrucks.FoodTruckModel` this computes, for
-every step ``t`` of the path, the posterior over desires given the path so far (filtering: it
-uses nothing after ``t``) and the posterior over the student's initial belief given the path so
-far (smoothing back to ``t = 0``); the original reports both at the last step. Everything is exact
-(the desire grid and the reachable beliefs are enumerated), in log space.
+A conditioned :class:`~ppl_publicself.models.foodtrucks.FoodTruckModel` is a
+:class:`~ppl_publicself.inference.interface.SequentialModel`, so
+:class:`~ppl_publicself.inference.Enumeration` runs it: for every step ``t`` of the path, the
+posterior over desires given the path so far (it uses nothing after ``t``) and over the
+student's initial belief given the path so far (the initial belief is carried in the state, so
+this smoothing back to ``t = 0`` needs no backward pass); the original reports both at the last
+step. Everything is exact (the desire grid and the reachable beliefs are enumerated).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..errors import InputError
-from ..models.foodtrucks import FoodTruckModel, FoodTruckSpec
-from ..world.foodtrucks.campus import FAR_OPTIONS, TRUCKS
+from ..models.foodtrucks import FoodTruckModel, FoodTruckPosterior, FoodTruckSpec
 
 __all__ = ["FoodTruckPosterior", "infer_scenario", "sweep"]
 
 
-@dataclass
-class FoodTruckPosterior:
-    """What a model infers along one scenario's path, one row per step ``t`` (the student at
-    ``path[t]``): ``desire[t]`` the expected desire rating (1 to 7) of K, L, M given steps
-    ``0..t``; ``belief[t]`` the expected initial belief over the far spot (L, M, nothing) given
-    steps ``0..t``; ``p_desire[t]`` the full posterior over the utility grid; ``log_evidence[t]``
-    the log probability of the path up to ``t``."""
+def _run(m: FoodTruckModel, beta: float) -> FoodTruckPosterior:
+    """Exact step-by-step posterior of a conditioned model at ``beta``: the shared
+    :class:`~ppl_publicself.inference.Enumeration` engine on the model's program."""
+    from .engines import Enumeration
 
-    model: str
-    beta: float
-    scenario: int
-    desire: np.ndarray
-    belief: np.ndarray
-    p_desire: np.ndarray
-    log_evidence: np.ndarray
-
-    @property
-    def final(self) -> dict[str, np.ndarray]:
-        """The last step's desire and belief (what the original compares with people)."""
-        return {"desire": self.desire[-1], "belief": self.belief[-1]}
-
-    def to_rows(self) -> list[dict]:
-        rows = []
-        for t in range(len(self.desire)):
-            for k, name in enumerate(TRUCKS):
-                rows.append({"t": t, "quantity": "desire", "option": name, "value": float(self.desire[t, k])})
-            for k, name in enumerate(FAR_OPTIONS):
-                rows.append({"t": t, "quantity": "belief", "option": name, "value": float(self.belief[t, k])})
-        return rows
-
-
-def _forward_joint(m: FoodTruckModel, beta: float):
-    """Scaled forward pass in probability space carrying the joint of (desire, initial belief,
-    current belief), so that every step's filtered desire, smoothed initial belief and the
-    student's own current belief (its mean) come out of one pass (batched matrix products, one
-    per desire)."""
-    tab = m.tables(beta)
-    ranks = m.solution.ranks.astype(float)  # (G, 3)
-    B0 = m.beliefs[0]
-    G, Z0 = len(tab["prior_desire"]), len(B0)
-    a0 = tab["prior_desire"][:, None] * tab["init"][None, :]  # (G, Z0)
-    joint = np.zeros((G, Z0, Z0))
-    joint[:, np.arange(Z0), np.arange(Z0)] = a0
-    n = len(tab["M"]) + 1
-    desire, belief, pdes, ev = np.empty((n, 3)), np.empty((n, B0.shape[1])), np.empty((n, G)), np.empty(n)
-    own = np.empty_like(belief)
-    log_c = 0.0
-    for t in range(n):
-        if t > 0:
-            joint = joint @ tab["M"][t - 1]  # (G, Z0, Z_t) @ (G, Z_t, Z_t+1)
-        total = joint.sum()
-        if not total > 0:
-            raise InputError("scenario.path", m.scenario.number, f"has probability 0 under {m.spec.model} at step {t}")
-        joint = joint / total
-        log_c += np.log(total)
-        ev[t] = log_c
-        pg = joint.sum((1, 2))
-        pdes[t] = pg
-        desire[t] = pg @ ranks
-        belief[t] = joint.sum((0, 2)) @ B0
-        own[t] = joint.sum((0, 1)) @ m.beliefs[t]
-    return {"desire": desire, "belief": belief, "p_desire": pdes, "log_evidence": ev, "own_belief": own}
+    return Enumeration(draws=0).run(m.at(beta))
 
 
 def infer_scenario(spec: FoodTruckSpec, scenario, *, beta: float | None = None, model: FoodTruckModel | None = None,
@@ -92,9 +35,7 @@ def infer_scenario(spec: FoodTruckSpec, scenario, *, beta: float | None = None, 
     if spec.model == "publicself":
         return _publicself(spec, scenario, beta)
     m = model if model is not None else spec.condition(scenario, world)
-    r = _forward_joint(m, beta)
-    return FoodTruckPosterior(spec.model, float(beta), scenario.number, r["desire"], r["belief"], r["p_desire"],
-                              r["log_evidence"])
+    return _run(m, beta)
 
 
 def _worlds(btom: FoodTruckSpec, scenario) -> dict[int, FoodTruckModel]:
@@ -123,36 +64,19 @@ def _publicself(spec: FoodTruckSpec, scenario, beta: float) -> FoodTruckPosterio
     """The student's estimate of BToM's inference: BToM under each world it cannot rule out,
     mixed, at each step, by the student's own belief (BToM's posterior mean of it)."""
     models = _worlds(spec.replace(model="btom"), scenario)
-    true = _forward_joint(models[scenario.world], beta)
-    own = true["own_belief"]
-    parts = {w: (true if w == scenario.world else _forward_joint(m, beta))
+    true = _run(models[scenario.world], beta)
+    own = true.own_belief
+    parts = {w: vars(true if w == scenario.world else _run(m, beta))
              for w, m in models.items() if np.any(own[:, w] > 0)}
     mix = _mix(own, parts, ("desire", "belief", "p_desire"))
     return FoodTruckPosterior("publicself", float(beta), scenario.number, mix["desire"], mix["belief"],
-                              mix["p_desire"], true["log_evidence"])
+                              mix["p_desire"], true.log_evidence, own)
 
 
 def final(m: FoodTruckModel, beta: float) -> dict[str, np.ndarray]:
-    """The last step's desire, initial belief and the student's own final belief (its mean), by
-    one forward and one backward pass (what a sweep over ``beta`` needs, without the per-step
-    rows of :func:`infer_scenario`)."""
-    tab = m.tables(beta)
-    a = tab["prior_desire"][:, None] * tab["init"][None, :]
-    alphas = [a / a.sum()]
-    for M in tab["M"]:
-        a = np.einsum("gz,gzy->gy", alphas[-1], M)
-        s = a.sum()
-        if not s > 0:
-            raise InputError("scenario.path", m.scenario.number, f"has probability 0 under {m.spec.model}")
-        alphas.append(a / s)
-    b = np.ones_like(alphas[-1])
-    for M in reversed(tab["M"]):
-        b = np.einsum("gzy,gy->gz", M, b)
-        b = b / b.max()
-    p0 = (alphas[0] * b).sum(0)
-    aT = alphas[-1]
-    return {"desire": aT.sum(1) @ m.solution.ranks.astype(float), "belief": (p0 / p0.sum()) @ m.beliefs[0],
-            "own_belief": aT.sum(0) @ m.beliefs[-1]}
+    """The last step's desire, initial belief and the student's own final belief (its mean)."""
+    r = _run(m, beta)
+    return {"desire": r.desire[-1], "belief": r.belief[-1], "own_belief": r.own_belief[-1]}
 
 
 def sweep(spec: FoodTruckSpec, scenarios, betas, *, progress: bool = True) -> dict:

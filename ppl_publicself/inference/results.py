@@ -76,6 +76,7 @@ class Posterior:
         if draws["intention"]:
             d = {"intention": torch.stack(draws["intention"], 1).numpy(),
                  "known": torch.stack(draws["known"], 1).numpy()}
+        means = {k: torch.stack([m[k] for m in rec["means"]]).numpy() for k in ("known", "kind_side")}
         meta = {"engine": getattr(engine, "name", type(engine).__name__),
                 "settings": {k: v for k, v in vars(engine).items() if not k.startswith("_")},
                 "likelihood": repr(model.settings.likelihood), "rationality": model.settings.rationality,
@@ -90,8 +91,7 @@ class Posterior:
         p_rat = torch.stack(rec["p_rationality"]).numpy() if rec.get("p_rationality") else None
         p_goal = np.array(rec["p_goal_directed"]) if rec.get("p_goal_directed") else None
         return cls(model.settings.perspective, model.settings.belief, meta["engine"],
-                   torch.stack(rec["p_intention"]).numpy(), torch.stack(rec["p_known"]).numpy(),
-                   torch.stack(rec["p_kind_side"]).numpy(), np.array(rec["ess"]), np.array(rec["log_evidence"]),
+                   torch.stack(rec["p_intention"]).numpy(), means["known"], means["kind_side"], np.array(rec["ess"]), np.array(rec["log_evidence"]),
                    ev.action_observed.numpy(), ev.witnessed.numpy(), kinds, np.array(rec["se"]),
                    np.array(rec["states"]), d, meta, ev.actions.numpy(), p_rat, p_goal,
                    np.array(rec.get("unresolved", [False] * len(rec["se"])), dtype=bool),

@@ -30,6 +30,7 @@ Variants (``FOODTRUCK_MODELS``), one argument of :func:`make_foodtrucks`:
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -38,7 +39,8 @@ from ..errors import InputError
 from ..policies.planning import PlannerSettings, Solution, solve
 from ..world.foodtrucks.isovist import observation_table
 
-__all__ = ["FOODTRUCK_MODELS", "FoodTruckSpec", "FoodTruckModel", "make_foodtrucks", "PRECISION"]
+__all__ = ["FOODTRUCK_MODELS", "FoodTruckSpec", "FoodTruckModel", "FoodTruckPosterior", "make_foodtrucks",
+           "PRECISION"]
 
 FOODTRUCK_MODELS = ("btom", "truebelief", "nocost", "publicself")
 #: beliefs equal to this precision are one belief (the original's ``b_precision``)
@@ -81,6 +83,35 @@ def make_foodtrucks(model: str = "btom", beta: float = 2.5, **kw) -> FoodTruckSp
     return FoodTruckSpec(model, beta, **kw)
 
 
+@dataclass
+class FoodTruckPosterior:
+    """What a model infers along one scenario's path, one row per step ``t`` (the student at
+    ``path[t]``): ``desire[t]`` the expected desire rating (1 to 7) of K, L, M given steps
+    ``0..t``; ``belief[t]`` the expected initial belief over the far spot (L, M, nothing) given
+    steps ``0..t``; ``p_desire[t]`` the full posterior over the utility grid; ``log_evidence[t]``
+    the log probability of the path up to ``t``; ``own_belief[t]`` the student's own belief at
+    ``t`` (its posterior mean)."""
+
+    model: str
+    beta: float
+    scenario: int
+    desire: np.ndarray
+    belief: np.ndarray
+    p_desire: np.ndarray
+    log_evidence: np.ndarray
+    own_belief: np.ndarray | None = None
+
+    @property
+    def final(self) -> dict[str, np.ndarray]:
+        """The last step's desire and belief (what the original compares with people)."""
+        return {"desire": self.desire[-1], "belief": self.belief[-1]}
+
+
+def _log(x: np.ndarray) -> np.ndarray:
+    """log, with log 0 = -inf and no warning."""
+    return np.log(x, out=np.full(x.shape, -np.inf), where=x > 0)
+
+
 def _unique_rows(b: np.ndarray):
     key = np.round(b * PRECISION) / PRECISION
     uniq, inv = np.unique(key, axis=0, return_inverse=True)
@@ -101,6 +132,7 @@ class FoodTruckModel:
             raise InputError("model", "publicself", "PublicSelf mixes BToM over worlds; use "
                              "inference.foodtrucks.infer_scenario(spec, scenario)")
         self.spec, self.scenario, self.world = spec, scenario, world
+        self.beta, self._torch = float(spec.beta), None
         campus = scenario.campus
         self.solution: Solution = solve(campus, spec.planner_settings())
         self.T = campus.transitions()
@@ -130,6 +162,10 @@ class FoodTruckModel:
         uniq, inv = _unique_rows(post)
         init = np.zeros(len(uniq))
         np.add.at(init, inv, O[w0, c0, os_] / len(b0))
+        first = np.zeros((len(b0), O.shape[2]), np.int64)  # (prior belief, sight) -> belief after the first sight
+        first_ok = np.zeros(first.shape)
+        first[zs, os_], first_ok[zs, os_] = inv, 1.0
+        self._first = (first, first_ok, len(b0))
         self.beliefs = [uniq]
         self._init = init
         self.steps = []  # per t: dict with src, dst, action, sight, weight (true-world likelihood)
@@ -176,6 +212,134 @@ class FoodTruckModel:
             w = pol[:, st["src"], st["action"]] * st["like"]  # (G, K)
             Ms.append((st["scatter"] @ w.T).T.reshape(G, len(self.beliefs[t]), len(self.beliefs[t + 1])))
         return {"prior_desire": np.full(G, 1.0 / G), "init": self._init.copy(), "M": Ms}
+
+    # ------------------------------------------------------------------ the engines' protocol
+    #: see :class:`ppl_publicself.inference.interface.SequentialModel`
+    hypothesis_site = "desire"
+    state_event_dims = {"z": 0, "z0": 0}
+
+    @property
+    def name(self) -> str:
+        return f"foodtrucks/{self.spec.model}"
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.scenario.path)
+
+    @property
+    def n_hypotheses(self) -> int:
+        return len(self.solution.desires)
+
+    @property
+    def hypothesis_group(self):
+        import torch
+
+        return torch.arange(self.n_hypotheses)  # the posterior's answer is the desire itself
+
+    @property
+    def state_radix(self) -> int:
+        return max(len(b) for b in self.beliefs) + 1
+
+    def at(self, beta: float) -> "FoodTruckModel":
+        """This model (its tables shared) at rationality ``beta``."""
+        out = copy.copy(self)
+        out.beta, out._torch = float(beta), None
+        return out
+
+    def _tensors(self) -> dict:
+        import torch
+
+        if self._torch is None:
+            n_obs = self.O.shape[2]
+            upd = []
+            for t, st in enumerate(self.steps):
+                U = np.zeros((len(self.beliefs[t]), self.T.shape[1], n_obs), np.int64)
+                ok = np.zeros(U.shape)
+                U[st["src"], st["action"], st["sight"]] = st["dst"]
+                ok[st["src"], st["action"], st["sight"]] = 1.0
+                upd.append((torch.as_tensor(U), torch.as_tensor(_log(ok))))
+            first, first_ok, n_prior = self._first
+            self._torch = {
+                "T": torch.as_tensor(self.T[self.world]), "O": torch.as_tensor(self.O[self.world]),
+                "pol": [torch.as_tensor(self.log_policy(t, self.beta)) for t in range(len(self.steps))],
+                "upd": upd, "first": torch.as_tensor(first), "first_log_ok": torch.as_tensor(_log(first_ok)),
+                "n_prior": n_prior, "beliefs": [torch.as_tensor(b) for b in self.beliefs]}
+        return self._torch
+
+    def init(self, state: dict, num_particles: int) -> None:
+        """``desire`` ~ uniform over the utility grid (the enumerated hypothesis)."""
+        import pyro
+        import pyro.distributions as dist
+        import torch
+
+        G = self.n_hypotheses
+        state["desire"] = pyro.sample("desire", dist.Categorical(torch.full((G,), 1.0 / G, dtype=torch.float64)),
+                                      infer={"enumerate": "parallel"})
+        state["z"] = torch.zeros(num_particles, dtype=torch.long)
+        state["z0"] = torch.zeros(num_particles, dtype=torch.long)
+
+    def substeps(self, t: int) -> list:
+        """Step 0: the student's prior belief and first sight; step ``t > 0``: the move from
+        ``path[t - 1]`` to ``path[t]`` (action, observed position, sight, belief update)."""
+        from .tom import Substep
+
+        if t == 0:
+            return [Substep("sight_0", self._look, branching=self._first[2] * self.O.shape[2])]
+        return [Substep(f"move_{t}", lambda state: self._move(state, t - 1),
+                        branching=self.T.shape[1] * self.O.shape[2])]
+
+    def _look(self, state: dict) -> None:
+        """``belief_prior`` ~ uniform over the initial beliefs, ``sight_0`` ~ P(o | path[0], world);
+        the student's belief after it (kept twice: ``z`` now, ``z0`` the initial belief)."""
+        import pyro
+        import pyro.distributions as dist
+        import torch
+
+        tab = self._tensors()
+        z = state["z"]
+        n = tab["n_prior"]
+        with pyro.plate("particles", z.shape[-1], dim=-1):
+            b = pyro.sample("belief_prior", dist.Categorical(torch.full((n,), 1.0 / n, dtype=torch.float64)))
+            o = pyro.sample("sight_0", dist.Categorical(tab["O"][self.scenario.path[0]]))
+            pyro.factor("consistent_0", tab["first_log_ok"][b, o])
+        state["z"] = state["z0"] = tab["first"][b, o] + 0 * z
+
+    def _move(self, state: dict, t: int) -> None:
+        """``action_t`` ~ Boltzmann(beta Q(belief, cell, desire)), ``position_{t+1}`` observed,
+        ``sight_{t+1}`` ~ P(o | cell, world), and the student's Bayesian update (a factor keeps
+        the updates its own model allows)."""
+        import pyro
+        import pyro.distributions as dist
+        import torch
+
+        tab = self._tensors()
+        path = self.scenario.path
+        z, g = state["z"], state["desire"]
+        U, log_ok = tab["upd"][t]
+        with pyro.plate("particles", z.shape[-1], dim=-1):
+            a = pyro.sample(f"action_{t}", dist.Categorical(logits=tab["pol"][t][g, z]))
+            pyro.sample(f"position_{t + 1}", dist.Categorical(tab["T"][a, path[t]]), obs=torch.tensor(path[t + 1]))
+            o = pyro.sample(f"sight_{t + 1}", dist.Categorical(tab["O"][path[t + 1]]))
+            pyro.factor(f"consistent_{t + 1}", log_ok[z, a, o])
+        state["z"] = U[z, a, o]
+
+    def summaries(self, state: dict, t: int) -> dict:
+        """``belief``: the student's initial belief (after its first sight) over the far spot;
+        ``own_belief``: its belief now (N, W each)."""
+        tab = self._tensors()
+        return {"belief": tab["beliefs"][0][state["z0"]], "own_belief": tab["beliefs"][t][state["z"]]}
+
+    def observation(self, t: int) -> tuple[str, int]:
+        return f"scenario.path[{t}]", int(self.scenario.path[t])
+
+    def posterior(self, engine, rec: dict, draws: dict) -> "FoodTruckPosterior":
+        """The engines' records as a :class:`FoodTruckPosterior`."""
+        import torch
+
+        p = torch.stack(rec["p_hypothesis"]).numpy()
+        mean = {k: torch.stack([m[k] for m in rec["means"]]).numpy() for k in ("belief", "own_belief")}
+        return FoodTruckPosterior(self.spec.model, self.beta, self.scenario.number, p @ self.solution.ranks.astype(float),
+                                  mean["belief"], p, np.array(rec["log_evidence"]), mean["own_belief"])
 
     # ------------------------------------------------------------------ program
     def program(self, beta: float | None = None):

@@ -272,6 +272,11 @@ class TheoryOfMindModel:
 
     #: event dims of the state tensors the engines carry per particle
     state_event_dims = {"cell": 1}
+    #: the hypothesis's site in :meth:`init` (the intention, with the rationality grid's index)
+    hypothesis_site = "iota"
+    #: exchangeable fruits are columns of ``state["cell"]``; ``known`` is averaged over a group's
+    lumped_key = "cell"
+    lumped_summaries = ("known",)
 
     def __init__(self, settings: ModelSettings, evidence: Evidence):
         self.settings = settings
@@ -300,6 +305,9 @@ class TheoryOfMindModel:
         G = 1 if grid is None else len(grid)
         self.n_hypotheses = 2 * G
         self.hypothesis_intention = torch.arange(2 * G) % 2
+        self.hypothesis_group = self.hypothesis_intention  # the answer P(intention) reports
+        self.name = f"{settings.perspective}/{settings.belief}"
+        self.n_steps = ev.n_steps
         self.hypothesis_rationality = torch.arange(2 * G) // 2
         T = ev.n_steps
         prior = torch.cat([ev.cell_prior.to(f64), torch.zeros(F, 1, dtype=f64)], 1)
@@ -449,6 +457,10 @@ class TheoryOfMindModel:
         elif self.has_exit(t):
             out.append(Substep(f"exit_{t}", lambda state: self._edge(state, t, "exit")))
         return out
+
+    def observation(self, t: int) -> tuple[str, int]:
+        """The evidence of step ``t`` an engine names when nothing explains it: the action."""
+        return f"actions[{t}]", int(self.evidence.actions[t])
 
     def has_exit(self, t: int) -> bool:
         """Whether the exit action at ``t`` is evidence (``edge_actions`` and the actor leaves then)."""

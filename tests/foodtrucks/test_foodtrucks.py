@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from ppl_publicself.errors import InputError
-from ppl_publicself.inference.foodtrucks import final, infer_scenario, sweep
+from ppl_publicself.inference.foodtrucks import infer_scenario, sweep
 from ppl_publicself.models.foodtrucks import make_foodtrucks
 from ppl_publicself.policies.planning import BeliefGrid, PlannerSettings, brute_force_q, solve
 from ppl_publicself.world.foodtrucks import Campus, World, load, observation_table
@@ -130,14 +130,66 @@ def test_steps_use_nothing_after_them(data):
         assert cut.log_evidence[-1] == pytest.approx(full.log_evidence[t], abs=1e-9)
 
 
+def _hmm_reference(m, beta: float) -> dict:
+    """The posterior by plain matrix products on the model's HMM tables (``m.tables``, sight,
+    action and observed move summed out): the joint of (desire, initial belief, current belief),
+    step by step. Written here, independently of the engines, as the oracle they are held to."""
+    tab = m.tables(beta)
+    G, Z0 = len(tab["prior_desire"]), len(tab["init"])
+    joint = np.zeros((G, Z0, Z0))
+    joint[:, np.arange(Z0), np.arange(Z0)] = tab["prior_desire"][:, None] * tab["init"][None, :]
+    out = {"desire": [], "belief": [], "p_desire": [], "log_evidence": []}
+    log_c = 0.0
+    for t in range(len(tab["M"]) + 1):
+        if t > 0:
+            joint = joint @ tab["M"][t - 1]
+        s = joint.sum()
+        joint, log_c = joint / s, log_c + np.log(s)
+        pg = joint.sum((1, 2))
+        out["p_desire"].append(pg)
+        out["desire"].append(pg @ m.solution.ranks.astype(float))
+        out["belief"].append(joint.sum((0, 2)) @ m.beliefs[0])
+        out["log_evidence"].append(log_c)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def _cases(n: int, seed: int):
+    rng = np.random.default_rng(seed)
+    from ppl_publicself.world.foodtrucks.data import BETAS
+
+    return [(int(rng.integers(1, 79)), float(rng.choice(BETAS)), str(rng.choice(["btom", "truebelief", "nocost"])))
+            for _ in range(n)]
+
+
+def _check_against_tables(data, number: int, beta: float, model: str) -> float:
+    from ppl_publicself.inference import Enumeration
+
+    sc = data.scenario(number)
+    m = make_foodtrucks(model).condition(sc)
+    post = Enumeration(draws=0).run(m.at(beta))
+    ref = _hmm_reference(m, beta)
+    err = max(float(np.abs(getattr(post, k) - ref[k]).max()) for k in ref)
+    assert err < 1e-12, (number, beta, model, err)
+    return err
+
+
 @needs_data
-def test_final_fast_path_equals_the_step_by_step_rows(data):
-    sc = data.scenario(20)
-    m = make_foodtrucks("btom").condition(sc)
-    post = infer_scenario(m.spec, sc, model=m, beta=4.0)
-    f = final(m, 4.0)
-    assert np.allclose(f["desire"], post.desire[-1], atol=1e-12)
-    assert np.allclose(f["belief"], post.belief[-1], atol=1e-12)
+@pytest.mark.parametrize("case", _cases(8, seed=20261220))
+def test_shared_enumeration_equals_the_hmm_on_its_tables(data, case):
+    """The shared engine runs the food-truck program (action, move, sight and belief update as
+    Pyro sites) and agrees to 1e-12 with matrix products on the model's tables, on scenarios,
+    rationalities and models drawn at random (seeded)."""
+    _check_against_tables(data, *case)
+
+
+@needs_data
+@pytest.mark.slow
+def test_shared_enumeration_equals_the_hmm_on_every_scenario_and_beta(data):
+    from ppl_publicself.world.foodtrucks.data import BETAS
+
+    for number in range(1, 79):
+        for beta in BETAS:
+            _check_against_tables(data, number, beta, "btom")
 
 
 @needs_data

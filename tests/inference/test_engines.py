@@ -72,7 +72,7 @@ def test_impossible_action_gives_a_clear_error_not_nan():
 
     assert 0 in ep.actions
     for engine in (inference.Enumeration(), inference.SIS(particles=50, max_particles=50)):
-        with pytest.raises(InferenceError, match=r"actions\[\d+\] = 0: this action has probability 0"):
+        with pytest.raises(InferenceError, match=r"actions\[\d+\] = 0: this evidence has probability 0"):
             inference.infer(ep, models.make("privateself", likelihood=never_forward), engine)
 
 

@@ -17,7 +17,7 @@ class _Pts:
 
 
 class _Model:
-    hypothesis_intention = torch.tensor([0, 1])
+    hypothesis_group = torch.tensor([0, 1])
 
 
 def _jk(weights):
@@ -148,7 +148,7 @@ def test_a_hypothesis_whose_every_population_died_is_no_answer():
 class _StrataModel:
     """A stand-in model for the resampling: one state tensor, a stratum label per state."""
     state_event_dims = {"cell": 1}
-    hypothesis_intention = torch.tensor([0, 1])
+    hypothesis_group = torch.tensor([0, 1])
 
     def strata(self, state):
         return state["cell"][:, 0]
