@@ -150,7 +150,7 @@ def test_partial_expansion_keeps_heavy_values_and_is_unbiased():
     M values have positive weight where M or more values are possible, and the weighted
     indicator of every value has expectation q (within 5 Monte Carlo standard errors over
     4,000 repeats of each row; a value never drawn is bounded by sqrt(q) as its spread)."""
-    from ppl_publicself.inference.engines import _fc_values
+    from ppl_publicself.inference._resampling import _fc_values
 
     gen = torch.Generator().manual_seed(3)
     rows = torch.rand(12, 9, generator=gen, dtype=torch.float64) ** 3

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from ppl_publicself import inference, models
-from ppl_publicself.inference.engines import _jackknife, _t_factor
+from ppl_publicself.inference._forward import _jackknife, _t_factor
 
 from _episodes import LIK, observed_episodes, seeded_episodes
 
@@ -155,7 +155,7 @@ class _StrataModel:
 
 
 def _particles(labels, weights, islands):
-    from ppl_publicself.inference.engines import _Particles
+    from ppl_publicself.inference._particles import _Particles
 
     n = len(labels)
     cell = torch.stack([torch.as_tensor(labels), torch.arange(n)], 1).long()
@@ -165,7 +165,7 @@ def _particles(labels, weights, islands):
 
 
 def test_every_stratum_gets_the_same_selection_mass_within_an_island():
-    from ppl_publicself.inference.engines import _by_stratum
+    from ppl_publicself.inference._resampling import _by_stratum
 
     pts = _particles([0, 0, 0, 1, 2, 0, 1], [0.5, 0.3, 0.1, 1e-9, 0.1 - 1e-9, 0.9, 0.1], [0, 0, 0, 0, 0, 1, 1])
     p = torch.tensor([0.5, 0.3, 0.1, 1e-9, 0.1 - 1e-9, 0.9, 0.1], dtype=torch.float64)

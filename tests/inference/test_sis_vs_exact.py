@@ -92,17 +92,17 @@ def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypa
     (genealogy) estimator, for the islands' spread, and for the genealogy estimator where
     every site is only partly expanded (``expand_factor=1, max_candidates=100``: the
     importance-sampled expansions that the full world needs at the reproduction's particle
-    count, see :class:`~ppl_publicself.inference.engines._PartialExpand`): on the first medium-world episodes,
+    count, see :class:`~ppl_publicself.inference._expand._PartialExpand`): on the first medium-world episodes,
     for every perspective where 100 particles are not exact, the mean reported standard error
     at the step where the root-mean-square error against exact enumeration over 12 seeds is
     largest (and above 0.001) lies between 0.4 and 3 times that error. (Measured: genealogy
     1.1 to 1.5, islands 0.7 to 1.1, partial expansions 1.1 to 2.5, and with
     ``resample="posterior"`` 0.7 to 2.0.)"""
-    from ppl_publicself.inference import engines
+    from ppl_publicself.inference import _expand
 
     partial_calls = []
-    fc = engines._fc_values
-    monkeypatch.setattr(engines, "_fc_values", lambda *a: partial_calls.append(1) or fc(*a))
+    fc = _expand._fc_values
+    monkeypatch.setattr(_expand, "_fc_values", lambda *a: partial_calls.append(1) or fc(*a))
     ratios = []
     for ep in seeded_episodes("medium", 5, start=0):
         for perspective in PERSPECTIVES:
