@@ -306,8 +306,8 @@ class _Pass:
         if n_new > self.max_expand:
             # memory guard: never hold more than max_expand successors at once
             if self.exact:
-                self._too_many(t, n_new, f"successors ({len(pts):,} states times up to {sub.branching} values of "
-                                         f"{sub.name}, more than {self.max_expand:,})")
+                self._too_many(t, len(pts), f"states times up to {sub.branching} values of {sub.name} ({n_new:,} "
+                                            f"successors, more than {self.max_expand:,})")
             pts, pruned = self.prune(pts, max(1, self.max_expand // (width * self.n_islands)))
             self.lost = self.lost or pruned
         pts = pts.apply(sub, part, self.lineage)
