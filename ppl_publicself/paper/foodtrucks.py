@@ -29,6 +29,8 @@ from ..errors import InputError
 from ..inference.foodtrucks import sweep
 from ..models.foodtrucks import make_foodtrucks
 from ..output import output_folder, write_json, write_text
+from ..reporting import pyplot
+from ..stats import pearson
 from ..world.foodtrucks.campus import FAR_OPTIONS, TRUCKS
 from ..world.foodtrucks.data import BETAS, EXCLUDED, MODEL_FILES, load
 from ..world.render import save_figure
@@ -37,10 +39,6 @@ __all__ = ["MODELS", "FILES", "predict_all", "protocol", "cross_validate", "run_
 
 MODELS = ("btom", "truebelief", "nocost", "publicself")
 FILES = ("predictions.csv", "comparison.json", "comparison.md", "scatter.png", "baker_agreement.csv")
-
-
-def _r(x: np.ndarray, y: np.ndarray) -> float:
-    return float(np.corrcoef(np.ravel(x), np.ravel(y))[0, 1])
 
 
 def predict_all(data, models=MODELS, betas=BETAS, *, scenarios=None, progress: bool = True) -> dict:
@@ -52,8 +50,8 @@ def predict_all(data, models=MODELS, betas=BETAS, *, scenarios=None, progress: b
 def protocol(pred: dict, human: dict, include: np.ndarray) -> dict:
     """The original analysis on scenarios ``include`` (0-based): the ``beta`` maximising
     r(belief) + r(desire), and both r at it."""
-    rd = np.array([_r(pred["desire"][i, include], human["desire"][include]) for i in range(len(pred["betas"]))])
-    rb = np.array([_r(pred["belief"][i, include], human["belief"][include]) for i in range(len(pred["betas"]))])
+    rd = np.array([pearson(pred["desire"][i, include], human["desire"][include]) for i in range(len(pred["betas"]))])
+    rb = np.array([pearson(pred["belief"][i, include], human["belief"][include]) for i in range(len(pred["betas"]))])
     score = np.nan_to_num(rd, nan=-2) + np.nan_to_num(rb, nan=-2)
     k = int(np.argmax(score))
     return {"beta": float(pred["betas"][k]), "index": k, "r_desire": float(rd[k]), "r_belief": float(rb[k]),
@@ -69,8 +67,8 @@ def cross_validate(pred: dict, human: dict, include: np.ndarray, *, splits: int 
         train, test = np.sort(perm[: len(perm) // 2]), np.sort(perm[len(perm) // 2:])
         k = protocol(pred, human, train)["index"]
         out["beta"].append(float(pred["betas"][k]))
-        out["r_desire"].append(_r(pred["desire"][k, test], human["desire"][test]))
-        out["r_belief"].append(_r(pred["belief"][k, test], human["belief"][test]))
+        out["r_desire"].append(pearson(pred["desire"][k, test], human["desire"][test]))
+        out["r_belief"].append(pearson(pred["belief"][k, test], human["belief"][test]))
     summary = {f"{k}_{s}": float(f(v)) for k, v in out.items() for s, f in (("mean", np.mean), ("sd", np.std))}
     summary.update({"splits": splits, "seed": seed})
     return summary
@@ -101,7 +99,7 @@ def _agreement(preds: dict, baker: dict) -> tuple[list[dict], str]:
                 continue
             for q in ("desire", "belief"):
                 mine, theirs = preds[m][q][i], baker[m][q][j]
-                rows.append({"model": m, "beta": float(b), "quantity": q, "r": _r(mine, theirs),
+                rows.append({"model": m, "beta": float(b), "quantity": q, "r": pearson(mine, theirs),
                              "max_abs_diff": float(np.max(np.abs(mine - theirs)))})
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=["model", "beta", "quantity", "r", "max_abs_diff"], lineterminator="\n")
@@ -126,11 +124,7 @@ def table_md(res: dict) -> str:
 
 
 def _scatter(preds: dict, human: dict, chosen: dict, include: np.ndarray, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     names = list(preds)
     fig, axes = plt.subplots(2, len(names), figsize=(3.1 * len(names), 6.0), squeeze=False)
     colors = ("#c0392b", "#2e86c1", "#27ae60")

@@ -21,6 +21,8 @@ from typing import Any
 import numpy as np
 
 from .. import inference, models
+from ..reporting import pyplot
+from ..stats import pearson
 from ..world.render import save_figure
 from .episodes import EPISODE_TYPES, classify, rollout_seed
 
@@ -84,7 +86,7 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
                 ses.append(np.sqrt(np.nan_to_num(p_pub.mc_se) ** 2 + np.nan_to_num(p_bt.mc_se) ** 2))
                 pairs += [(belief, kind, ep.seed, t, float(a), float(b)) for t, (a, b) in enumerate(zip(pub, bt))]
             x, y = np.concatenate(xs), np.concatenate(ys)
-            r = float(np.corrcoef(x, y)[0, 1]) if x.std() > 0 and y.std() > 0 else float("nan")
+            r = pearson(x, y)
             rows.append({"belief": belief, "type": kind, "episodes": len(xs), "steps": int(len(x)),
                          "pearson_r": r, "mean_abs_diff": float(np.abs(x - y).mean()),
                          "mean_se_diff": float(np.concatenate(ses).mean())})
@@ -129,11 +131,7 @@ def _infer(ep, spec, particles: int, seed: int, retried: list):
 
 def scatter(pairs, path: Path) -> None:
     """PublicSelf against BToM, one panel per (belief mode, episode type), like the paper's figure 8."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(10, 6.4), sharex=True, sharey=True)
     for i, belief in enumerate(("deterministic", "probabilistic")):
         for j, kind in enumerate(EPISODE_TYPES):

@@ -18,41 +18,10 @@ from ..world.config import FRUIT_KINDS, WorldConfig
 from .base import get_actor_policy, register_actor_policy
 from .likelihood import HeuristicLikelihood, MetaLikelihood, shipped_checkpoint
 from .networks import load_checkpoint
+from .sampling import FrameStack, sample_action
 from .training import meta_features_from_info
 
 __all__ = ["ImageActor", "BeliefActor", "FrameStack", "load_actor", "is_sb3_path"]
-
-
-def _sample(logp: torch.Tensor, rng: np.random.Generator, greedy: bool) -> int:
-    p = torch.exp(logp.double()).numpy()
-    if greedy:
-        return int(np.argmax(p))
-    return int(rng.choice(len(p), p=p / p.sum()))
-
-
-class FrameStack:
-    """The last ``frames`` image strips as one vector of ``obs_dim`` values, oldest first, zeros
-    before the episode starts: what stable-baselines3's ``VecFrameStack`` gives a policy."""
-
-    def __init__(self, frames: int, obs_dim: int, name: str):
-        self.frames, self.obs_dim, self.name = frames, obs_dim, name
-        self.reset()
-
-    def reset(self) -> None:
-        self._stack: np.ndarray | None = None
-
-    def push(self, observation, info) -> np.ndarray:
-        """Add one observation (a new episode starts at ``info["t"] == 0``); the stacked vector."""
-        obs = np.asarray(observation, dtype=np.float32).ravel()
-        frame = obs.size
-        if frame * self.frames != self.obs_dim:
-            raise InputError("observation", obs.shape, f"{self.name} expects {self.obs_dim // self.frames} "
-                             "values per frame; the world settings differ from those it was trained in")
-        if self._stack is None or info.get("t", 1) == 0:
-            self._stack = np.zeros(self.obs_dim, dtype=np.float32)
-        self._stack = np.roll(self._stack, -frame)
-        self._stack[-frame:] = obs
-        return self._stack
 
 
 class ImageActor:
@@ -75,7 +44,7 @@ class ImageActor:
 
     def act(self, observation, info) -> int:
         logp = self.net.log_probs(torch.from_numpy(self._frames.push(observation, info)))
-        return _sample(logp, self._rng, self.greedy)
+        return sample_action(logp, self._rng, self.greedy)
 
 
 class BeliefActor:
@@ -116,7 +85,7 @@ class BeliefActor:
             info = {**info, "memory": self._known.copy()}
         f = meta_features_from_info(info, FRUIT_KINDS.index(self.intention), self.config)
         logp = self.likelihood(torch.from_numpy(f), self.rationality)
-        return _sample(logp, self._rng, self.greedy)
+        return sample_action(logp, self._rng, self.greedy)
 
 
 def is_sb3_path(spec) -> bool:

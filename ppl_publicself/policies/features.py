@@ -61,14 +61,6 @@ def feature_names(n_slots: int = N_SLOTS) -> list[str]:
     return names
 
 
-def _xp(x):
-    if type(x).__module__.startswith("torch"):
-        import torch
-
-        return torch
-    return np
-
-
 def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float = 1.0,
         view_range: float = 10.0, n_slots: int = N_SLOTS):
     """Belief feature vectors, ``(..., feature_dim(n_slots))``.
@@ -91,32 +83,14 @@ def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float 
         Slots per group; a group with more fruits than slots keeps the nearest known ones.
     """
     xy, kind, known = known_fruits
-    use_torch = any(type(a).__module__.startswith("torch") for a in (pose, velocity, xy, kind, known, intention))
-    if use_torch:
-        import torch
-
-        xp = torch
-        ref = next(a for a in (pose, velocity, xy) if isinstance(a, torch.Tensor)) if any(
-            isinstance(a, torch.Tensor) for a in (pose, velocity, xy)) else None
-        dtype = ref.dtype if ref is not None and ref.is_floating_point() else torch.float32
-
-        def arr(a, dt=None):
-            return torch.as_tensor(a, dtype=dt or dtype, device=ref.device if ref is not None else None)
-    else:
-        xp = np
-        dtype = np.result_type(np.asarray(pose).dtype, np.float32)
-
-        def arr(a, dt=None):
-            return np.asarray(a, dtype=dt or dtype)
-
+    xp, dtype, arr = _backend(pose, velocity, xy, kind, known, intention)
     pose, velocity, xy = arr(pose), arr(velocity), arr(xy)
     kind = arr(kind, xp.int64)
-    known = arr(known, xp.bool_ if xp is np else torch.bool)
+    known = arr(known, xp.bool_ if xp is np else xp.bool)
     intention = arr(intention, xp.int64)
 
     batch = _broadcast_shape(xp, pose.shape[:-1], velocity.shape[:-1], xy.shape[:-2], kind.shape[:-1],
                              known.shape[:-1], intention.shape)
-    F = xy.shape[-2]
     x, y, h = pose[..., 0], pose[..., 1], pose[..., 2]
     c, s = xp.cos(h), xp.sin(h)
     vx, vy = velocity[..., 0], velocity[..., 1]
@@ -137,7 +111,45 @@ def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float 
     # only decides which block comes first (so swapping kinds and intention is exact)
     batch0 = _broadcast_shape(xp, pose.shape[:-1], velocity.shape[:-1], xy.shape[:-2], kind.shape[:-1],
                               known.shape[:-1])
-    shape_f = tuple(batch0) + (F,)
+    blocks = _slot_blocks(xp, per_fruit, dist, xy, kind, known, tuple(batch0), n_slots, dtype)
+    first = (intention == 0)[..., None]
+    target = xp.where(first, blocks[0], blocks[1])
+    other = xp.where(first, blocks[1], blocks[0])
+    width = target.shape[-1]
+    target = _expand(xp, target, tuple(batch) + (width,))
+    other = _expand(xp, other, tuple(batch) + (width,))
+    return _cat(xp, [xp.stack(self_feats, -1), target, other], -1)
+
+
+def _backend(pose, velocity, xy, kind, known, intention):
+    """The array module of ``phi``'s inputs (torch if any of them is a torch object, else numpy),
+    the float dtype of its result and a converter to that module (floats to that dtype, on the
+    device of the first tensor among the float inputs)."""
+    use_torch = any(type(a).__module__.startswith("torch") for a in (pose, velocity, xy, kind, known, intention))
+    if use_torch:
+        import torch
+
+        ref = next(a for a in (pose, velocity, xy) if isinstance(a, torch.Tensor)) if any(
+            isinstance(a, torch.Tensor) for a in (pose, velocity, xy)) else None
+        dtype = ref.dtype if ref is not None and ref.is_floating_point() else torch.float32
+
+        def arr(a, dt=None):
+            return torch.as_tensor(a, dtype=dt or dtype, device=ref.device if ref is not None else None)
+
+        return torch, dtype, arr
+    dtype = np.result_type(np.asarray(pose).dtype, np.float32)
+
+    def arr(a, dt=None):
+        return np.asarray(a, dtype=dt or dtype)
+
+    return np, dtype, arr
+
+
+def _slot_blocks(xp, per_fruit, dist, xy, kind, known, batch0: tuple, n_slots: int, dtype) -> list:
+    """The slot features of each kind (apple, then pear): the ``n_slots`` nearest known fruits of
+    that kind, flattened to ``batch0 + (n_slots * len(SLOT_FEATURES),)``, zeros for empty slots."""
+    F = xy.shape[-2]
+    shape_f = batch0 + (F,)
     per_fruit = _expand(xp, per_fruit, shape_f + (len(SLOT_FEATURES),))
     known_b = _expand(xp, known, shape_f)
     kind_b = _expand(xp, kind, shape_f)
@@ -152,9 +164,9 @@ def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float 
     for k in (0, 1):
         key = xp.where(kind_b == k, xp.where(known_b, near, near + 1e7), xp.full_like(dist_b, big)) + tie
         if F < n_slots:  # pad with empty fruits
-            pad = tuple(batch0) + (n_slots - F,)
+            pad = batch0 + (n_slots - F,)
             key = _cat(xp, [key, xp.full(pad, 2 * big, dtype=key.dtype) if xp is np else
-                            torch.full(pad, 2 * big, dtype=key.dtype, device=key.device)], -1)
+                            xp.full(pad, 2 * big, dtype=key.dtype, device=key.device)], -1)
         order = _argsort(xp, key)[..., :n_slots]
         slot_key = _take(xp, key, order)
         ok = slot_key < 1e7  # of kind k and known (unknown members carry +1e7, others 1e12)
@@ -162,15 +174,9 @@ def phi(pose, velocity, known_fruits, intention, *, field=(25, 7), speed: float 
             idx = xp.clip(order, 0, F - 1) if xp is np else order.clamp(0, F - 1)
             feats = _take_rows(xp, per_fruit, idx) * _cast(xp, ok, per_fruit.dtype)[..., None]
         else:
-            feats = xp.zeros(tuple(batch0) + (n_slots, len(SLOT_FEATURES)), dtype=dtype)
-        blocks.append(feats.reshape(tuple(batch0) + (n_slots * len(SLOT_FEATURES),)))
-    first = (intention == 0)[..., None]
-    target = xp.where(first, blocks[0], blocks[1])
-    other = xp.where(first, blocks[1], blocks[0])
-    width = target.shape[-1]
-    target = _expand(xp, target, tuple(batch) + (width,))
-    other = _expand(xp, other, tuple(batch) + (width,))
-    return _cat(xp, [xp.stack(self_feats, -1), target, other], -1)
+            feats = xp.zeros(batch0 + (n_slots, len(SLOT_FEATURES)), dtype=dtype)
+        blocks.append(feats.reshape(batch0 + (n_slots * len(SLOT_FEATURES),)))
+    return blocks
 
 
 # --------------------------------------------------------------------------- array helpers

@@ -48,9 +48,9 @@ from .._version import __version__
 from ..errors import InputError
 from ..world.config import FRUIT_KINDS, WorldConfig
 from ..world.physics import N_CHANNELS
-from .actors import FrameStack, _sample
 from .features import feature_dim
 from .networks import N_ACTIONS, CheckpointError, PolicyNet, policy_net_from_sb3, save_checkpoint
+from .sampling import FrameStack, sample_action
 from .training import meta_features_from_info
 
 __all__ = ["SB3Model", "SB3Actor", "load_sb3_model", "sb3_policy_net", "import_sb3_policy", "expected_spaces"]
@@ -349,7 +349,7 @@ class SB3Actor:
         if logp is None:
             action, _ = self.policy.predict(x, deterministic=True)
             return int(np.asarray(action).reshape(-1)[0])
-        return _sample(logp.reshape(-1), self._rng, self.greedy)
+        return sample_action(logp.reshape(-1), self._rng, self.greedy)
 
 
 def sb3_policy_net(sb3: SB3Model, *, source: str | None = None) -> PolicyNet:

@@ -49,11 +49,6 @@ class Scenario:
     irrational: bool
     condition: tuple[int, ...]
 
-    @property
-    def map_index(self) -> int:
-        """Which of the stimulus maps (from 0) this scenario uses."""
-        return self.condition[0] - 1
-
 
 def find_file(data, name: str) -> Path:
     """The file ``name`` under the data path ``data`` (see the module docstring)."""

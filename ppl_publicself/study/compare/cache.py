@@ -1,0 +1,99 @@
+"""Posteriors of every (variant, settings, episode), each computed once, and the model's
+prediction at every judged step."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+from ... import inference, models
+from .variants import Settings, Variant
+
+__all__ = ["PosteriorCache", "predictions", "COMPARE_PARTICLES"]
+
+#: SIS particles of the comparison's probabilistic variants (about 40 s for the six shipped episodes
+#: on one core; the largest s.e. is reported). Too few for misleading_pi_p: there SIS runs with
+#: seeds 0 and 1 differ by up to 1.0 in P(apple) (rationality 2), far beyond their genealogy s.e.
+#: (the sampler's known failure mode); rerun with another --seed and more --particles before
+#: reading a probabilistic variant's figures on that episode
+COMPARE_PARTICLES = 2000
+
+
+class PosteriorCache:
+    """Posteriors of (variant, settings, episode), each computed once: exact enumeration for
+    deterministic beliefs, SIS (``particles``, ``seed``) for probabilistic ones. SIS that loses
+    every hypothesis explaining a step is rerun once with 4 times the particles (recorded in
+    :attr:`notes`)."""
+
+    def __init__(self, episodes: Mapping[str, Any], *, likelihood="pi_meta", particles: int = COMPARE_PARTICLES,
+                 seed: int = 0):
+        from ...policies.likelihood import get_likelihood
+
+        self.episodes = dict(episodes)
+        self.likelihood = get_likelihood(likelihood)
+        self.particles, self.seed = int(particles), int(seed)
+        self._store: dict = {}
+        self.notes: list[str] = []
+
+    def __contains__(self, item) -> bool:
+        variant, settings, name = item
+        return (variant, settings.key(variant.belief), name) in self._store
+
+    def get(self, variant: Variant, settings: Settings, name: str):
+        key = (variant, settings.key(variant.belief), name)
+        if key not in self._store:
+            self._store[key] = self._run(variant, settings, name)
+        return self._store[key]
+
+    def seed_check(self, variant: Variant, settings: Settings, name: str) -> dict | None:
+        """For a probabilistic variant: the same posterior from a second SIS seed (``seed + 1``),
+        its largest difference in P(apple) from the first and that difference in units of their
+        combined reported s.e. (``None`` for deterministic variants, computed exactly). A seed
+        spread far beyond the s.e. means the sampler's error is understated on that episode."""
+        if variant.belief == "deterministic":
+            return None
+        key = ("seed+1", variant, settings.key(variant.belief), name)
+        if key not in self._store:
+            first = self.get(variant, settings, name)
+            self.seed += 1
+            try:
+                other = self._run(variant, settings, name)
+            finally:
+                self.seed -= 1
+            d = np.abs(first.p_apple - other.p_apple)
+            se = np.sqrt(sum(np.nan_to_num(np.asarray(x.mc_se, dtype=float), nan=0.0) ** 2 for x in (first, other)))
+            z = np.where(se > 0, d / np.maximum(se, 1e-300), np.where(d > 0, np.inf, 0.0))
+            k = int(np.argmax(d))
+            self._store[key] = {"max_diff": float(d[k]), "step": k, "z": float(np.max(z))}
+        return self._store[key]
+
+    def _run(self, variant: Variant, settings: Settings, name: str):
+        ep = self.episodes[name]
+        spec = models.make(variant.model, belief=variant.belief, likelihood=self.likelihood,
+                           rationality=settings.rationality, p_detect=settings.p_detect, q_away=settings.q_away,
+                           prior=(settings.prior_apple, 1.0 - settings.prior_apple))
+        if variant.belief == "deterministic":
+            return inference.infer(ep, spec, inference.Enumeration(draws=0))
+        try:
+            return inference.infer(ep, spec, inference.SIS(particles=self.particles, seed=self.seed, draws=0,
+                                                                      max_particles=self.particles))
+        except inference.InferenceError as e:
+            if "SIS lost" not in str(e):
+                raise
+        post = inference.infer(ep, spec, inference.SIS(particles=4 * self.particles, seed=self.seed, draws=0,
+                                                                  max_particles=4 * self.particles))
+        self.notes.append(f"{variant.label} on {name} ({settings.text(variant.belief)}): SIS lost every hypothesis "
+                          f"with {self.particles} particles; rerun with {4 * self.particles}")
+        return post
+
+
+def predictions(cache: PosteriorCache, variant: Variant, settings: Settings, df) -> tuple[np.ndarray, np.ndarray]:
+    """The variant's P(apple) and its Monte Carlo s.e. at every judged (episode, step)."""
+    pred, se = np.empty(len(df)), np.empty(len(df))
+    for name, idx in df.groupby("episode").indices.items():
+        post = cache.get(variant, settings, name)
+        steps = df["step"].to_numpy()[idx]
+        pred[idx] = post.p_apple[steps]
+        se[idx] = np.nan_to_num(np.asarray(post.mc_se, dtype=float), nan=0.0)[steps]
+    return pred, se
