@@ -1,11 +1,13 @@
-"""Shared helpers for the benchmark scripts: median timing and a plain-text table."""
+"""Shared helpers for the benchmark scripts: median timing, a plain-text table, and the results file."""
 
 from __future__ import annotations
 
+import datetime
 import os
 import platform
 import statistics
 import time
+from pathlib import Path
 
 
 def median_time(fn, repeats: int = 5, number: int = 1, warmup: int = 1) -> float:
@@ -32,3 +34,26 @@ def table(rows: list[list[str]], header: list[str]) -> str:
     widths = [max(len(str(r[i])) for r in [header] + rows) for i in range(len(header))]
     line = lambda r: "| " + " | ".join(str(c).ljust(w) for c, w in zip(r, widths)) + " |"  # noqa: E731
     return "\n".join([line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|"] + [line(r) for r in rows])
+
+
+#: where every benchmark writes its latest table (``<script>.md``); ``tools/gen_docs.py`` copies them
+#: into the generated blocks of README.md and docs/
+RESULTS = Path(__file__).parent / "results"
+
+
+def report(script: str, *parts: str, suffix: str = "") -> Path:
+    """Print ``parts`` (a title line, tables) and write them to ``benchmarks/results/<script>.md``.
+
+    ``script`` is the benchmark's file name (``__file__``), ``suffix`` tells apart the results of
+    one script's modes (``<script><suffix>.md``); the file starts with a comment naming the script
+    and the date, then holds the parts separated by blank lines."""
+    name = Path(script).stem
+    text = "\n\n".join(parts)
+    print(text)
+    RESULTS.mkdir(exist_ok=True)
+    out = RESULTS / f"{name}{suffix}.md"
+    stamp = datetime.date.today().isoformat()
+    out.write_text(f"<!-- source: benchmarks/{name}.py; date: {stamp} -->\n"
+                   f"{text}\n")
+    print(f"wrote {out}")
+    return out

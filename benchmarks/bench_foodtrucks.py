@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, median_time, table  # noqa: E402
+from _common import machine, median_time, report, table  # noqa: E402
 
 from ppl_publicself.inference.foodtrucks import final, sweep  # noqa: E402
 from ppl_publicself.models.foodtrucks import make_foodtrucks  # noqa: E402
@@ -50,9 +50,9 @@ def main() -> None:
     for model in ("btom", "truebelief", "nocost", "publicself"):
         t = median_time(lambda: (planning.solve.cache_clear(), sweep(make_foodtrucks(model), scen, BETAS, progress=False)), args.repeats, warmup=0)
         rows.append((f"{model}: 78 scenarios x 20 betas (solves included)", t, t / one))
-    print(f"machine: {machine()}")
-    print(table([[w, f"{s:.4f}", f"{r:.0f}"] for w, s, r in rows],
-                ["what", "seconds (median)", "x one BToM (scenario, beta)"]))
+    report(__file__, f"Food trucks, median of {args.repeats} runs; {machine()}",
+           table([[w, f"{s:.4f}", f"{r:.0f}"] for w, s, r in rows],
+                 ["what", "seconds (median)", "x one BToM (scenario, beta)"]))
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, median_time, table  # noqa: E402
+from _common import machine, median_time, report, table  # noqa: E402
 
 from ppl_publicself import WorldConfig, inference, models, random_scenario, rollout  # noqa: E402
 from ppl_publicself.policies import BeliefActor, HeuristicLikelihood, feature_dim, get_likelihood  # noqa: E402
@@ -91,9 +91,9 @@ def main() -> None:
     post = inference.infer(ep, spec, inference.Enumeration(draws=0))
     rows.append([f"publicself, probabilistic, exact ({int(post.n_states.max()):,} states at most)", f"{t_ex * 1e3:.2f}",
                  "", ""])
-    print(f"Inference on a {T}-step episode, every step seen by the observer, median of {args.repeats} runs, "
-          f"likelihood {lik!r}; {machine()}")
-    print(table(rows, ["model / engine", "ms per step", "bare forward, ms (2 x particles rows)", "ratio"]))
+    report(__file__, f"Inference on a {T}-step episode, every step seen by the observer, median of {args.repeats} runs, "
+           f"likelihood {lik!r}; {machine()}",
+           table(rows, ["model / engine", "ms per step", "bare forward, ms (2 x particles rows)", "ratio"]))
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, median_time, table  # noqa: E402
+from _common import machine, median_time, report, table  # noqa: E402
 
 from ppl_publicself.policies import HeuristicLikelihood, MetaLikelihood, phi  # noqa: E402
 
@@ -52,9 +52,9 @@ def main() -> None:
         t_heur = median_time(lambda: heur(f), args.repeats, number=number)
         rows.append([f"{n:,}", f"{n / t_meta:,.0f}", f"{n / t_phi:,.0f}", f"{n / t_heur:,.0f}", f"{n / t_bare:,.0f}",
                      f"{t_meta / t_bare:.1f}x"])
-    print(f"pi_meta throughput, rows per second, median of {args.repeats} runs; {machine()}")
-    print(table(rows, ["batch", "pi_meta log-probs", "phi features", "heuristic", "bare matmuls (baseline)",
-                       "pi_meta vs baseline"]))
+    report(__file__, f"pi_meta throughput, rows per second, median of {args.repeats} runs; {machine()}",
+           table(rows, ["batch", "pi_meta log-probs", "phi features", "heuristic", "bare matmuls (baseline)",
+                        "pi_meta vs baseline"]))
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ import numpy as np
 import pymunk
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, median_time, table  # noqa: E402
+from _common import machine, median_time, report, table  # noqa: E402
 
 from ppl_publicself.world import FruitFieldEnv, WorldConfig, random_scenario  # noqa: E402
 from ppl_publicself.world import render  # noqa: E402
@@ -71,8 +71,8 @@ def main() -> None:
         ["side-by-side frame (3 views)", median_time(lambda: render.frame(cfg, sc, pose, t=0), args.repeats, number=5)],
     ]
     out = [[name, f"{t * 1e3:.3f}", f"{1.0 / t:,.0f}", f"{t / t_bare:.1f}x"] for name, t in rows]
-    print(f"World benchmark, median of {args.repeats} runs; {machine()}")
-    print(table(out, ["operation", "ms per call", "calls per s", "vs baseline"]))
+    report(__file__, f"World benchmark, median of {args.repeats} runs; {machine()}",
+           table(out, ["operation", "ms per call", "calls per s", "vs baseline"]))
 
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, table  # noqa: E402
+from _common import machine, report, table  # noqa: E402
 
 from ppl_publicself import inference, models  # noqa: E402
 from ppl_publicself.paper.episodes import SHIPPED, shipped_episode  # noqa: E402
@@ -70,10 +70,10 @@ def main() -> None:
             rows.append([name, persp, f"{spread.max():.4f}", f"{se.max():.4f}", f"{in_se.max():.1f}",
                          f"{p[:, -1].min():.4f} to {p[:, -1].max():.4f}", exact, gap])
             print(rows[-1], flush=True)
-    print(f"SIS seeds 0..{args.seeds - 1}, the default engine from {args.particles:,} particles, probabilistic mode, shipped pi_meta; "
-          f"{machine()}; {time.perf_counter() - t0:.0f} s")
-    print(table(rows, ["episode", "model", "max spread", "max s.e.", "max spread / s.e. (spread > 0.001)", "final P(apple) over seeds",
-                       "exact final P(apple)", "max abs(SIS - exact)"]))
+    report(__file__, f"SIS seeds 0..{args.seeds - 1}, the default engine from {args.particles:,} particles, probabilistic mode, shipped pi_meta; "
+           f"{machine()}; {time.perf_counter() - t0:.0f} s",
+           table(rows, ["episode", "model", "max spread", "max s.e.", "max spread / s.e. (spread > 0.001)", "final P(apple) over seeds",
+                        "exact final P(apple)", "max abs(SIS - exact)"]))
 
 
 if __name__ == "__main__":

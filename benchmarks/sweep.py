@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, median_time, table  # noqa: E402
+from _common import machine, median_time, report, table  # noqa: E402
 
 _EPISODES = None
 
@@ -182,9 +182,11 @@ def main() -> None:
 
     if args.analyse:
         saved = json.loads(Path(args.analyse).read_text())
-        print(table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in analyse(saved["results"]).items()],
-                    ["measure", "value"]))
-        print(table(cost_table(saved["results"], _bare_ms), _COST_HEADER))
+        report(__file__, f"Analysis of {args.analyse}; {machine()}",
+               table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in analyse(saved["results"]).items()],
+                     ["measure", "value"]),
+               table(cost_table(saved["results"], _bare_ms), _COST_HEADER),
+               suffix="" if saved["args"].get("per_cell", 5) else "_shipped")
         return
     engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
     eps = _episodes(args.per_cell)
@@ -204,10 +206,11 @@ def main() -> None:
     if args.save:
         Path(args.save).write_text(json.dumps({"args": vars(args), "results": results}))
     a = analyse(results)
-    print(f"{len(idx)} episodes x {len(args.perspectives)} perspectives, rationality {args.rationality:g}, SIS seeds "
-          f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; {args.procs} processes, {wall:.0f} s")
-    print(table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()], ["measure", "value"]))
-    print(table(cost_table(results, _bare_ms), _COST_HEADER))
+    report(__file__, f"{len(idx)} episodes x {len(args.perspectives)} perspectives, rationality {args.rationality:g}, SIS seeds "
+           f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; {args.procs} processes, {wall:.0f} s",
+           table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()], ["measure", "value"]),
+           table(cost_table(results, _bare_ms), _COST_HEADER),
+           suffix="" if args.per_cell else "_shipped")
 
 
 if __name__ == "__main__":
