@@ -19,7 +19,8 @@ from .evidence import (PERSPECTIVES, Evidence, Perspective, build_evidence, get_
                        register_perspective)
 from .fit import FitResult, fit, log_likelihood, profile
 from .program import EpisodeProgram, predict_action, predictive_actions, program
-from .tom import BELIEF_MODES, INTENTIONS, ModelSettings, TheoryOfMindModel, _check_numbers
+from .settings import BELIEF_MODES, INTENTIONS, ModelSettings, _check_numbers
+from .tom import TheoryOfMindModel
 
 __all__ = ["make", "program", "EpisodeProgram", "predict_action", "predictive_actions", "fit", "profile", "log_likelihood", "FitResult", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
            "PERSPECTIVES", "BELIEF_MODES", "INTENTIONS", "Perspective", "register_perspective", "get_perspective",

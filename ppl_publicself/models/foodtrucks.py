@@ -281,7 +281,7 @@ class FoodTruckModel:
     def substeps(self, t: int) -> list:
         """Step 0: the student's prior belief and first sight; step ``t > 0``: the move from
         ``path[t - 1]`` to ``path[t]`` (action, observed position, sight, belief update)."""
-        from .tom import Substep
+        from .steps import Substep
 
         if t == 0:
             return [Substep("sight_0", self._look, branching=self._first[2] * self.O.shape[2])]

@@ -1,0 +1,225 @@
+"""The inference commands: ``infer``, ``fit`` and ``plot``."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+from ..errors import InputError
+from ..output import check_writable
+from ._args import MAX_PARTICLES, PARTICLES, SEED, add_model_flags, finite_number, whole_number
+
+
+# ---------------------------------------------------------------------- infer
+def add_infer(sub) -> None:
+    s = sub.add_parser("infer", help="posterior over the intention, step by step, for an episode")
+    s.add_argument("episode", help="the episode JSON to infer the actor's intention from")
+    add_model_flags(s, model="publicself", belief="deterministic", likelihood="pi_meta")
+    s.add_argument("--engine", choices=["enumerate", "sis"], default=None,
+                   help="default: enumerate for deterministic beliefs, sis for probabilistic")
+    s.add_argument("--particles", type=PARTICLES, default=None, help="SIS particles (default 1000)")
+    s.add_argument("--target-error", type=finite_number(0.0, 0.5, "a standard error above 0 and at most 0.5", above=True),
+                   default=0.02, help="SIS: the standard error every step should reach; the particles double (from "
+                   "--particles, up to --max-particles) until it does, and steps that do not are reported unresolved "
+                   "(default 0.02)")
+    s.add_argument("--max-particles", type=PARTICLES, default=None, help="SIS: the most particles the effort may "
+                   "grow to (default 16000)")
+    s.add_argument("--populations", choices=["hypothesis", "shared"], default="hypothesis",
+                   help="SIS: independent populations per intention hypothesis, with the jackknife standard error "
+                        "(default), or one shared population with the genealogy's (the earlier scheme)")
+    s.add_argument("--islands", type=whole_number(1, MAX_PARTICLES, "a number of islands"), default=1,
+                   help="SIS with --populations shared: independent filters the particles are split into (default 1: "
+                        "one population, whose standard error comes from its genealogy; k > 1: from the spread of k "
+                        "filters)")
+    s.add_argument("--warn-se", type=finite_number(0.0, 1.0, "a standard error above 0 and at most 1", above=True),
+                   default=0.02,
+                   help="SIS with --populations shared: warn when the Monte Carlo standard error of P(apple) exceeds this "
+                        "at some step (default 0.02)")
+    s.add_argument("--seed", type=SEED, default=0, help="seed of the inference engine (SIS draws its particles from it)")
+    s.add_argument("--out", required=True, help="posterior CSV to write")
+    s.set_defaults(func=_cmd_infer)
+
+
+def _ranges(steps) -> str:
+    """``[1, 2, 3, 7]`` as ``'1-3, 7'``."""
+    out, start, prev = [], None, None
+    for t in [int(x) for x in steps] + [None]:
+        if start is not None and (t is None or t != prev + 1):
+            out.append(f"{start}" if start == prev else f"{start}-{prev}")
+            start = None
+        if t is not None and start is None:
+            start = t
+        prev = t
+    return ", ".join(out)
+
+
+def _engine(args):
+    """The engine ``infer``'s flags ask for: enumeration for deterministic beliefs and SIS (1,000
+    particles) for probabilistic ones unless ``--engine`` and ``--particles`` say otherwise."""
+    from .. import inference
+
+    if args.engine is None:
+        args.engine = "enumerate" if args.belief == "deterministic" else "sis"
+    if args.engine == "sis" and args.particles is None:
+        args.particles = 1000
+    if args.engine == "enumerate":
+        return inference.Enumeration(seed=args.seed)
+    if args.particles is None or args.particles < 1:
+        raise InputError("--particles", args.particles, "SIS needs a whole number of particles >= 1 (e.g. --particles 1000)")
+    if args.max_particles is not None and args.max_particles < args.particles:
+        raise InputError("--max-particles", args.max_particles, f"at least --particles ({args.particles}): the "
+                         "effort grows from --particles up to --max-particles")
+    return inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed,
+                         populations=args.populations, target_error=args.target_error, max_particles=args.max_particles)
+
+
+def _cmd_infer(args) -> int:
+    import numpy as np
+
+    from .. import inference, models
+    from ..world import Episode
+
+    check_writable(args.out, "--out")
+    ep = Episode.load(args.episode)
+    spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
+    post = inference.infer(ep, spec, _engine(args), progress=True)
+    post.to_csv(args.out)
+    se = post.mc_se
+    extra = "" if args.engine == "enumerate" else f", Monte Carlo s.e. at most {np.nanmax(se):.3f}"
+    print(f"wrote {args.out}: {len(post)} steps, final P(apple) = {post.p_apple[-1]:.3f}, "
+          f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine}{extra})")
+    if post.unresolved is not None and post.unresolved.any():
+        bad = np.flatnonzero(post.unresolved)
+        print(f"unresolved: {len(bad)} of {len(post)} steps (t = {_ranges(bad)}) have a standard error above "
+              f"{args.target_error} at {int(post.particles.max()):,} particles; do not read them as decided (raise "
+              "--max-particles, or use --engine enumerate where the state space is small)", file=sys.stderr)
+    elif args.engine != "enumerate":
+        bad = np.flatnonzero(~(se <= args.warn_se))
+        if len(bad):
+            print(f"warning: the Monte Carlo standard error exceeds {args.warn_se} at {len(bad)} of {len(post)} steps "
+                  f"(largest {np.nanmax(se):.3f} at t = {int(np.nanargmax(se))}); rerun with more --particles "
+                  "(or --engine enumerate where the state space is small) before trusting those steps", file=sys.stderr)
+    return 0
+
+
+# ---------------------------------------------------------------------- fit
+def add_fit(sub) -> None:
+    s = sub.add_parser("fit", help="fit a model's settings (rationality, p_detect, ...) to episodes by exact "
+                                   "maximum likelihood (small worlds)")
+    s.add_argument("episodes", nargs="+", help="the episode JSON files whose actions the settings are fitted to")
+    add_model_flags(s, model="btom", belief="probabilistic", likelihood="heuristic",
+                    rationality="the starting value, or the fixed value when it is not learned")
+    s.add_argument("--learn", nargs="+", choices=["rationality", "p_detect", "q_away", "p_apple"],
+                   default=["rationality"], help="the settings to learn (default rationality); the others stay fixed")
+    s.add_argument("--grid", nargs=3, type=finite_number(-1e6, 1e6, "a number"), metavar=("LO", "HI", "N"),
+                   help="also profile the one learned setting on N values from LO to HI (the grid search)")
+    s.add_argument("--out", help="JSON with the estimates, standard errors and (with --grid) the profile")
+    s.set_defaults(func=_cmd_fit)
+
+
+def _check_fit_args(args) -> None:
+    """``fit``'s checks of ``--out`` and ``--grid``, before any work."""
+    if args.out:
+        check_writable(args.out, "--out")
+    if args.grid is not None:
+        lo, hi, n = args.grid
+        if len(args.learn) != 1:
+            raise InputError("--grid", args.grid, "a profile needs exactly one --learn setting")
+        if not (n == int(n) and 2 <= n <= 1000 and lo < hi):
+            raise InputError("--grid", args.grid, "LO < HI and a whole number N of values from 2 to 1,000")
+
+
+def _cmd_fit(args) -> int:
+    import dataclasses
+
+    from .. import models
+    from ..output import write_json
+    from ..world import Episode
+
+    _check_fit_args(args)
+    eps = [Episode.load(p) for p in args.episodes]
+    spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
+    res = models.fit(spec, eps, args.learn, progress=True)
+    out = {**{k: v for k, v in dataclasses.asdict(res).items() if k != "trace"},
+           "model": {"perspective": args.model, "belief": args.belief, "likelihood": args.likelihood,
+                     "rationality": args.rationality}, "episodes": [str(p) for p in args.episodes]}
+    if args.grid is not None:
+        import numpy as np
+
+        lo, hi, n = args.grid
+        values = np.linspace(lo, hi, int(n))
+        out["profile"] = {"values": values.tolist(),
+                          "log_likelihood": models.profile(spec, eps, args.learn[0], values).tolist()}
+    if args.out:
+        write_json(args.out, out)
+    for k, v in res.estimate.items():
+        print(f"{k} = {v:.4f} (s.e. {res.se[k]:.4f})")
+    print(f"log likelihood {res.log_likelihood:.4f} over {res.n_actions} actions in {res.n_episodes} episodes; "
+          f"{res.iterations} evaluations, {res.seconds:.1f} s" + (f"; wrote {args.out}" if args.out else ""))
+    if not res.converged:
+        print("warning: the optimiser stopped before the gradient vanished (a setting at its bound?)", file=sys.stderr)
+    return 0
+
+
+# ---------------------------------------------------------------------- plot
+def add_plot(sub) -> None:
+    s = sub.add_parser("plot", help="plot posterior CSVs (probability curves) to a PNG")
+    s.add_argument("posterior", nargs="+", help="posterior CSVs written by `publicself infer`")
+    s.add_argument("--out", help="figure to write; its suffix picks the format, e.g. .png or .pdf "
+                                 "(default: a .png next to the first CSV)")
+    s.set_defaults(func=_cmd_plot)
+
+
+def _read_posterior_csv():
+    """:func:`ppl_publicself.inference.read_posterior_csv`, without loading torch and Pyro for it.
+
+    Importing ``ppl_publicself.inference`` loads its engines (torch, Pyro: seconds and hundreds of
+    MB), while the reader, in ``inference/results.py``, needs only pandas. Where the package is not
+    loaded yet, that file is run as a module of its own (its imports are all relative to the top
+    package, so they resolve alike); where it is, or that fails, the package's reader is used."""
+    if "ppl_publicself.inference" not in sys.modules:
+        name = f"{__package__}._posterior_csv"
+        if name in sys.modules:
+            return sys.modules[name].read_posterior_csv
+        path = Path(__file__).parent.parent / "inference" / "results.py"
+        try:
+            spec = importlib.util.spec_from_file_location(name, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[name] = module  # dataclasses look their module up while the file runs
+            spec.loader.exec_module(module)
+            return module.read_posterior_csv
+        except Exception:  # the file changed in a way this does not foresee: the package has it
+            sys.modules.pop(name, None)
+    from ..inference import read_posterior_csv
+
+    return read_posterior_csv
+
+
+def _cmd_plot(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..world.render import check_figure_path, save_figure
+
+    read_posterior_csv = _read_posterior_csv()
+    out = args.out or str(Path(args.posterior[0]).with_suffix(".png"))
+    check_writable(check_figure_path(out, "--out"), "--out")
+    frames = [read_posterior_csv(path) for path in args.posterior]  # every file checked before drawing
+    fig, ax = plt.subplots(figsize=(6.5, 3.2))
+    for path, df in zip(args.posterior, frames):
+        name = Path(path).stem
+        line, = ax.plot(df["t"], df["p_apple"], label=f"{name}: P(apple)")
+        if "se" in df.columns and (df["se"].fillna(0) > 0).any():
+            se = df["se"].fillna(0).to_numpy()
+            ax.fill_between(df["t"], (df["p_apple"] - 3 * se).clip(0, 1), (df["p_apple"] + 3 * se).clip(0, 1),
+                            color=line.get_color(), alpha=0.25, lw=0, label=f"{name}: +/- 3 MC s.e.")
+        ax.plot(df["t"], df["p_pear"], ls="--", label=f"{name}: P(pear)")
+    ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_figure(fig, out, dpi=120)
+    print(f"wrote {out}")
+    return 0
