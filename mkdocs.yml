@@ -80,3 +80,4 @@ nav:
       - study: api/study.md
       - pragmatics: api/pragmatics.md
       - paper: api/paper.md
+      - worlds: api/worlds.md

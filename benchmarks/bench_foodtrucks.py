@@ -17,10 +17,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from _common import machine, median_time, report, table  # noqa: E402
 
-from ppl_publicself.inference.foodtrucks import final, sweep  # noqa: E402
-from ppl_publicself.models.foodtrucks import make_foodtrucks  # noqa: E402
+from ppl_publicself.worlds.foodtrucks.infer import final, sweep  # noqa: E402
+from ppl_publicself.worlds.foodtrucks.model import make_foodtrucks  # noqa: E402
 from ppl_publicself.policies import planning  # noqa: E402
-from ppl_publicself.world.foodtrucks import BETAS, load  # noqa: E402
+from ppl_publicself.worlds.foodtrucks import BETAS, load  # noqa: E402
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "baker2017"
 

@@ -3,7 +3,7 @@
 :func:`pearson` is the one Pearson correlation used by the model comparison
 (:mod:`ppl_publicself.study.compare`), the simulated-observer study
 (:mod:`ppl_publicself.paper.study`) and the food-truck comparison
-(:mod:`ppl_publicself.paper.foodtrucks`).
+(:mod:`ppl_publicself.worlds.foodtrucks.paper`).
 """
 
 from __future__ import annotations

@@ -94,8 +94,8 @@ def add_foodtrucks(sub) -> None:
 
 
 def _cmd_foodtrucks(args) -> int:
-    from ..paper.foodtrucks import FILES, run_foodtrucks, table_md
-    from ..world.foodtrucks.data import load
+    from ..worlds.foodtrucks.paper import FILES, run_foodtrucks, table_md
+    from ..worlds.foodtrucks.data import load
 
     data = load(args.data)  # a missing or malformed data file fails before anything is written
     data.scenarios, data.human()

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from ppl_publicself.errors import InputError
-from ppl_publicself.inference.foodtrucks import infer_scenario, sweep
-from ppl_publicself.models.foodtrucks import make_foodtrucks
-from ppl_publicself.policies.planning import BeliefGrid, PlannerSettings, brute_force_q, solve
-from ppl_publicself.world.foodtrucks import Campus, World, load, observation_table
+from ppl_publicself.worlds.foodtrucks.infer import infer_scenario, sweep
+from ppl_publicself.worlds.foodtrucks.model import make_foodtrucks
+from ppl_publicself.worlds.foodtrucks.planning import BeliefGrid, PlannerSettings, brute_force_q, solve
+from ppl_publicself.worlds.foodtrucks import Campus, World, load, observation_table
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "baker2017"
 needs_data = pytest.mark.skipif(not (DATA / "stimuli.mat").is_file() and os.environ.get("CI", "") in ("", "local"),
@@ -155,7 +155,7 @@ def _hmm_reference(m, beta: float) -> dict:
 
 def _cases(n: int, seed: int):
     rng = np.random.default_rng(seed)
-    from ppl_publicself.world.foodtrucks.data import BETAS
+    from ppl_publicself.worlds.foodtrucks.data import BETAS
 
     return [(int(rng.integers(1, 79)), float(rng.choice(BETAS)), str(rng.choice(["btom", "truebelief", "nocost"])))
             for _ in range(n)]
@@ -185,7 +185,7 @@ def test_shared_enumeration_equals_the_hmm_on_its_tables(data, case):
 @needs_data
 @pytest.mark.slow
 def test_shared_enumeration_equals_the_hmm_on_every_scenario_and_beta(data):
-    from ppl_publicself.world.foodtrucks.data import BETAS
+    from ppl_publicself.worlds.foodtrucks.data import BETAS
 
     for number in range(1, 79):
         for beta in BETAS:
@@ -205,8 +205,8 @@ def test_publicself_equals_btom_when_the_observer_sees_everything(data):
 
 @needs_data
 def test_original_protocol_on_bakers_shipped_predictions_gives_the_papers_figures(data):
-    from ppl_publicself.paper.foodtrucks import protocol
-    from ppl_publicself.world.foodtrucks.data import EXCLUDED
+    from ppl_publicself.worlds.foodtrucks.paper import protocol
+    from ppl_publicself.worlds.foodtrucks.data import EXCLUDED
 
     human = data.human()
     include = np.array([i for i in range(78) if i + 1 not in EXCLUDED])
@@ -242,7 +242,7 @@ def test_a_file_without_its_variables_is_named(tmp_path, data):
 def test_cli_writes_predictions_and_the_comparison(tmp_path, data):
     import csv
 
-    from ppl_publicself.paper.foodtrucks import run_foodtrucks
+    from ppl_publicself.worlds.foodtrucks.paper import run_foodtrucks
 
     res = run_foodtrucks(DATA, tmp_path / "ft", models=("btom",), betas=(2.0, 2.5), splits=20, progress=False)
     with open(tmp_path / "ft" / "predictions.csv") as f:

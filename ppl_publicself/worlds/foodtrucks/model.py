@@ -8,14 +8,14 @@ The generative story (Baker et al. 2017, written as one Pyro program, :meth:`Foo
 * at the start and after every move the student looks: ``sight_t`` ~ P(o | cell, true world)
   and updates its belief by Bayes' rule (``belief_t``, a deterministic function of the past);
 * ``action_t`` ~ Boltzmann(``beta`` x Q(belief_t, cell_t, desire)), from
-  :mod:`ppl_publicself.policies.planning`;
+  :mod:`ppl_publicself.worlds.foodtrucks.planning`;
 * the observer sees ``position_{t+1}`` ~ P(c' | cell_t, action_t, true world).
 
 Sights and actions are latent (the observer sees only positions), so the model marginalises over
 every sight and action consistent with the path; beliefs that coincide to ``2**-16`` are merged,
 as in the original. Each step is a small hidden Markov model over the student's reachable
 beliefs, tabulated by :meth:`FoodTruckModel.tables`: the exact engine
-(:func:`ppl_publicself.inference.foodtrucks.infer_scenario`) and Pyro's enumeration of
+(:func:`ppl_publicself.worlds.foodtrucks.infer.infer_scenario`) and Pyro's enumeration of
 :meth:`~FoodTruckModel.program` run the same tables.
 
 Variants (``FOODTRUCK_MODELS``), one argument of :func:`make_foodtrucks`:
@@ -35,9 +35,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..errors import InputError
-from ..policies.planning import PlannerSettings, Solution, solve
-from ..world.foodtrucks.isovist import observation_table
+from ...errors import InputError
+from .planning import PlannerSettings, Solution, solve
+from .isovist import observation_table
 
 __all__ = ["FOODTRUCK_MODELS", "FoodTruckSpec", "FoodTruckModel", "FoodTruckPosterior", "make_foodtrucks",
            "PRECISION"]
@@ -281,7 +281,7 @@ class FoodTruckModel:
     def substeps(self, t: int) -> list:
         """Step 0: the student's prior belief and first sight; step ``t > 0``: the move from
         ``path[t - 1]`` to ``path[t]`` (action, observed position, sight, belief update)."""
-        from .steps import Substep
+        from ...models.steps import Substep
 
         if t == 0:
             return [Substep("sight_0", self._look, branching=self._first[2] * self.O.shape[2])]

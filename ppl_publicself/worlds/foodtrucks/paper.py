@@ -25,15 +25,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..inference.foodtrucks import sweep
-from ..models.foodtrucks import make_foodtrucks
-from ..output import output_folder, write_json, write_text
-from ..reporting import pyplot
-from ..stats import pearson
-from ..world.foodtrucks.campus import FAR_OPTIONS, TRUCKS
-from ..world.foodtrucks.data import BETAS, EXCLUDED, MODEL_FILES, load
-from ..world.render import save_figure
+from ...errors import InputError
+from .infer import sweep
+from .model import make_foodtrucks
+from ...output import output_folder, write_json, write_text
+from ...reporting import pyplot
+from ...stats import pearson
+from .campus import FAR_OPTIONS, TRUCKS
+from .data import BETAS, EXCLUDED, MODEL_FILES, load
+from ...world.render import save_figure
 
 __all__ = ["MODELS", "FILES", "predict_all", "protocol", "cross_validate", "run_foodtrucks", "table_md"]
 

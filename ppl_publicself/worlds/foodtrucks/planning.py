@@ -22,9 +22,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..errors import InputError
-from ..world.foodtrucks.campus import ACTIONS, EAT, Campus
-from ..world.foodtrucks.isovist import observation_table
+from ...errors import InputError
+from .campus import ACTIONS, EAT, Campus
+from .isovist import observation_table
 
 __all__ = ["PlannerSettings", "BeliefGrid", "Solution", "solve", "brute_force_q", "UTILITY_GRID"]
 

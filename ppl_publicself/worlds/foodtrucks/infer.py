@@ -1,6 +1,6 @@
 """Exact inference for the food-truck models, on the shared engine.
 
-A conditioned :class:`~ppl_publicself.models.foodtrucks.FoodTruckModel` is a
+A conditioned :class:`~ppl_publicself.worlds.foodtrucks.model.FoodTruckModel` is a
 :class:`~ppl_publicself.inference.interface.SequentialModel`, so
 :class:`~ppl_publicself.inference.Enumeration` runs it: for every step ``t`` of the path, the
 posterior over desires given the path so far (it uses nothing after ``t``) and over the
@@ -13,16 +13,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InputError
-from ..models.foodtrucks import FoodTruckModel, FoodTruckPosterior, FoodTruckSpec
+from ...errors import InputError
+from .model import FoodTruckModel, FoodTruckPosterior, FoodTruckSpec
 
-__all__ = ["FoodTruckPosterior", "infer_scenario", "sweep"]
+__all__ = ["infer_scenario", "final", "sweep"]
 
 
 def _run(m: FoodTruckModel, beta: float) -> FoodTruckPosterior:
     """Exact step-by-step posterior of a conditioned model at ``beta``: the shared
     :class:`~ppl_publicself.inference.Enumeration` engine on the model's program."""
-    from .engines import Enumeration
+    from ...inference import Enumeration
 
     return Enumeration(draws=0).run(m.at(beta))
 
