@@ -10,9 +10,10 @@ from __future__ import annotations
 from ..errors import InputError
 from ..world.episode import Episode
 from .engines import SIS, Enumeration, InferenceError
-from .results import Posterior, read_posterior_csv
+from .results import Posterior, chains_to_inference_data, infer_chains, read_posterior_csv
 
-__all__ = ["infer", "Enumeration", "SIS", "Posterior", "InferenceError", "read_posterior_csv"]
+__all__ = ["infer", "infer_chains", "Enumeration", "SIS", "Posterior", "InferenceError", "read_posterior_csv",
+           "chains_to_inference_data"]
 
 
 def infer(episode, model, engine=None, *, progress: bool = False) -> Posterior:

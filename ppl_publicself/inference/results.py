@@ -11,7 +11,7 @@ import numpy as np
 
 from ..world.config import ACTIONS
 
-__all__ = ["Posterior", "read_posterior_csv"]
+__all__ = ["Posterior", "read_posterior_csv", "infer_chains", "chains_to_inference_data"]
 
 SIDES = ("left", "right")
 INTENTIONS = ("apple", "pear")
@@ -176,14 +176,14 @@ class Posterior:
         ``p_intention[t, apple]``, ``p_intention[t, pear]``) with the sampler's own diagnostics.
 
         ``mean`` is the posterior probability (exact for enumeration, the weighted estimate for
-        SIS), the value ``az.summary(self.to_inference_data(), var_names=["p_intention"],
-        kind="stats")`` reports as ``mean``; ``mcse_mean`` its Monte Carlo standard error
+        SIS), ``to_inference_data().probabilities["p_intention"]``; ``mcse_mean`` its Monte Carlo standard error
         (:attr:`mc_se`; 0 where exact); ``ess`` the sampler's effective sample size at the step
         (:attr:`ess`, before any resampling; NaN for exact enumeration), ``states`` the weighted
         states held, ``resampled`` whether the sampler resampled at the step and ``observed``
         whether the subject saw the step's action. ArviZ's own ``sd``, ``hdi``, ``mcse``,
-        ``ess_bulk`` and ``r_hat`` describe a sample of draws and have nothing to describe in an
-        export that holds each probability once (see :meth:`to_inference_data`)."""
+        ``ess_bulk`` and ``r_hat`` describe a sample: ``az.summary(self.to_inference_data())``
+        computes them on the equal-weight draws of the ``posterior`` group (see
+        :meth:`to_inference_data`), where they count the draws, not the sampler's precision."""
         import pandas as pd
 
         T = len(self)
@@ -199,129 +199,73 @@ class Posterior:
         index = [f"p_intention[{t}, {i}]" for t in range(T) for i in INTENTIONS]
         return pd.DataFrame(rows, index=index)
 
-    def to_inference_data(self, *, draws: bool = True, predictive=None):
-        """The posterior as an ArviZ ``InferenceData``, without loss (coordinates ``step`` 0..T-1,
-        ``intention`` apple/pear, ``fruit`` ``<f>_<kind>``, ``kind`` apple/pear, ``side`` left/right).
+    def to_inference_data(self, *, draws: bool = True, predictive=None, chains=()):
+        """The posterior as an ArviZ ``InferenceData``: equal-weight draws in ``posterior`` (so
+        ``az.summary``, ``az.plot_forest``, ``az.plot_posterior`` and ``az.plot_trace`` read a
+        sample), and the exact numbers beside it, nothing approximated.
 
-        * ``posterior`` (one chain, one draw): ``p_intention`` (step, intention), the posterior
-          probabilities themselves, ``p_known`` (step, fruit) and ``p_kind_side`` (step, kind,
-          side). Each is one number, not a sample: ``az.summary(idata, var_names=["p_intention"],
-          kind="stats")`` gives the probability as ``mean`` (and the number itself as both ends
-          of the HDI, NaN as ``sd``); ArviZ's diagnostics (``mcse_*``, ``ess_*``, ``r_hat``) are
-          NaN, as they need draws. The sampler's own are in ``sample_stats`` and in
-          :meth:`summary`.
-        * ``sample_stats`` (one chain, one draw; step): ``ess`` (the sampler's effective sample size
-          before any resampling, NaN exact), ``mc_se`` (the Monte Carlo standard error of
-          P(apple), and of P(pear); 0 exact), ``log_evidence`` (log marginal likelihood of what
-          the subject saw up to the step) and ``log_evidence_increment`` (that of the step alone),
-          ``states`` and ``resampled`` (where the posterior records them). The engines keep no
-          particle weights per step (``ess`` summarises them), so none are exported.
-        * ``observed_data`` (step): ``action`` (the action the subject saw, -1 where it did not),
-          ``action_observed`` and ``witnessed`` (the subject saw the actor's pose).
-        * ``posterior_draws`` (one chain, ``draw`` = the posterior's draws; only with ``draws``
-          and where the engine kept draws): equal-weight resampled draws, ``intention_draw``
-          (step, intention) one-hot and ``known_draw`` (step, fruit) 0/1. ArviZ's ESS of these
-          counts draws taken independently from the sampler's weighted states, not the sampler's
-          precision: use ``sample_stats.ess`` and ``sample_stats.mc_se``.
-        * ``posterior_predictive``: only when ``predictive`` is given, an array of action indices
-          (``draws, steps`` or ``chains, draws, steps``; -1 at steps the subject does not see),
-          stored as ``action``: e.g. ``models.predictive_actions(spec, episode)[1]``, what the
-          subject expects the actor to do at each step given what it saw before (exact, small
+        Coordinates: ``chain``, ``draw``, ``step`` 0..T-1, ``observed_step`` (the steps whose
+        action the subject saw), ``intention`` apple/pear, ``fruit`` ``<f>_<kind>``, ``kind``
+        apple/pear, ``side`` left/right (and ``rationality``, the grid, where the model has one).
+
+        * ``posterior`` (chain, draw, ...; only with ``draws`` and where the engine kept draws, its
+          ``draws`` setting, default 200): ``apple`` (step) 1 where the draw's intention is apple,
+          0 where it is pear, and ``known`` (step, fruit) 1 where the draw has the actor know
+          fruit ``f``. Each step's draws are resampled independently from the sampler's weighted
+          states at that step (a draw is not one trajectory across steps), so the mean of
+          ``apple`` at a step estimates P(apple) with binomial error ``sqrt(p (1 - p) / draws)``
+          on top of the sampler's own. ArviZ's ``mcse_*`` and ``ess_*`` of these count the draws;
+          the sampler's precision is ``sample_stats.mc_se`` and ``sample_stats.ess``. ``r_hat``
+          needs two chains or more (see ``chains``). A quantity whose draws all agree (a
+          probability of 0 or 1) has no spread: ArviZ's summary gives it NaN diagnostics and
+          numpy warns while computing them.
+        * ``probabilities`` (chain, step, ...): ``p_intention`` (step, intention), the posterior
+          probabilities bit for bit, ``p_known`` (step, fruit), ``p_kind_side`` (step, kind, side),
+          and with the intentionality latents ``p_rationality`` (step, rationality) and
+          ``p_goal_directed`` (step). They are no sample (no ``draw`` dimension, so ArviZ's summary
+          does not read them): ``idata.probabilities["p_intention"].sel(intention="apple")`` is
+          P(apple) per chain and step, and :meth:`summary` tabulates it with the sampler's
+          diagnostics.
+        * ``sample_stats`` (chain, step; the sampler's, one value per step, not per draw): ``ess``
+          (effective sample size before any resampling, NaN exact), ``mc_se`` (Monte Carlo standard
+          error of P(apple), and of P(pear); 0 exact), ``log_evidence`` (log marginal likelihood
+          of what the subject saw up to the step), ``log_evidence_increment`` (that of the step
+          alone), ``unresolved``, and ``states``, ``particles`` and ``resampled`` where the
+          posterior records them.
+        * ``observed_data`` (observed_step): ``action``, the action the subject saw at each of its
+          observed steps (0..4: the indices of ``world.config.ACTIONS``; the steps it did not see
+          are not in the coordinate, with no sentinel value).
+        * ``constant_data`` (step): ``action_observed`` (the subject saw the step's action) and
+          ``witnessed`` (it saw the actor's pose).
+        * ``posterior_predictive`` (chain, draw, observed_step; only with ``predictive``):
+          ``action``, simulated actions at the observed steps, in ``observed_data``'s layout, so
+          ``az.plot_ppc(idata)`` compares them with the actions seen. Give an array of action
+          indices shaped ``(draws, T)`` or ``(chains, draws, T)`` (-1, or anything, at the steps
+          the subject does not see: only the observed columns are kept), or already shaped
+          ``(..., n_observed)``: e.g. ``models.predictive_actions(spec, episode)[1]``, what the
+          subject expects the actor to do at each step given what it saw before (exact; small
           worlds). The engines do not simulate actions themselves (``predictive=True`` says so).
 
-        ``attrs`` name the model (perspective, belief, likelihood, rationality, prior, p_detect,
-        q_away), the engine, its settings (JSON) and seed, the episode where known (name, policy,
-        seed, target, type) and the package version (``inference_library_version``)."""
-        import warnings
+        ``chains``: other posteriors of the same episode and model to stack as chains 1, 2, ...
+        after this one (:func:`~ppl_publicself.inference.infer_chains` runs an engine with seeds
+        ``seed, seed + 1, ...``; :func:`chains_to_inference_data` takes the list). SIS chains from
+        different seeds are independent runs of the sampler, so ArviZ's ``r_hat`` and between-chain
+        spread show its Monte Carlo disagreement. Enumeration is exact: its chains differ only in
+        the draws taken from the same probabilities, and one chain is the honest export.
 
-        with warnings.catch_warnings():  # ArviZ 0.23 announces its 1.0 refactor on import
-            warnings.simplefilter("ignore", FutureWarning)
-            import arviz as az
+        ``attrs`` (of the object and of each group) name the model (perspective, belief,
+        likelihood, rationality, prior, p_detect, q_away), the engine, its settings (JSON) and
+        seed (``chain_seeds`` with several chains), the episode where known (name, policy, seed,
+        target, type) and the package version (``inference_library_version``)."""
+        others = [chains] if isinstance(chains, Posterior) else chains
+        try:
+            posts = [self, *others]
+        except TypeError:
+            from ..errors import InputError
 
-        T = len(self)
-        coords = {"step": self.t, "intention": list(INTENTIONS),
-                  "fruit": [f"{f}_{k}" for f, k in enumerate(self.fruit_kinds)], "kind": list(INTENTIONS),
-                  "side": list(SIDES)}
-        attrs = self._attrs()
-
-        def ds(data, dims, desc, default_dims=None, group_attrs=None):
-            out = az.dict_to_dataset(data, coords=coords, dims=dims, default_dims=default_dims,
-                                     attrs={**attrs, **(group_attrs or {})})
-            for k, d in desc.items():
-                out[k].attrs["description"] = d
-            return out
-
-        one = (1, 1)  # one chain, one draw
-        pdata = {"p_intention": self.p_intention.reshape(one + self.p_intention.shape),
-                 "p_known": self.p_known.reshape(one + self.p_known.shape),
-                 "p_kind_side": self.p_kind_side.reshape(one + self.p_kind_side.shape)}
-        pdims = {"p_intention": ["step", "intention"], "p_known": ["step", "fruit"],
-                 "p_kind_side": ["step", "kind", "side"]}
-        pdesc = {"p_intention": "P(intention | what the subject saw up to the step), the posterior probability itself",
-                 "p_known": "P(the actor knows fruit f) in the belief the model attributes",
-                 "p_kind_side": "P(some fruit of the kind lies on the side, outside the observer's area)"}
-        grid = self.meta.get("rationality_grid")
-        if grid is not None and self.p_rationality is not None:
-            coords["rationality"] = list(grid)
-            pdata["p_rationality"] = self.p_rationality.reshape(one + self.p_rationality.shape)
-            pdims["p_rationality"] = ["step", "rationality"]
-            pdesc["p_rationality"] = "P(the actor's rationality is the grid value | what the subject saw up to the step)"
-        if self.meta.get("epsilon", 0.0) and self.p_goal_directed is not None:
-            pdata["p_goal_directed"] = np.asarray(self.p_goal_directed, float).reshape(one + (T,))
-            pdims["p_goal_directed"] = ["step"]
-            pdesc["p_goal_directed"] = "P(the action at the step was goal-directed | what the subject saw up to the step)"
-        posterior = ds(
-            pdata, pdims, pdesc,
-            group_attrs={"description": "posterior probabilities, one value each (one chain, one draw, not a "
-                         "sample); the sampler's ESS and Monte Carlo error are in sample_stats"})
-        lz = np.asarray(self.log_evidence, dtype=float)
-        stats = {"ess": self.ess, "mc_se": self.mc_se, "log_evidence": lz,
-                 "log_evidence_increment": np.diff(lz, prepend=0.0)}
-        desc = {"ess": "the sampler's effective sample size at the step, before any resampling (NaN: exact)",
-                "mc_se": "Monte Carlo standard error of P(apple) (and of P(pear)) at the step (0: exact)",
-                "log_evidence": "log marginal likelihood of what the subject saw up to the step",
-                "log_evidence_increment": "log marginal likelihood of what the subject saw at the step, given "
-                                          "what it saw before"}
-        if self.states is not None:
-            stats["states"] = np.asarray(self.states, dtype=np.int64)
-            desc["states"] = "number of distinct weighted states held at the step"
-        stats["unresolved"] = self.unresolved_steps
-        desc["unresolved"] = "the step's standard error stayed above the engine's target_error at its largest budget"
-        if self.particles is not None:
-            stats["particles"] = np.asarray(self.particles, dtype=np.int64)
-            desc["particles"] = "SIS particles of the run the step's answer comes from (the effort grew to it)"
-        resampled = self.meta.get("resampled")
-        if resampled is not None and len(resampled) == T:
-            stats["resampled"] = np.asarray(resampled, dtype=bool)
-            desc["resampled"] = "whether the sampler resampled (or pruned) its states at the step"
-        sample_stats = ds({k: np.asarray(v).reshape(one + (T,)) for k, v in stats.items()},
-                          {k: ["step"] for k in stats}, desc)
-        seen = self.action_observed.astype(bool)
-        obs = {"action_observed": seen, "witnessed": self.witnessed.astype(bool)}
-        odesc = {"action_observed": "whether the subject saw the step's action (the actor seen before and after it)",
-                 "witnessed": "whether the subject saw the actor's pose at the step"}
-        if self.actions is not None:
-            obs = {"action": np.where(seen, np.asarray(self.actions, dtype=np.int64), -1), **obs}
-            odesc["action"] = f"the action the subject saw ({', '.join(f'{i} {a}' for i, a in enumerate(ACTIONS))}); " \
-                              "-1 where it did not see it"
-        groups = {"posterior": posterior, "sample_stats": sample_stats,
-                  "observed_data": ds(obs, {k: ["step"] for k in obs}, odesc, default_dims=[])}
-        if predictive is not None:
-            groups["posterior_predictive"] = ds(
-                {"action": self._predictive(predictive)}, {"action": ["step"]},
-                {"action": f"simulated actions ({', '.join(f'{i} {a}' for i, a in enumerate(ACTIONS))})"})
-        if draws and self.draws:
-            n = self.draws["intention"].shape[0]
-            groups["posterior_draws"] = ds(
-                {"intention_draw": np.eye(2, dtype=np.int8)[self.draws["intention"]][None],
-                 "known_draw": self.draws["known"][None].astype(np.int8)},
-                {"intention_draw": ["step", "intention"], "known_draw": ["step", "fruit"]},
-                {"intention_draw": "1 for the drawn intention, 0 for the other",
-                 "known_draw": "1 where the draw has the actor know fruit f"},
-                group_attrs={"description": f"{n} equal-weight draws per step, resampled from the sampler's "
-                             "weighted states: ArviZ's ess and mcse of these count the draws, not the sampler's "
-                             "precision; that is sample_stats.ess and sample_stats.mc_se"})
-        return az.InferenceData(attrs=attrs, **groups)
+            raise InputError("chains", chains, "a sequence of Posterior of the same episode and model "
+                             "(inference.infer_chains)") from None
+        return chains_to_inference_data(posts, draws=draws, predictive=predictive)
 
     def _attrs(self) -> dict:
         """The ``attrs`` of :meth:`to_inference_data`: plain strings and numbers (netCDF attributes)."""
@@ -360,12 +304,15 @@ class Posterior:
         return out
 
     def _predictive(self, predictive) -> np.ndarray:
-        """``predictive`` as ``(chains, draws, steps)`` action indices, or an :class:`InputError`."""
+        """``predictive`` as ``(chains, draws, n_observed)`` action indices at the observed steps,
+        or an :class:`InputError`."""
         from ..errors import InputError
 
-        T, hint = len(self), (f"an array of action indices 0..{len(ACTIONS) - 1} (-1: a step the subject does not "
-                              f"see) shaped (draws, {len(self)}) or (chains, draws, {len(self)}), e.g. "
-                              "models.predictive_actions(spec, episode)[1]; or None")
+        T, seen = len(self), self.action_observed.astype(bool)
+        n = int(seen.sum())
+        hint = (f"an array of action indices 0..{len(ACTIONS) - 1} shaped (draws, {T}) or (chains, draws, {T}) "
+                f"(-1 at the steps the subject does not see), or (..., {n}) at its {n} observed steps only, e.g. "
+                "models.predictive_actions(spec, episode)[1]; or None")
         if predictive is True:
             raise InputError("predictive", predictive, "the engines do not simulate posterior-predictive actions; "
                              f"pass {hint}")
@@ -373,7 +320,7 @@ class Posterior:
             a = np.asarray(predictive)
         except Exception:  # noqa: BLE001 - anything numpy cannot read is the caller's to fix
             raise InputError("predictive", type(predictive).__name__, hint) from None
-        if a.ndim not in (2, 3) or a.shape[-1] != T or 0 in a.shape:
+        if a.ndim not in (2, 3) or a.shape[-1] not in (T, n) or 0 in a.shape:
             raise InputError("predictive", f"shape {a.shape}", hint)
         if a.ndim == 2:
             a = a[None]
@@ -381,6 +328,12 @@ class Posterior:
             raise InputError("predictive", f"dtype {a.dtype}", hint)
         if a.min() < -1 or a.max() >= len(ACTIONS):
             raise InputError("predictive", f"values {a.min()}..{a.max()}", hint)
+        if a.shape[-1] == T:
+            a = a[..., seen]
+        if a.size and a.min() < 0:
+            t = int(np.flatnonzero(seen)[np.flatnonzero((a < 0).any((0, 1)))[0]])
+            raise InputError("predictive", f"-1 at step {t}", f"the subject sees the action at step {t}: "
+                             f"every draw needs an action there; {hint}")
         return a.astype(np.int64)
 
     def plot(self, ax=None, label: str | None = None, **kw):
@@ -407,6 +360,178 @@ class Posterior:
         ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))
         ax.legend(fontsize=7, loc="best")
         return ax
+
+
+def infer_chains(episode, model, engine=None, *, chains: int = 4, progress: bool = False) -> list[Posterior]:
+    """Run ``engine`` (default ``Enumeration()``) ``chains`` times on ``model`` for ``episode``,
+    with seeds ``engine.seed``, ``engine.seed + 1``, ...: a list of posteriors for
+    :func:`chains_to_inference_data` (ArviZ's ``chain``). SIS runs from different seeds are
+    independent, so their spread (``r_hat``) shows the sampler's Monte Carlo error; exact
+    enumeration gives the same probabilities every time (only its draws differ), so one chain is
+    the honest export there.
+
+    >>> posts = inference.infer_chains(episode, spec, inference.SIS(particles=500), chains=4)
+    >>> idata = inference.chains_to_inference_data(posts)
+    """
+    from dataclasses import is_dataclass, replace
+
+    from .._checks import whole
+    from ..errors import InputError
+    from . import infer
+    from .engines import Enumeration
+
+    n = whole("chains", chains, "a whole number >= 1 of chains (independent runs, seeds seed, seed + 1, ...)", lo=1)
+    engine = Enumeration() if engine is None else engine
+    seed = getattr(engine, "seed", None)
+    if isinstance(engine, type) or not is_dataclass(engine) or seed is None:
+        raise InputError("engine", engine, "an engine instance with a seed: inference.SIS(particles=...) or "
+                         "inference.Enumeration()")
+    seed = whole("seed", seed, "a whole number >= 0", lo=0)
+    return [infer(episode, model, replace(engine, seed=seed + i), progress=progress) for i in range(n)]
+
+
+def chains_to_inference_data(posteriors, *, draws: bool = True, predictive=None):
+    """Posteriors of one episode and model (e.g. :func:`infer_chains`) as one ArviZ
+    ``InferenceData``, posterior ``i`` as chain ``i``; the layout is
+    :meth:`Posterior.to_inference_data`'s. The posteriors must agree on the episode (steps,
+    fruits, actions, what the subject saw), the model and the number of draws kept."""
+    import warnings
+
+    import xarray as xr
+
+    from ..errors import InputError
+
+    with warnings.catch_warnings():  # ArviZ 0.23 announces its 1.0 refactor on import
+        warnings.simplefilter("ignore", FutureWarning)
+        import arviz as az
+
+    try:
+        posts = list(posteriors) if not isinstance(posteriors, Posterior) else [posteriors]
+    except TypeError:
+        posts = []
+    if not posts or not all(isinstance(p, Posterior) for p in posts):
+        raise InputError("posteriors", [type(p).__name__ for p in posts] if posts else posteriors,
+                         "a non-empty sequence of Posterior (inference.infer_chains)")
+    first = posts[0]
+    T, C = len(first), len(posts)
+    for i, p in enumerate(posts[1:], 1):
+        same = (len(p) == T and p.fruit_kinds == first.fruit_kinds
+                and (p.perspective, p.belief, p.engine) == (first.perspective, first.belief, first.engine)
+                and np.array_equal(p.action_observed, first.action_observed)
+                and np.array_equal(p.witnessed, first.witnessed)
+                and (p.actions is None) == (first.actions is None)
+                and (p.actions is None or np.array_equal(p.actions, first.actions))
+                and p.meta.get("likelihood") == first.meta.get("likelihood")
+                and repr(p.meta.get("rationality_grid")) == repr(first.meta.get("rationality_grid"))
+                and (p.p_rationality is None) == (first.p_rationality is None))
+        if not same:
+            raise InputError(f"chains[{i}]", f"{p.perspective}/{p.belief}/{p.engine}, {len(p)} steps",
+                             "chains must be posteriors of the same episode, model and engine "
+                             f"(chain 0: {first.perspective}/{first.belief}/{first.engine}, {T} steps)")
+    seen = first.action_observed.astype(bool)
+    coords: dict[str, Any] = {"chain": np.arange(C), "step": first.t, "observed_step": np.flatnonzero(seen),
+                              "intention": list(INTENTIONS),
+                              "fruit": [f"{f}_{k}" for f, k in enumerate(first.fruit_kinds)],
+                              "kind": list(INTENTIONS), "side": list(SIDES)}
+    attrs = first._attrs()
+    if C > 1:
+        attrs["chains"] = C
+        seeds = [(p.meta.get("settings") or {}).get("seed") for p in posts]
+        if all(s is not None for s in seeds):
+            attrs["chain_seeds"] = [int(s) for s in seeds]
+
+    def dataset(variables: dict, description: str) -> xr.Dataset:
+        """``{name: (dims, values, description)}`` as a Dataset with the coordinates it uses."""
+        used = {d for dims, _, _ in variables.values() for d in dims}
+        out = xr.Dataset({k: xr.DataArray(np.asarray(v), dims=dims, attrs={"description": desc})
+                          for k, (dims, v, desc) in variables.items()},
+                         coords={k: v for k, v in coords.items() if k in used},
+                         attrs={**attrs, "description": description})
+        return out
+
+    def stack(get) -> np.ndarray:
+        return np.stack([np.asarray(get(p)) for p in posts])
+
+    groups: dict[str, xr.Dataset] = {}
+    kept = [p.draws.get("intention") is not None and "known" in p.draws for p in posts]
+    if draws and any(kept):
+        n = {p.draws["intention"].shape[0] for p in posts if p.draws.get("intention") is not None}
+        if not all(kept) or len(n) != 1:
+            raise InputError("chains", [None if not k else p.draws["intention"].shape[0] for k, p in zip(kept, posts)],
+                             "every chain needs the same number of draws (the engines' draws setting); or "
+                             "draws=False to leave the posterior group out")
+        D = n.pop()
+        coords["draw"] = np.arange(D)
+        groups["posterior"] = dataset(
+            {"apple": (("chain", "draw", "step"), stack(lambda p: p.draws["intention"] == 0).astype(np.int8),
+                       "1 where the draw's intention is apple, 0 where it is pear"),
+             "known": (("chain", "draw", "step", "fruit"), stack(lambda p: p.draws["known"]).astype(np.int8),
+                       "1 where the draw has the actor know fruit f (in the belief the model attributes)")},
+            f"{D} equal-weight draws per step and chain, resampled independently at each step from the sampler's "
+            "weighted states: ArviZ's ess and mcse of these count the draws, not the sampler's precision; that is "
+            "sample_stats.ess and sample_stats.mc_se. The exact probabilities are in the group probabilities")
+
+    grid = first.meta.get("rationality_grid")
+    probs = {"p_intention": (("chain", "step", "intention"), stack(lambda p: p.p_intention),
+                             "P(intention | what the subject saw up to the step), the posterior probability itself"),
+             "p_known": (("chain", "step", "fruit"), stack(lambda p: p.p_known),
+                         "P(the actor knows fruit f) in the belief the model attributes"),
+             "p_kind_side": (("chain", "step", "kind", "side"), stack(lambda p: p.p_kind_side),
+                             "P(some fruit of the kind lies on the side, outside the observer's area)")}
+    if grid is not None and first.p_rationality is not None:
+        coords["rationality"] = list(grid)
+        probs["p_rationality"] = (("chain", "step", "rationality"), stack(lambda p: p.p_rationality),
+                                  "P(the actor's rationality is the grid value | what the subject saw up to the step)")
+    if first.meta.get("epsilon", 0.0) and all(p.p_goal_directed is not None for p in posts):
+        probs["p_goal_directed"] = (("chain", "step"), stack(lambda p: np.asarray(p.p_goal_directed, float)),
+                                    "P(the action at the step was goal-directed | what the subject saw up to the step)")
+    groups["probabilities"] = dataset(probs, "the posterior probabilities themselves, one value per chain and step "
+                                      "(exact for enumeration, the sampler's weighted estimate for SIS)")
+
+    st = ("chain", "step")
+    stats = {"ess": (st, stack(lambda p: p.ess),
+                     "the sampler's effective sample size at the step, before any resampling (NaN: exact)"),
+             "mc_se": (st, stack(lambda p: p.mc_se),
+                       "Monte Carlo standard error of P(apple) (and of P(pear)) at the step (0: exact)"),
+             "log_evidence": (st, stack(lambda p: np.asarray(p.log_evidence, float)),
+                              "log marginal likelihood of what the subject saw up to the step"),
+             "log_evidence_increment": (st, stack(lambda p: np.diff(np.asarray(p.log_evidence, float), prepend=0.0)),
+                                        "log marginal likelihood of what the subject saw at the step, given what it "
+                                        "saw before")}
+    if all(p.states is not None for p in posts):
+        stats["states"] = (st, stack(lambda p: p.states).astype(np.int64),
+                           "number of distinct weighted states held at the step")
+    stats["unresolved"] = (st, stack(lambda p: p.unresolved_steps),
+                           "the step's standard error stayed above the engine's target_error at its largest budget")
+    if all(p.particles is not None and len(p.particles) == T for p in posts):
+        stats["particles"] = (st, stack(lambda p: p.particles).astype(np.int64),
+                              "SIS particles of the run the step's answer comes from (the effort grew to it)")
+    if all(p.meta.get("resampled") is not None and len(p.meta["resampled"]) == T for p in posts):
+        stats["resampled"] = (st, stack(lambda p: p.meta["resampled"]).astype(bool),
+                              "whether the sampler resampled (or pruned) its states at the step")
+    groups["sample_stats"] = dataset(stats, "the sampler's own diagnostics, one value per chain and step (not per "
+                                     "draw)")
+
+    names = ", ".join(f"{i} {a}" for i, a in enumerate(ACTIONS))
+    if first.actions is not None and seen.any():
+        groups["observed_data"] = dataset(
+            {"action": (("observed_step",), np.asarray(first.actions, dtype=np.int64)[seen],
+                        f"the action the subject saw at the step ({names})")},
+            "the actions the subject saw, at the steps it saw them (coordinate observed_step)")
+    groups["constant_data"] = dataset(
+        {"action_observed": (("step",), seen, "whether the subject saw the step's action (the actor seen before "
+                             "and after it)"),
+         "witnessed": (("step",), first.witnessed.astype(bool), "whether the subject saw the actor's pose at the step")},
+        "what the subject could see at each step")
+    if predictive is not None:
+        a = first._predictive(predictive)
+        pp_coords = {"chain": np.arange(a.shape[0]), "draw": np.arange(a.shape[1]),
+                     "observed_step": coords["observed_step"]}
+        groups["posterior_predictive"] = xr.Dataset(
+            {"action": xr.DataArray(a, dims=("chain", "draw", "observed_step"),
+                                    attrs={"description": f"simulated actions at the observed steps ({names})"})},
+            coords=pp_coords, attrs={**attrs, "description": "simulated actions, in observed_data's layout"})
+    return az.InferenceData(attrs=attrs, **groups)
 
 
 def _numbers(column):

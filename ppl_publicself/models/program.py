@@ -23,6 +23,7 @@ to do next.
 
 from __future__ import annotations
 
+import math
 import operator
 from typing import Any, Sequence
 
@@ -34,11 +35,15 @@ from torch.distributions import constraints
 from ..errors import InputError
 from .tom import TheoryOfMindModel
 
-__all__ = ["program", "EpisodeProgram", "SETTINGS", "predict_action", "predictive_actions"]
+__all__ = ["program", "EpisodeProgram", "SETTINGS", "MAX_ELEMENTS", "predict_action", "predictive_actions"]
 
 #: the continuous settings a program can read from ``pyro.param`` or sample sites, with their constraints
 SETTINGS = {"rationality": constraints.positive, "p_detect": constraints.unit_interval,
             "q_away": constraints.unit_interval, "prior": constraints.simplex}
+
+#: the default bound on :attr:`EpisodeProgram.enumeration_size`, the elements of the largest
+#: tensor that enumerating the program builds (2e8 float64 elements: 1.6 GB for that tensor alone)
+MAX_ELEMENTS = 2e8
 
 
 class _ActionCategorical(dist.Categorical):
@@ -60,14 +65,31 @@ class EpisodeProgram:
     and ``p + "action_{t}"`` at the steps the subject sees an action; with a rationality grid
     ``p + "rationality_index"`` (static, enumerated), and with ``edge_actions`` the factors
     ``p + "entry_{t}"`` and ``p + "exit_{t}"``. Settings are global sites
-    or params named as in :data:`SETTINGS`."""
+    or params named as in :data:`SETTINGS`.
+
+    Enumerating the program (``TraceEnum_ELBO``, ``infer_discrete``, and so
+    :func:`predict_action`) holds every joint state of the fruits at once: the largest tensor
+    it builds has about :attr:`enumeration_size` elements. Where that exceeds ``max_elements``
+    (default :data:`MAX_ELEMENTS`, 2e8; ``None``: no bound), calling the program under
+    enumeration raises an :class:`~ppl_publicself.errors.InputError` naming the size before
+    anything is allocated. A full-world episode of PublicSelf (four fruits, 175 states each)
+    needs about 3e11 elements, terabytes: run the step-wise engines there
+    (``inference.infer(episode, spec, inference.SIS(...))`` or ``inference.Enumeration()``,
+    which keep only the states the evidence leaves possible). Plain tracing (``poutine.trace``,
+    ``Predictive``) draws one value per site and is not bounded."""
 
     max_plate_nesting = 0
 
-    def __init__(self, models: Sequence[TheoryOfMindModel], *, observe=True, settings: dict | None = None):
+    def __init__(self, models: Sequence[TheoryOfMindModel], *, observe=True, settings: dict | None = None,
+                 max_elements: float | None = MAX_ELEMENTS):
+        from .._checks import real
+
         self.models = list(models)
         self.observe = observe
         self.settings = dict(settings or {})
+        self.max_elements = None if max_elements is None else real(
+            "max_elements", max_elements, "a number >= 1 of tensor elements (default 2e8), or None for no bound",
+            lo=1.0)
         self.prefixes = [""] if len(self.models) == 1 else [f"e{i}/" for i in range(len(self.models))]
         self._kernels: list[dict] = [{} for _ in self.models]
         #: per episode and fruit, the cells a state index stands for (the prior's support, then
@@ -75,6 +97,47 @@ class EpisodeProgram:
         self.support = [[torch.cat([torch.nonzero(m._prior_w[f, :m.bucket] > 0).flatten(),
                                     torch.tensor([m.bucket])]) for f in range(m.evidence.n_fruits)]
                         for m in self.models]
+
+    # ------------------------------------------------------------------ the size guard
+    @property
+    def enumeration_size(self) -> int:
+        """Elements of the largest tensor that enumerating the program builds, estimated from
+        the supports (the largest over the episodes, which are contracted apart).
+
+        With ``H`` hypotheses (2 intentions, times the rationality grid's size) and ``S_f``
+        entries in :attr:`support` for fruit ``f``, one step's joint state has ``J = H * prod_f
+        S_f`` entries. Under ``pyro.markov`` the message over that joint meets the transition of
+        one fruit (``S_f x S_f``) in a log-sum-exp whose operands broadcast before the sum, and
+        the action site holds 5 log-probabilities per joint state, so the estimate is ``J * max(5,
+        max_f S_f)``. Measured on CPU, the process's peak grows by about 8 bytes times 1 to 4
+        times this number (a medium-world BToM episode of 128,000 joint states: estimate 1.0e7,
+        348 MB)."""
+        return max(self._enumeration_sizes())[0]
+
+    def _enumeration_sizes(self) -> list[tuple[int, list[int]]]:
+        """Per episode, the estimate of :attr:`enumeration_size` and the support sizes."""
+        out = []
+        for m, sup in zip(self.models, self.support):
+            hyp = 2 * (1 if m.grid is None else len(m.settings.rationality_grid))
+            sizes = [len(s) for s in sup]
+            out.append((hyp * math.prod(sizes) * max([5, *sizes]), sizes))
+        return out
+
+    def check_size(self) -> None:
+        """Raise the :class:`~ppl_publicself.errors.InputError` of the size guard where
+        :attr:`enumeration_size` exceeds ``max_elements``."""
+        n, sizes = max(self._enumeration_sizes())
+        if self.max_elements is None or n <= self.max_elements:
+            return
+        sizes = " x ".join(map(str, sizes))
+        raise InputError(
+            "max_elements", self.max_elements,
+            f"enumerating this whole-episode program builds a tensor of about {n:.3g} elements "
+            f"({n * 8 / 1e9:.3g} GB in float64, and the process needs several times that): the fruits' states "
+            f"({sizes}) are enumerated jointly at every step. Use the step-wise engines instead "
+            "(inference.infer(episode, spec, inference.SIS(...)) or inference.Enumeration(), which keep only the "
+            "states the evidence leaves possible), a smaller world (WorldConfig.small()), or raise the limit: "
+            f"models.program(spec, episode, max_elements={float(n):.3g}) (None: no bound)")
 
     # ------------------------------------------------------------------ settings
     def _value(self, name: str, default):
@@ -97,6 +160,8 @@ class EpisodeProgram:
 
     # ------------------------------------------------------------------ the program
     def __call__(self):
+        if _enumerating():  # before anything is allocated: enumeration holds every joint state at once
+            self.check_size()
         vals = self._settings()
         prior = torch.as_tensor(vals["prior"], dtype=torch.float64)
         prior = prior / prior.sum(-1, keepdim=True)
@@ -201,7 +266,15 @@ class EpisodeProgram:
         return out
 
 
-def program(spec, episodes, *, observe=True, **settings) -> EpisodeProgram:
+def _enumerating() -> bool:
+    """Whether the program runs under Pyro's enumeration (``TraceEnum_ELBO``, ``infer_discrete``)."""
+    from pyro.poutine.enum_messenger import EnumMessenger
+    from pyro.poutine.runtime import _PYRO_STACK
+
+    return any(isinstance(m, EnumMessenger) for m in _PYRO_STACK)
+
+
+def program(spec, episodes, *, observe=True, max_elements: float | None = MAX_ELEMENTS, **settings) -> EpisodeProgram:
     """The whole-episode Pyro model of ``spec`` (from :func:`ppl_publicself.models.make`) on one
     episode or a sequence of them (independent, sharing the settings).
 
@@ -209,7 +282,14 @@ def program(spec, episodes, *, observe=True, **settings) -> EpisodeProgram:
     before ``k``, sampled from ``k`` on). ``settings``: for each of ``rationality``,
     ``p_detect``, ``q_away``, ``prior``, a number (or pair for ``prior``) in place of the
     spec's, ``"param"`` (a ``pyro.param`` initialised at the spec's value), a Pyro
-    distribution (a sample site), or a tensor that requires grad (used as it is)."""
+    distribution (a sample site), or a tensor that requires grad (used as it is).
+
+    ``max_elements`` bounds :attr:`EpisodeProgram.enumeration_size` (default 2e8; ``None``: no
+    bound): under ``TraceEnum_ELBO`` or ``infer_discrete`` a program whose enumeration would
+    build a larger tensor raises an :class:`InputError` naming the size (elements and GB) at its
+    first call, instead of exhausting memory. Whole-episode enumeration is for small worlds
+    (``WorldConfig.small()``) and the smaller models; on full-world episodes use the step-wise
+    engines (``inference.SIS``, ``inference.Enumeration``)."""
     from ..world import Episode
 
     eps = [episodes] if isinstance(episodes, Episode) else list(episodes)
@@ -234,7 +314,8 @@ def program(spec, episodes, *, observe=True, **settings) -> EpisodeProgram:
         except TypeError:
             raise InputError("observe", observe, "True, False, or a step k (observe the actions before k)") from None
     models = [spec.condition(e) for e in eps]
-    return EpisodeProgram(models, observe=observe, settings={k: v for k, v in settings.items() if v is not None})
+    return EpisodeProgram(models, observe=observe, settings={k: v for k, v in settings.items() if v is not None},
+                          max_elements=max_elements)
 
 
 def predict_action(spec, episode, t: int):
@@ -269,7 +350,10 @@ def predictive_actions(spec, episode, num_samples: int = 200, seed: int = 0):
     ``t`` given what it saw before ``t`` (:func:`predict_action`), for each step whose action it
     sees. Returns ``(probs, draws)``: ``probs`` (T, 5), NaN rows at steps it does not see, and
     ``draws`` (num_samples, T) action indices sampled from those rows with a seeded generator
-    (-1 at unseen steps), ready for ``Posterior.to_inference_data(predictive=draws)``."""
+    (-1 at unseen steps), ready for ``Posterior.to_inference_data(predictive=draws)``, which keeps
+    the observed steps' columns (its ``posterior_predictive`` matches ``observed_data`` for
+    ``az.plot_ppc``). Small worlds: each step enumerates the whole-episode program up to it,
+    under the program's size guard (``max_elements``)."""
     import numpy as np
 
     from .._checks import whole

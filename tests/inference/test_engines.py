@@ -98,13 +98,12 @@ def test_results_dataframe_csv_and_arviz_roundtrip(tmp_path):
     back = pd.read_csv(tmp_path / "p.csv")
     np.testing.assert_allclose(back["p_apple"], post.p_apple, atol=1e-8)
     idata = post.to_inference_data()  # more in test_arviz.py
-    np.testing.assert_array_equal(idata.posterior["p_intention"].values[0, 0], post.p_intention)
-    assert idata.posterior_draws["intention_draw"].shape == (1, 200, len(ep.actions), 2)
+    np.testing.assert_array_equal(idata.probabilities["p_intention"].values[0], post.p_intention)
+    assert idata.posterior["apple"].shape == (1, 200, len(ep.actions))
     idata.to_netcdf(tmp_path / "p.nc")
     again = az.from_netcdf(tmp_path / "p.nc")
-    np.testing.assert_array_equal(again.posterior["p_intention"].values, idata.posterior["p_intention"].values)
-    np.testing.assert_array_equal(again.posterior_draws["intention_draw"].values,
-                                  idata.posterior_draws["intention_draw"].values)
+    np.testing.assert_array_equal(again.probabilities["p_intention"].values, idata.probabilities["p_intention"].values)
+    np.testing.assert_array_equal(again.posterior["apple"].values, idata.posterior["apple"].values)
     # equal-weight draws agree with the weighted probabilities
     freq = post.draws["intention"].mean(0)
     assert np.abs(freq - post.p_pear).max() < 0.15

@@ -265,8 +265,8 @@ def test_results_export_the_new_posteriors(tmp_path):
     np.testing.assert_allclose(df[[f"p_rationality_{g:g}" for g in GRID]].sum(axis=1), 1.0, atol=1e-12)
     assert ((df["p_goal_directed"] >= 0) & (df["p_goal_directed"] <= 1)).all()
     idata = post.to_inference_data()
-    assert idata.posterior["p_rationality"].shape[-1] == 4 and "p_goal_directed" in idata.posterior
-    assert idata.posterior.attrs["rationality_grid"] == list(GRID) and idata.posterior.attrs["epsilon"] == 0.1
+    assert idata.probabilities["p_rationality"].shape[-1] == 4 and "p_goal_directed" in idata.probabilities
+    assert idata.probabilities.attrs["rationality_grid"] == list(GRID) and idata.probabilities.attrs["epsilon"] == 0.1
     idata.to_netcdf(tmp_path / "post.nc")  # netCDF takes the attributes
     base = inference.infer(ep, models.make("btom", likelihood=H), inference.Enumeration(draws=0)).to_dataframe()
     assert not any(c.startswith("p_rationality") or c == "p_goal_directed" for c in base.columns)

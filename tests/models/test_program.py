@@ -327,4 +327,5 @@ def test_predictive_actions_feed_the_arviz_export():
     assert np.array_equal(draws, models.predictive_actions(spec, ep, num_samples=4000, seed=5)[1])
     post = inference.infer(ep, spec, inference.Enumeration(draws=0))
     pp = post.to_inference_data(predictive=draws[:100]).posterior_predictive
-    assert pp["action"].shape == (1, 100, len(ep))
+    assert pp["action"].shape == (1, 100, int(seen.sum()))  # the steps the subject sees
+    np.testing.assert_array_equal(pp["action"].values[0], draws[:100, seen])
