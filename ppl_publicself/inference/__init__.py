@@ -10,7 +10,8 @@ from __future__ import annotations
 from ..errors import InputError
 from ..world.episode import Episode
 from .engines import SIS, Enumeration, InferenceError
-from .results import Posterior, chains_to_inference_data, infer_chains, read_posterior_csv
+from .arviz import chains_to_inference_data, infer_chains
+from .results import Posterior, read_posterior_csv
 
 __all__ = ["infer", "infer_chains", "Enumeration", "SIS", "Posterior", "InferenceError", "read_posterior_csv",
            "chains_to_inference_data"]
