@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
 
@@ -171,31 +170,6 @@ def add_plot(sub) -> None:
     s.set_defaults(func=_cmd_plot)
 
 
-def _read_posterior_csv():
-    """:func:`ppl_publicself.inference.read_posterior_csv`, without loading torch and Pyro for it.
-
-    Importing ``ppl_publicself.inference`` loads its engines (torch, Pyro: seconds and hundreds of
-    MB), while the reader, in ``inference/results.py``, needs only pandas. Where the package is not
-    loaded yet, that file is run as a module of its own (its imports are all relative to the top
-    package, so they resolve alike); where it is, or that fails, the package's reader is used."""
-    if "ppl_publicself.inference" not in sys.modules:
-        name = f"{__package__}._posterior_csv"
-        if name in sys.modules:
-            return sys.modules[name].read_posterior_csv
-        path = Path(__file__).parent.parent / "inference" / "results.py"
-        try:
-            spec = importlib.util.spec_from_file_location(name, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[name] = module  # dataclasses look their module up while the file runs
-            spec.loader.exec_module(module)
-            return module.read_posterior_csv
-        except Exception:  # the file changed in a way this does not foresee: the package has it
-            sys.modules.pop(name, None)
-    from ..inference import read_posterior_csv
-
-    return read_posterior_csv
-
-
 def _cmd_plot(args) -> int:
     import matplotlib
 
@@ -204,7 +178,8 @@ def _cmd_plot(args) -> int:
 
     from ..world.render import check_figure_path, save_figure
 
-    read_posterior_csv = _read_posterior_csv()
+    from ..inference.results import read_posterior_csv
+
     out = args.out or str(Path(args.posterior[0]).with_suffix(".png"))
     check_writable(check_figure_path(out, "--out"), "--out")
     frames = [read_posterior_csv(path) for path in args.posterior]  # every file checked before drawing

@@ -7,11 +7,23 @@
 
 from __future__ import annotations
 
+import importlib
+
 from ..errors import InputError
-from ..world.episode import Episode
-from .engines import SIS, Enumeration, InferenceError
-from .arviz import chains_to_inference_data, infer_chains
 from .results import Posterior, read_posterior_csv
+
+# the engines and the ArviZ export load torch, Pyro and ArviZ (seconds): loaded on first use, so
+# that reading a posterior CSV (``publicself plot``) needs pandas only
+_LAZY = {"SIS": ".engines", "Enumeration": ".engines", "InferenceError": ".engines",
+         "infer_chains": ".arviz", "chains_to_inference_data": ".arviz"}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = ["infer", "infer_chains", "Enumeration", "SIS", "Posterior", "InferenceError", "read_posterior_csv",
            "chains_to_inference_data"]
@@ -21,6 +33,9 @@ def infer(episode, model, engine=None, *, progress: bool = False) -> Posterior:
     """Run ``engine`` (default :class:`Enumeration`) on ``model`` (a :func:`ppl_publicself.models.make`
     spec, or an already conditioned model) for ``episode``; ``meta["episode"]`` of the result
     records the episode's name, type, policy, seed and target where it has them."""
+    from ..world.episode import Episode
+    from .engines import Enumeration
+
     engine = Enumeration() if engine is None else engine
     if isinstance(engine, type) or not callable(getattr(engine, "run", None)):
         raise InputError("engine", engine, "an engine instance: inference.Enumeration() or inference.SIS(particles=...)")
