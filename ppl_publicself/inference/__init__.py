@@ -15,7 +15,7 @@ from .results import Posterior, read_posterior_csv
 # the engines and the ArviZ export load torch, Pyro and ArviZ (seconds): loaded on first use, so
 # that reading a posterior CSV (``publicself plot``) needs pandas only
 _LAZY = {"SIS": ".engines", "Enumeration": ".engines", "InferenceError": ".engines",
-         "infer_chains": ".arviz", "chains_to_inference_data": ".arviz"}
+         "chains_to_inference_data": ".arviz"}
 
 
 def __getattr__(name: str):
@@ -46,6 +46,32 @@ def infer(episode, model, engine=None, *, progress: bool = False) -> Posterior:
     if isinstance(episode, Episode):
         post.meta["episode"] = _episode_meta(episode)
     return post
+
+
+def infer_chains(episode, model, engine=None, *, chains: int = 4, progress: bool = False) -> list[Posterior]:
+    """Run ``engine`` (default ``Enumeration()``) ``chains`` times on ``model`` for ``episode``,
+    with seeds ``engine.seed``, ``engine.seed + 1``, ...: a list of posteriors for
+    :func:`chains_to_inference_data` (ArviZ's ``chain``). SIS runs from different seeds are
+    independent, so their spread (``r_hat``) shows the sampler's Monte Carlo error; exact
+    enumeration gives the same probabilities every time (only its draws differ), so one chain is
+    the honest export there.
+
+    >>> posts = inference.infer_chains(episode, spec, inference.SIS(particles=500), chains=4)
+    >>> idata = inference.chains_to_inference_data(posts)
+    """
+    from dataclasses import is_dataclass, replace
+
+    from .._checks import whole
+    from .engines import Enumeration
+
+    n = whole("chains", chains, "a whole number >= 1 of chains (independent runs, seeds seed, seed + 1, ...)", lo=1)
+    engine = Enumeration() if engine is None else engine
+    seed = getattr(engine, "seed", None)
+    if isinstance(engine, type) or not is_dataclass(engine) or seed is None:
+        raise InputError("engine", engine, "an engine instance with a seed: inference.SIS(particles=...) or "
+                         "inference.Enumeration()")
+    seed = whole("seed", seed, "a whole number >= 0", lo=0)
+    return [infer(episode, model, replace(engine, seed=seed + i), progress=progress) for i in range(n)]
 
 
 def _episode_meta(episode) -> dict:

@@ -9,37 +9,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
-from ..world.config import ACTIONS
-from .results import INTENTIONS, SIDES, Posterior
+from ..world.config import ACTIONS, INTENTIONS, SIDES
 
-__all__ = ["infer_chains", "chains_to_inference_data"]
-
-
-def infer_chains(episode, model, engine=None, *, chains: int = 4, progress: bool = False) -> list[Posterior]:
-    """Run ``engine`` (default ``Enumeration()``) ``chains`` times on ``model`` for ``episode``,
-    with seeds ``engine.seed``, ``engine.seed + 1``, ...: a list of posteriors for
-    :func:`chains_to_inference_data` (ArviZ's ``chain``). SIS runs from different seeds are
-    independent, so their spread (``r_hat``) shows the sampler's Monte Carlo error; exact
-    enumeration gives the same probabilities every time (only its draws differ), so one chain is
-    the honest export there.
-
-    >>> posts = inference.infer_chains(episode, spec, inference.SIS(particles=500), chains=4)
-    >>> idata = inference.chains_to_inference_data(posts)
-    """
-    from dataclasses import is_dataclass, replace
-
-    from .._checks import whole
-    from . import infer
-    from .engines import Enumeration
-
-    n = whole("chains", chains, "a whole number >= 1 of chains (independent runs, seeds seed, seed + 1, ...)", lo=1)
-    engine = Enumeration() if engine is None else engine
-    seed = getattr(engine, "seed", None)
-    if isinstance(engine, type) or not is_dataclass(engine) or seed is None:
-        raise InputError("engine", engine, "an engine instance with a seed: inference.SIS(particles=...) or "
-                         "inference.Enumeration()")
-    seed = whole("seed", seed, "a whole number >= 0", lo=0)
-    return [infer(episode, model, replace(engine, seed=seed + i), progress=progress) for i in range(n)]
+__all__ = ["chains_to_inference_data"]
 
 
 def chains_to_inference_data(posteriors, *, draws: bool = True, predictive=None):
@@ -54,10 +26,10 @@ def chains_to_inference_data(posteriors, *, draws: bool = True, predictive=None)
         import arviz as az
 
     try:
-        posts = list(posteriors) if not isinstance(posteriors, Posterior) else [posteriors]
+        posts = [posteriors] if _is_posterior(posteriors) else list(posteriors)
     except TypeError:
         posts = []
-    if not posts or not all(isinstance(p, Posterior) for p in posts):
+    if not posts or not all(_is_posterior(p) for p in posts):
         raise InputError("posteriors", [type(p).__name__ for p in posts] if posts else posteriors,
                          "a non-empty sequence of Posterior (inference.infer_chains)")
     _check_chains(posts)
@@ -75,6 +47,11 @@ def chains_to_inference_data(posteriors, *, draws: bool = True, predictive=None)
     groups["sample_stats"] = ex.sample_stats()
     groups.update(ex.data(predictive))
     return az.InferenceData(attrs=ex.attrs, **groups)
+
+
+def _is_posterior(p) -> bool:
+    """Whether ``p`` is a :class:`~ppl_publicself.inference.Posterior` (by what the export reads)."""
+    return all(hasattr(p, k) for k in ("p_intention", "p_known", "p_kind_side", "action_observed", "draws"))
 
 
 def _check_chains(posts: list) -> None:

@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 
+from ..world.config import INTENTIONS, SIDES
+
 
 __all__ = ["Posterior", "read_posterior_csv"]
 
-SIDES = ("left", "right")
-INTENTIONS = ("apple", "pear")
 
 
 @dataclass

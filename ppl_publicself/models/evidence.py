@@ -199,27 +199,15 @@ def _cell_index(config: WorldConfig, rc) -> int:
 def build_evidence(episode: Episode, perspective: str, config: WorldConfig | None = None) -> Evidence:
     """Extract what ``perspective`` observes of ``episode`` (see the module docstring)."""
     view = get_perspective(perspective)
-    if not isinstance(episode, Episode):
-        raise InputError("episode", type(episode).__name__, "pass an Episode (ppl_publicself.Episode.load(path))")
-    cfg = episode.config
-    if config is not None and config.to_dict() != cfg.to_dict():
-        diff = sorted(k for k, v in config.to_dict().items() if cfg.to_dict().get(k) != v)
-        raise InputError("world", {k: cfg.to_dict()[k] for k in diff},
-                         f"the episode comes from other world settings than the model's ({', '.join(diff)} differ); "
-                         "build the model with the episode's settings (config=episode.config) or re-simulate the episode")
+    cfg = _checked_world(episode, config)
     T = len(episode.actions)
-    if T == 0:
-        raise InputError("actions", [], "the episode has no actions to infer an intention from")
     all_poses = episode.poses
-    poses = all_poses[:T]
-    vel = episode.velocities[:T]
+    poses, vel = all_poses[:T], episode.velocities[:T]
     in_area = episode.flags("observer_sees_actor")
     sc = episode.scenario
-    F = len(sc.fruits)
     kinds = np.array([f.kind_index for f in sc.fruits])
     true_cells = np.array([_cell_index(cfg, f.cell) for f in sc.fruits], dtype=int)
     cells_xy = cfg.cell_centers().reshape(-1, 2)
-    C = cells_xy.shape[0]
     if view.area is not None:  # the subject reasons with another observer's area
         try:
             area_cfg = cfg.replace(observer_area=view.area)
@@ -228,30 +216,63 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
         in_area = np.asarray(geometry.in_area(all_poses[:, :2], area_cfg.area_bounds()), bool)
     else:
         area_cfg = cfg
-    bx0, bx1, by0, by1 = area_cfg.area_bounds()
+    bx0 = area_cfg.area_bounds()[0]
     inside = np.asarray(geometry.in_area(cells_xy, area_cfg.area_bounds()), bool)
     side = np.where(inside, -1, np.where(cells_xy[:, 0] < bx0, 0, 1))
-    actor_cell = _cell_index(cfg, sc.actor_cell)
+    if view.actor == "always":
+        witnessed, observed = np.ones(T, bool), np.ones(T, bool)
+    else:
+        witnessed, observed = in_area[:T].copy(), in_area[:T] & in_area[1:T + 1]
+    fov, rng_ = (cfg.true_fov, cfg.view_range) if view.cone == "true" else (cfg.assumed_fov, cfg.assumed_view_range)
+    free = np.ones(len(cells_xy), bool)
+    free[_cell_index(cfg, sc.actor_cell)] = False
+    prior, factor, obs_cell = _layout(view, cfg, episode, T, cells_xy, inside, free, true_cells)
+    edges = _edges(cfg, view, poses, vel, in_area, witnessed, area_cfg.area_bounds(), cells_xy, fov, rng_, inside)
+    f64 = torch.float64
+    return Evidence(
+        perspective=perspective, config=cfg,
+        poses=torch.tensor(poses, dtype=f64), velocities=torch.tensor(vel, dtype=f64),
+        actions=torch.tensor(episode.actions, dtype=torch.long),
+        witnessed=torch.tensor(witnessed), action_observed=torch.tensor(observed),
+        reentry_side=torch.tensor(edges["reentry"], dtype=torch.long),
+        kinds=torch.tensor(kinds, dtype=torch.long), cell_prior=torch.tensor(prior, dtype=f64),
+        view_factor=torch.tensor(factor, dtype=f64),
+        cells_xy=torch.tensor(cells_xy, dtype=f64), observer_visible_cell=torch.tensor(obs_cell),
+        side_of_cell=torch.tensor(side, dtype=torch.long), cone_fov=float(fov), cone_range=float(rng_),
+        walls=torch.tensor(cfg.wall_array(), dtype=f64).reshape(-1, 2, 2),
+        exit_actions=torch.tensor(edges["exit"]), entry_actions=torch.tensor(edges["entry"]),
+        entry_poses=torch.tensor(edges["entry_poses"], dtype=f64),
+        entry_velocities=torch.tensor(edges["entry_velocities"], dtype=f64),
+        away_looks=torch.tensor(edges["looks"], dtype=f64),
+    )
+
+
+def _checked_world(episode, config: WorldConfig | None) -> WorldConfig:
+    """The episode's world settings, refused where they differ from the model's or the episode
+    has no actions."""
+    if not isinstance(episode, Episode):
+        raise InputError("episode", type(episode).__name__, "pass an Episode (ppl_publicself.Episode.load(path))")
+    cfg = episode.config
+    if config is not None and config.to_dict() != cfg.to_dict():
+        diff = sorted(k for k, v in config.to_dict().items() if cfg.to_dict().get(k) != v)
+        raise InputError("world", {k: cfg.to_dict()[k] for k in diff},
+                         f"the episode comes from other world settings than the model's ({', '.join(diff)} differ); "
+                         "build the model with the episode's settings (config=episode.config) or re-simulate the episode")
+    if len(episode.actions) == 0:
+        raise InputError("actions", [], "the episode has no actions to infer an intention from")
+    return cfg
+
+
+def _layout(view: Perspective, cfg, episode, T: int, cells_xy, inside, free, true_cells):
+    """What the subject knows of the layout: each fruit's cell prior (F, C), the view factor of its
+    own view per step (T, F, C) and the cells it can see itself (C,)."""
+    F, C = len(true_cells), len(cells_xy)
     prior = np.zeros((F, C))
     factor = np.ones((T, F, C))
-
-    if view.actor == "always":
-        witnessed = np.ones(T, bool)
-        observed = np.ones(T, bool)
-    else:
-        witnessed = in_area[:T].copy()
-        observed = in_area[:T] & in_area[1:T + 1]
-    if view.cone == "true":
-        fov, rng_ = cfg.true_fov, cfg.view_range
-    else:
-        fov, rng_ = cfg.assumed_fov, cfg.assumed_view_range
-    free = np.ones(C, bool)
-    free[actor_cell] = False
     if view.fruits == "all":
         prior[np.arange(F), true_cells] = 1.0  # the actor's own world: a fruit matters once it enters its cone
-        obs_cell = np.ones(C, bool)
-    elif view.fruits == "in_area":
-        obs_cell = inside
+        return prior, factor, np.ones(C, bool)
+    if view.fruits == "in_area":
         # the observer sees its area from the start: fruits there are where they are; the
         # others are somewhere outside, on any free cell it cannot see
         fruit_inside = inside[true_cells]
@@ -265,57 +286,45 @@ def build_evidence(episode: Episode, perspective: str, config: WorldConfig | Non
                 prior[f, outside_free] = 1.0 / outside_free.sum()
             else:
                 prior[f, ~taken] = 1.0 / max((~taken).sum(), 1)
-    else:  # own_view
-        obs_cell = inside
-        prior[:, free] = 1.0 / free.sum()
-        factor = _publicself_view_factors(cfg, episode, T, cells_xy, inside, free, true_cells)
-    reentry = np.full(T, -1)
+        return prior, factor, inside
+    prior[:, free] = 1.0 / free.sum()  # own_view
+    return prior, _publicself_view_factors(cfg, episode, T, cells_xy, inside, free, true_cells), inside
+
+
+def _edges(cfg, view: Perspective, poses, vel, in_area, witnessed, bounds, cells_xy, fov, rng_, inside) -> dict:
+    """Per step, what the subject sees at the edges of its sight: the side the actor comes back
+    from (``reentry``, -1 where it does not), the actions that take it out of sight (``exit``)
+    and those that bring it back with the poses they start from (``entry``, ``entry_poses``,
+    ``entry_velocities``), and how often the imagined path while away looks at each cell (``looks``)."""
+    T, C = len(poses), len(cells_xy)
+    bx0, bx1 = bounds[0], bounds[1]
+    out = {"reentry": np.full(T, -1), "exit": np.zeros((T, 5), bool), "entry": np.zeros((T, 5), bool),
+           "entry_poses": np.zeros((T, 5, 3)), "entry_velocities": np.zeros((T, 5, 2)), "looks": np.zeros((T, C))}
     last_side = None
     last_seen = None  # the last step at which the subject saw the actor
-    exit_a = np.zeros((T, 5), bool)
-    entry_a = np.zeros((T, 5), bool)
-    entry_p = np.zeros((T, 5, 3))
-    entry_v = np.zeros((T, 5, 2))
-    looks = np.zeros((T, C))
-    bounds = area_cfg.area_bounds()
     outside = ~inside
     for t in range(T):
         if witnessed[t] and t > 0 and not witnessed[t - 1]:
             # back in view after being unseen (or first seen after starting unseen): the side it
             # was away on (where it was last seen, else where it comes from)
-            reentry[t] = last_side if last_side is not None else int(poses[t, 0] >= (bx0 + bx1) / 2)
+            out["reentry"][t] = last_side if last_side is not None else int(poses[t, 0] >= (bx0 + bx1) / 2)
             pre_p, pre_v = predecessor_poses(cfg, poses[t], vel[t])
-            entry_p[t], entry_v[t] = pre_p, pre_v
-            entry_a[t] = ~np.asarray(geometry.in_area(pre_p[:, :2], bounds), bool)
+            out["entry_poses"][t], out["entry_velocities"][t] = pre_p, pre_v
+            out["entry"][t] = ~np.asarray(geometry.in_area(pre_p[:, :2], bounds), bool)
             back = imagined_away_poses(cfg, None if last_seen is None else (poses[last_seen], vel[last_seen]),
                                        (poses[t], vel[t]), t - (last_seen if last_seen is not None else -1))
             if len(back):
                 seen = np.asarray(geometry.visible(back[:, None, :2], back[:, None, 2], cells_xy[None], fov, rng_,
                                                    cfg.wall_array()), bool)
-                looks[t] = (seen & outside[None]).sum(0)
+                out["looks"][t] = (seen & outside[None]).sum(0)
         if witnessed[t] and not witnessed_next(in_area, view, t):
             nxt = predicted_positions(cfg, poses[t], vel[t])
             gone = ~np.asarray(geometry.in_area(nxt, bounds), bool)
-            exit_a[t] = gone if gone.any() else True
+            out["exit"][t] = gone if gone.any() else True
         if witnessed[t]:
             last_side = int(poses[t, 0] >= (bx0 + bx1) / 2)
             last_seen = t
-    f64 = torch.float64
-    return Evidence(
-        perspective=perspective, config=cfg,
-        poses=torch.tensor(poses, dtype=f64), velocities=torch.tensor(vel, dtype=f64),
-        actions=torch.tensor(episode.actions, dtype=torch.long),
-        witnessed=torch.tensor(witnessed), action_observed=torch.tensor(observed),
-        reentry_side=torch.tensor(reentry, dtype=torch.long),
-        kinds=torch.tensor(kinds, dtype=torch.long), cell_prior=torch.tensor(prior, dtype=f64),
-        view_factor=torch.tensor(factor, dtype=f64),
-        cells_xy=torch.tensor(cells_xy, dtype=f64), observer_visible_cell=torch.tensor(obs_cell),
-        side_of_cell=torch.tensor(side, dtype=torch.long), cone_fov=float(fov), cone_range=float(rng_),
-        walls=torch.tensor(cfg.wall_array(), dtype=f64).reshape(-1, 2, 2),
-        exit_actions=torch.tensor(exit_a), entry_actions=torch.tensor(entry_a),
-        entry_poses=torch.tensor(entry_p, dtype=f64), entry_velocities=torch.tensor(entry_v, dtype=f64),
-        away_looks=torch.tensor(looks, dtype=f64),
-    )
+    return out
 
 
 def witnessed_next(in_area, view: Perspective, t: int) -> bool:

@@ -10,10 +10,11 @@ from .._checks import real
 from ..errors import InputError
 from .evidence import get_perspective
 
+from ..world.config import INTENTIONS
+
 __all__ = ["ModelSettings", "BELIEF_MODES", "INTENTIONS", "SITUATION_PRIORS", "AWAY_RULES"]
 
 BELIEF_MODES = ("deterministic", "probabilistic")
-INTENTIONS = ("apple", "pear")
 
 
 @dataclass(frozen=True)

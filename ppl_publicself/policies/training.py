@@ -150,18 +150,11 @@ def train(role: str, *, intention: str = "apple", steps: int = 1_000_000, seed: 
     returns a summary (steps, wall time, final success rate over the last 200 episodes).
     """
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import DummyVecEnv, VecFrameStack
 
-    if role not in ("meta", "actor"):
-        raise InputError("role", role, "train 'meta' (pi_meta on belief features) or 'actor' (pi_a / pi_p on images)")
-    if intention not in FRUIT_KINDS:
-        raise InputError("--intention", intention, "use 'apple' or 'pear'")
-    if not isinstance(steps, int) or steps < 1:
-        raise InputError("--steps", steps, "a positive number of environment steps")
-    if not isinstance(n_envs, int) or isinstance(n_envs, bool) or not 1 <= n_envs <= MAX_ENVS:
-        raise InputError("n_envs", n_envs, f"a whole number of parallel environments from 1 to {MAX_ENVS}")
     from ..output import check_writable
+
+    _check_train_args(role, intention, steps, n_envs)
 
     check_writable(out, "out")  # before the training, not after it
     curve = Path(curve) if curve is not None else Path(out).with_suffix(".curve.png")
@@ -182,13 +175,50 @@ def train(role: str, *, intention: str = "apple", steps: int = 1_000_000, seed: 
                 **params)
 
     history: list[tuple[int, float, float, float]] = []  # (step, return, success, length)
+    callback = _progress_callback(steps, f"train {role}" + ("" if role == "meta" else f" ({intention})"), progress,
+                                  history)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=steps, callback=callback)
+    wall = time.perf_counter() - t0
+
+    net = policy_net_from_sb3(model.policy)
+    last = history[-200:]
+    summary = {"algorithm": "PPO (stable-baselines3)", "steps": int(model.num_timesteps), "seed": seed,
+               "n_envs": n_envs, "wall_time_s": round(wall, 1), "shaping": shaping,
+               "ppo": {k: v for k, v in params.items()},
+               "final_success_rate": float(np.mean([h[2] for h in last])) if last else float("nan"),
+               "command": command}
+    net.meta = {"role": role, "intention": None if role == "meta" else intention, "frame_stack": stack,
+                "world": config.to_dict(), "training": summary}
+    save_checkpoint(net, out)
+    if history:
+        _plot_curve(history, curve, title=f"{role}" + ("" if role == "meta" else f" ({intention})"))
+    summary["checkpoint"] = str(out)
+    summary["curve"] = str(curve)
+    return summary
+
+
+def _check_train_args(role: str, intention: str, steps, n_envs) -> None:
+    if role not in ("meta", "actor"):
+        raise InputError("role", role, "train 'meta' (pi_meta on belief features) or 'actor' (pi_a / pi_p on images)")
+    if intention not in FRUIT_KINDS:
+        raise InputError("--intention", intention, "use 'apple' or 'pear'")
+    if not isinstance(steps, int) or steps < 1:
+        raise InputError("--steps", steps, "a positive number of environment steps")
+    if not isinstance(n_envs, int) or isinstance(n_envs, bool) or not 1 <= n_envs <= MAX_ENVS:
+        raise InputError("n_envs", n_envs, f"a whole number of parallel environments from 1 to {MAX_ENVS}")
+
+
+def _progress_callback(steps: int, desc: str, progress: bool, history: list):
+    """A stable-baselines3 callback: a progress bar with the recent success rate, and every
+    finished episode's (step, return, success, length) appended to ``history``."""
+    from stable_baselines3.common.callbacks import BaseCallback
 
     class _Progress(BaseCallback):
         def _on_training_start(self):
             from tqdm.auto import tqdm
 
-            self.bar = tqdm(total=steps, desc=f"train {role}" + ("" if role == "meta" else f" ({intention})"),
-                            unit="step", disable=not progress, smoothing=0.05)
+            self.bar = tqdm(total=steps, desc=desc, unit="step", disable=not progress, smoothing=0.05)
             self.recent: list[dict] = []
 
         def _on_step(self):
@@ -207,25 +237,7 @@ def train(role: str, *, intention: str = "apple", steps: int = 1_000_000, seed: 
         def _on_training_end(self):
             self.bar.close()
 
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=steps, callback=_Progress())
-    wall = time.perf_counter() - t0
-
-    net = policy_net_from_sb3(model.policy)
-    last = history[-200:]
-    summary = {"algorithm": "PPO (stable-baselines3)", "steps": int(model.num_timesteps), "seed": seed,
-               "n_envs": n_envs, "wall_time_s": round(wall, 1), "shaping": shaping,
-               "ppo": {k: v for k, v in params.items()},
-               "final_success_rate": float(np.mean([h[2] for h in last])) if last else float("nan"),
-               "command": command}
-    net.meta = {"role": role, "intention": None if role == "meta" else intention, "frame_stack": stack,
-                "world": config.to_dict(), "training": summary}
-    save_checkpoint(net, out)
-    if history:
-        _plot_curve(history, curve, title=f"{role}" + ("" if role == "meta" else f" ({intention})"))
-    summary["checkpoint"] = str(out)
-    summary["curve"] = str(curve)
-    return summary
+    return _Progress()
 
 
 def _plot_curve(history, path: Path, title: str) -> None:

@@ -47,6 +47,10 @@ MAX_STEPS = 100_000
 MAX_WALLS = 1000
 #: Fruit kinds; index 0 is apple, index 1 is pear everywhere in the package.
 FRUIT_KINDS = ("apple", "pear")
+#: the intentions a subject attributes: to reach a fruit of one of the kinds
+INTENTIONS = FRUIT_KINDS
+#: the two sides of the field outside the observer's area
+SIDES = ("left", "right")
 
 
 @dataclass(frozen=True)
