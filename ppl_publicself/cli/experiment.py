@@ -72,7 +72,7 @@ def add_compare(sub) -> None:
                        description="Line judgments (CSV columns participant, episode, step, p_apple) up with the "
                                    "posteriors of PublicSelf, BToM and PrivateSelf in both belief modes; write "
                                    "summary.json, a ranking, figures and a report to --out. See "
-                                   "ppl_publicself/study/compare.py for the definitions.")
+                                   "ppl_publicself/study/compare/ for the definitions.")
     s.add_argument("judgments", help="judgments CSV: participant, episode, step (posterior row t), p_apple in [0, 1]")
     s.add_argument("--out", default="comparison", help="folder to write (replaced whole; default comparison)")
     s.add_argument("--episodes", nargs="+", metavar=EPISODE_FILE,

@@ -11,12 +11,19 @@ from ._args import MAX_PARTICLES, PARTICLES, SEED, add_model_flags, finite_numbe
 
 
 # ---------------------------------------------------------------------- infer
+def _engine_name(text: str) -> str:
+    """An engine's name as the CLI spells it: the Python class names are taken too."""
+    low = text.strip().lower()
+    return {"enumeration": "enumerate", "exact": "enumerate"}.get(low, low)
+
+
 def add_infer(sub) -> None:
     s = sub.add_parser("infer", help="posterior over the intention, step by step, for an episode")
     s.add_argument("episode", help="the episode JSON to infer the actor's intention from")
     add_model_flags(s, model="publicself", belief="deterministic", likelihood="pi_meta")
-    s.add_argument("--engine", choices=["enumerate", "sis"], default=None,
-                   help="default: enumerate for deterministic beliefs, sis for probabilistic")
+    s.add_argument("--engine", type=_engine_name, choices=["enumerate", "sis"], default=None,
+                   help="enumerate (inference.Enumeration, exact; 'enumeration' is the same) or sis (inference.SIS); "
+                        "default: enumerate for deterministic beliefs, sis for probabilistic")
     s.add_argument("--particles", type=PARTICLES, default=None, help="SIS particles (default 1000)")
     s.add_argument("--target-error", type=finite_number(0.0, 0.5, "a standard error above 0 and at most 0.5", above=True),
                    default=0.02, help="SIS: the standard error every step should reach; the particles double (from "

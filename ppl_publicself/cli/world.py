@@ -36,7 +36,9 @@ def add_simulate(sub) -> None:
                    help="pi_a, pi_p, pi_meta, heuristic, random (default), a .pt checkpoint, or a stable-baselines3 "
                         ".zip model trained on this package's environment (trusted files only: loading a .zip "
                         "unpickles code)")
-    s.add_argument("--target", choices=["apple", "pear"], help="the actor's target kind (default: the policy's, else apple)")
+    s.add_argument("--intention", "--target", dest="target", choices=["apple", "pear"],
+                   help="the actor's intention, the fruit kind it goes for (default: the policy's, else apple); "
+                        "--target is the same option under its earlier name")
     s.add_argument("--actions", help="episode file whose actions to replay in --scenario (a counterfactual)")
     s.add_argument("--max-steps", type=whole_number(1, MAX_STEPS, "a step limit"),
                    help="step limit (default: the world's, 200)")

@@ -18,13 +18,14 @@ from ..world.config import WorldConfig
 from .evidence import (PERSPECTIVES, Evidence, Perspective, build_evidence, get_perspective, perspective_names,
                        register_perspective)
 from .fit import FitResult, fit, log_likelihood, profile
+from .nested import AttentionModel, NestedSpec, make_nested
 from .program import EpisodeProgram, predict_action, predictive_actions, program
 from .settings import BELIEF_MODES, INTENTIONS, ModelSettings, _check_numbers
 from .tom import TheoryOfMindModel
 
 __all__ = ["make", "program", "EpisodeProgram", "predict_action", "predictive_actions", "fit", "profile", "log_likelihood", "FitResult", "ModelSpec", "ModelSettings", "TheoryOfMindModel", "Evidence", "build_evidence",
            "PERSPECTIVES", "BELIEF_MODES", "INTENTIONS", "Perspective", "register_perspective", "get_perspective",
-           "perspective_names"]
+           "perspective_names", "make_nested", "NestedSpec", "AttentionModel"]
 
 
 @dataclass(frozen=True)
