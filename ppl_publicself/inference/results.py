@@ -64,6 +64,8 @@ class Posterior:
     unresolved: np.ndarray | None = None
     particles: np.ndarray | None = None
     islands_eff: np.ndarray | None = None
+    #: posterior means of the model's other summaries (e.g. a nested model's ``attentive``), by name
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
     def from_records(cls, model, engine, rec, draws) -> "Posterior":
@@ -75,7 +77,7 @@ class Posterior:
         if draws["intention"]:
             d = {"intention": torch.stack(draws["intention"], 1).numpy(),
                  "known": torch.stack(draws["known"], 1).numpy()}
-        means = {k: torch.stack([m[k] for m in rec["means"]]).numpy() for k in ("known", "kind_side")}
+        means = {k: torch.stack([m[k] for m in rec["means"]]).numpy() for k in rec["means"][0]} if rec["means"] else {}
         meta = {"engine": getattr(engine, "name", type(engine).__name__),
                 "settings": {k: v for k, v in vars(engine).items() if not k.startswith("_")},
                 "likelihood": repr(model.settings.likelihood), "rationality": model.settings.rationality,
@@ -95,7 +97,8 @@ class Posterior:
                    np.array(rec["states"]), d, meta, ev.actions.numpy(), p_rat, p_goal,
                    np.array(rec.get("unresolved", [False] * len(rec["se"])), dtype=bool),
                    np.array(rec["particles"]) if rec.get("particles") else None,
-                   np.array(rec["islands_eff"], dtype=float) if rec.get("islands_eff") else None)
+                   np.array(rec["islands_eff"], dtype=float) if rec.get("islands_eff") else None,
+                   {k: v for k, v in means.items() if k not in ("known", "kind_side")})
 
     # ------------------------------------------------------------------ views
     @property
@@ -142,7 +145,8 @@ class Posterior:
         """One row per step: ``t, p_apple, p_pear, se`` (Monte Carlo standard error), ``ess, states,
         log_evidence, observed``, ``unresolved`` (1 where the engine could not bring ``se`` under its
         target; see :attr:`unresolved_steps`), ``particles`` (SIS: the budget the step's answer
-        comes from), the attributed knowledge ``p_known_<f>_<kind>`` and ``p_<kind>_<side>``."""
+        comes from), the attributed knowledge ``p_known_<f>_<kind>`` and ``p_<kind>_<side>``, and
+        ``mean_<name>`` for each other per-step summary the model reports (:attr:`extra`)."""
         import pandas as pd
 
         cols: dict[str, Any] = {"t": self.t, "p_apple": self.p_apple, "p_pear": self.p_pear, "se": self.mc_se,
@@ -162,6 +166,9 @@ class Posterior:
                 cols[f"p_rationality_{beta:g}"] = self.p_rationality[:, g]
         if self.meta.get("epsilon", 0.0) and self.p_goal_directed is not None:
             cols["p_goal_directed"] = self.p_goal_directed
+        for name, v in (self.extra or {}).items():  # a model's other summaries, one number per step
+            if np.ndim(v) == 1:
+                cols[f"mean_{name}"] = v
         return pd.DataFrame(cols)
 
     def to_csv(self, path: str | os.PathLike) -> None:

@@ -169,6 +169,9 @@ def test_it_changes_the_answer():
     assert gap.max() > 0.4, gap.max()
     p_attentive = 0.5 * np.exp(btom.log_evidence - nested.log_evidence)  # Bayes: BToM is the attentive regime
     assert p_attentive[-1] < 0.01 and p_attentive.max() > 0.7
+    # the engines' own posterior mean of the state's ``attentive`` (a summary of the model) is that ratio
+    np.testing.assert_allclose(nested.extra["attentive"], p_attentive, rtol=1e-9, atol=1e-12)
+    assert "mean_attentive" in nested.to_dataframe().columns
 
 
 def test_the_program_is_pyro_sites():
