@@ -12,7 +12,11 @@ from .world import (ENV_ID, Episode, FruitFieldEnv, ObserverArea, Scenario, Worl
                     replay, rollout)
 
 if ENV_ID not in _gym.registry:
-    _gym.register(id=ENV_ID, entry_point="ppl_publicself.world.env:FruitFieldEnv")
+    # gymnasium's TimeLimit at the world's default step limit (``spec.max_episode_steps``); the
+    # environment truncates at its own ``config.max_steps`` too, so built directly it keeps it. For
+    # another limit through gym.make pass both: gym.make(ENV_ID, max_steps=n, max_episode_steps=n)
+    _gym.register(id=ENV_ID, entry_point="ppl_publicself.world.env:FruitFieldEnv",
+                  max_episode_steps=WorldConfig().max_steps)
 
 __all__ = [
     "__version__",

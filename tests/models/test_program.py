@@ -7,6 +7,8 @@ a brute-force enumeration of every notice history, and the likelihood's own prob
 
 import itertools
 import math
+import os
+import shutil
 
 import numpy as np
 import pyro
@@ -283,6 +285,17 @@ def test_render_model_shows_the_story_dependencies(perspective, belief):
     for t in range(1, len(ep)):
         for f in range(F):
             assert rel[f"state_{t}_{f}"] == [f"state_{t - 1}_{f}"]
+
+
+@pytest.mark.skipif(shutil.which("dot") is None and os.environ.get("CI", "") in ("", "local"),
+                    reason="Graphviz's dot is not installed (apt-get install graphviz; .ci/run installs it)")
+def test_render_model_writes_a_picture_with_graphvizs_dot(tmp_path):
+    """``pyro.render_model(..., filename=...)`` runs Graphviz's ``dot`` binary: the picture of the
+    whole-episode program is written (CI installs dot and never skips this)."""
+    prog = models.program(models.make("btom", likelihood=H), small(1)[0])
+    out = tmp_path / "btom.svg"
+    pyro.render_model(prog, filename=str(out), render_distributions=True)
+    assert out.stat().st_size > 1000 and b"iota" in out.read_bytes()
 
 
 @pytest.mark.parametrize("perspective", ["privateself", "btom"])

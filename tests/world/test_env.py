@@ -30,6 +30,26 @@ def test_registered_on_import_and_gymnasium_checker_passes():
     env.close()
 
 
+def test_registration_carries_gymnasiums_time_limit_at_the_worlds_step_limit():
+    """gym.make wraps the environment in TimeLimit (spec.max_episode_steps); an episode that
+    touches nothing is truncated by it at the same step as by the world's own limit."""
+    from gymnasium.wrappers import TimeLimit
+
+    env = gym.make(pp.ENV_ID, max_steps=12, max_episode_steps=12)
+    assert gym.spec(pp.ENV_ID).max_episode_steps == WorldConfig().max_steps
+    assert env.spec.max_episode_steps == 12
+    wrapper = env
+    while not isinstance(wrapper, TimeLimit):
+        wrapper = wrapper.env
+    env.reset(seed=0)
+    for t in range(12):
+        _, _, terminated, truncated, _ = env.step(4)  # noop: the actor stays where it is
+        if terminated:
+            break
+    assert not terminated and truncated and t == 11
+    env.close()
+
+
 def test_stable_baselines3_checker_passes():
     from stable_baselines3.common.env_checker import check_env
 
