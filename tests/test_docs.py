@@ -2,7 +2,9 @@
 
 Every measured number in README.md and docs/*.md sits in a ``<!-- BEGIN generated:NAME -->`` block
 that ``tools/gen_docs.py`` fills from ``benchmarks/results/NAME.md``. These tests regenerate every
-block in memory and compare; ``python tools/gen_docs.py`` (or ``make docs``) fixes a failure.
+block in memory and compare; ``python tools/gen_docs.py`` (or ``make docs``) fixes a failure. A
+further check finds measured-looking numbers (times, memory, shares, test counts, speed-ups) left in
+the prose of README.md and docs/*.md outside the blocks and code.
 """
 
 from __future__ import annotations
@@ -94,6 +96,21 @@ def test_imports_of_command_outputs(tmp_path, monkeypatch):
     assert body == "| model | r |\n|---|---|\n| btom | 0.9 |"
 
 
+
+def test_computed_cost_sentences_follow_their_results_files(tmp_path):
+    """The "How the cost grows" lines are computed from bench_inference.md: a new table changes them,
+    and a table without the rows they read is an error, not a silent stale sentence."""
+    body = (gen_docs.RESULTS / "bench_inference.md").read_text(encoding="utf-8")
+    (tmp_path / "bench_inference.md").write_text(body.replace("| 8.24 ", "| 12.50 "), encoding="utf-8")
+    out = gen_docs.render("bench_inference-cost", tmp_path)
+    assert "**not met**" in out and "PublicSelf 12.50 ms" in out
+    (tmp_path / "bench_inference.md").write_text("<!-- source: x; date: 2026-01-01 -->\n| a |\n|---|\n| 1 |\n")
+    with pytest.raises(ValueError, match="bench_inference.md"):
+        gen_docs.render("bench_inference-cost", tmp_path)
+    body = (gen_docs.RESULTS / "bench_foodtrucks.md").read_text(encoding="utf-8")
+    (tmp_path / "bench_foodtrucks.md").write_text(body.replace("| 20.5782 ", "| 41.1564 "), encoding="utf-8")
+    assert "take 41 s for BToM" in gen_docs.render("bench_foodtrucks-cost", tmp_path)
+
 def test_readme_is_short():
     n = len(README.read_text(encoding="utf-8").splitlines())
     assert n <= MAX_README_LINES, f"README.md has {n} lines (at most {MAX_README_LINES}); move the detail to docs/"
@@ -122,3 +139,73 @@ def test_docs_relative_links_and_nav_resolve():
         assert (ROOT / "docs" / entry).is_file(), f"mkdocs.yml nav names docs/{entry}, which does not exist"
     pages = {str(p.relative_to(ROOT / "docs")) for p in (ROOT / "docs").rglob("*.md")}
     assert pages <= set(nav), f"pages not in mkdocs.yml's nav: {sorted(pages - set(nav))}"
+
+
+# --- no measured number outside a generated block -------------------------------------------------
+
+#: what a measured figure looks like in prose: a number followed by a unit of time, memory, a share, a
+#: test count or a speed-up ("14.9 min", "510 MB", "11.8%", "693 passed", "4.9x", "1.6 times as much")
+MEASURED = re.compile(
+    r"(?<![\w.])\d[\d,]*(?:\.\d+)?(?:x(?= |$|[,;.)])|\s?"
+    r"(?:ms|s(?!\.e\.)|sec|seconds?|min|minutes?|h|hours?|[kMG]B|%|times\b(?! their)"
+    r"|(?:tests? )?pass(?:ed|es)?|failed)(?![\w]))",
+    re.MULTILINE)
+
+#: the pages whose prose holds no hand-typed measurement: README.md and every manual page (docs/api/ is
+#: generated from the docstrings)
+CLEAN_PAGES = [README, *sorted((ROOT / "docs").glob("*.md"))]
+
+#: (page, the exact match) -> why it is a definition, not a measurement
+ALLOWED = {
+    ("inference.md", "99.73%"): "the coverage three jackknife errors are scaled to: a definition",
+    ("inference.md", "5%"): "the aim for the share of flagged cells: a target, not a result",
+    ("inference.md", "30 ms"): "the aim for the median cost per step: a target, not a result",
+    ("inference.md", "300 ms"): "the aim for the 90th percentile of the cost per step: a target",
+    ("inference.md", "3 times"): "the band a test requires the error estimates to lie in (0.4 to 3 times)",
+    ("human-study.md", "1 MB"): "the lab server's request body limit: a setting",
+    ("human-study.md", "95%"): "the level of the bootstrap intervals compare reports: a setting",
+    ("simulated-study.md", "4 times"): "how many more particles the study's fallback rerun uses: a rule",
+}
+
+
+def prose(text: str) -> str:
+    """``text`` without generated blocks, fenced or indented code blocks, inline code and HTML comments
+    (a removed part is replaced by blank lines, so line numbers stay)."""
+    blank = lambda m: "\n" * m[0].count("\n")  # noqa: E731
+    text = gen_docs.BLOCK.sub(blank, text)
+    text = re.sub(r"^```.*?^```[^\n]*$", blank, text, flags=re.DOTALL | re.MULTILINE)
+    text = re.sub(r"(?:(?<=\n\n)|\A)(?: {4}.*\n)+", blank, text)  # an indented code block after a blank line
+    text = re.sub(r"<!--.*?-->", blank, text, flags=re.DOTALL)
+    return re.sub(r"`[^`\n]*`", "", text)
+
+
+def measured_numbers(text: str, page: str = "") -> list[tuple[int, str]]:
+    """(line, match) for each measured-looking number in the prose of ``text`` not in ``ALLOWED``."""
+    out = []
+    for n, line in enumerate(prose(text).splitlines(), 1):
+        out += [(n, m[0]) for m in MEASURED.finditer(line) if (page, m[0]) not in ALLOWED]
+    return out
+
+
+def test_the_measured_number_check_finds_what_it_should():
+    text = ("The tests took 14.9 min and 693 passed; the demo 510 MB and 2 min 20 s, 4.9x the baseline,\n"
+            "11.8% of cells, 1.6 times as much.\n\n<!-- BEGIN generated:x -->\n8.2 ms\n<!-- END generated:x -->\n"
+            "```bash\nsleep 5s\n```\n\n    indented 3 s code\n\nA `--timeout 10s` flag; 3 s.e.; 4 x 64 rays; "
+            "0.5 on a grid; 4.5 times their s.e. is a ratio of errors.\n")
+    found = [m for _, m in measured_numbers(text)]
+    assert found == ["14.9 min", "693 passed", "510 MB", "2 min", "20 s", "4.9x", "11.8%", "1.6 times"], found
+
+
+@pytest.mark.parametrize("path", CLEAN_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_no_measured_number_outside_generated_blocks(path):
+    """Every measurement on these pages comes from benchmarks/results/ through a generated block."""
+    hits = measured_numbers(path.read_text(encoding="utf-8"), path.name)
+    assert not hits, (f"{path.relative_to(ROOT)}: measured-looking numbers outside generated blocks "
+                      f"(move them to benchmarks/results/ and a block, or add a reason to ALLOWED): {hits}")
+
+
+def test_the_allow_list_is_used():
+    """An allow-list entry that no longer matches anything is stale: remove it."""
+    for page, match in ALLOWED:
+        text = prose((ROOT / "docs" / page).read_text(encoding="utf-8"))
+        assert match in text, f"ALLOWED names {match!r} on docs/{page}, which no longer has it"

@@ -89,8 +89,95 @@ def _study(results: Path | None) -> str:
             "`publicself study --per-type 200 --particles 2000`.*")
 
 
+def _table(name: str, results: Path | None) -> list[dict[str, str]]:
+    """The rows of the first Markdown table in ``results/NAME.md``, as dicts keyed by its header."""
+    body, _ = results_file(name, results)
+    lines = [l.strip() for l in body.splitlines() if l.strip().startswith("|")]
+    if len(lines) < 3:
+        raise ValueError(f"benchmarks/results/{name}.md: no table")
+
+    def cells(line: str) -> list[str]:
+        return [c.strip() for c in line.strip("|").split("|")]
+
+    header = cells(lines[0])
+    return [dict(zip(header, cells(l))) for l in lines[2:]]
+
+
+def _row(rows: list[dict[str, str]], name: str, pattern: str) -> dict[str, str]:
+    """The one row whose first cell matches ``pattern`` (a regex), or a ValueError naming the file."""
+    hits = [r for r in rows if re.search(pattern, next(iter(r.values())))]
+    if len(hits) != 1:
+        raise ValueError(f"benchmarks/results/{name}.md: {len(hits)} rows match {pattern!r} (want 1)")
+    return hits[0]
+
+
+def _num(text: str) -> float:
+    return float(text.replace(",", "").rstrip("x"))
+
+
+def _inference_cost(results: Path | None) -> str:
+    """What the inference table says about how the cost grows, computed from bench_inference.md."""
+    name = "bench_inference"
+    rows = _table(name, results)
+    ms = "ms per step"
+
+    def step(model: str, rest: str) -> float:
+        return _num(_row(rows, name, rf"^{model}, probabilistic, SIS, {rest}$")[ms])
+
+    growth = [step(m, r"10,000 particles \(one population\)") / step(m, r"1,000 particles \(one population\)")
+              for m in ("publicself", "btom")]
+    small = [step(m, r"100 particles \(one population\)") for m in ("publicself", "btom")]
+    one_k = r"1,000 particles \(one population\)"
+    ps, bt = step("publicself", one_k), step("btom", one_k)
+    first9 = step("publicself", r"1,000 particles, first 9 steps only")
+    mis_all = _row(rows, name, r"misleading_pi_p, all (\d+) steps$")
+    n_all = re.search(r"all (\d+) steps", next(iter(mis_all.values())))[1]
+    mis_15 = _row(rows, name, r"misleading_pi_p, first (\d+) steps$")
+    n_15 = re.search(r"first (\d+) steps", next(iter(mis_15.values())))[1]
+    exact = _row(rows, name, r"^publicself, probabilistic, exact")
+    states = re.search(r"\(([\d,]+) states", next(iter(exact.values())))
+    met = "**met**" if max(ps, bt) <= 10 else "**not met**"
+    lines = [
+        f"- at 100 particles a step costs {min(small):.1f} to {max(small):.1f} ms, almost all of it the fixed "
+        f"overhead; ten times the particles (1,000 to 10,000) costs {min(growth):.2f} to {max(growth):.2f} "
+        "times as much;",
+        f"- the aim of at most 10 ms per step at 1,000 particles is {met} on the benchmark episode: "
+        f"PublicSelf {ps:.2f} ms, BToM {bt:.2f} ms, with defensive resampling;",
+        f"- the first 9 steps of the benchmark episode, with every fruit still unknown, cost {first9:.2f} ms per "
+        f"step against {ps:.2f} for the whole;",
+        f"- on `misleading_pi_p` the first {n_15} steps cost {_num(mis_15[ms]):.0f} ms per step, the whole episode "
+        f"({n_all} steps) {_num(mis_all[ms]):.0f} ms per step;",
+        f"- exact enumeration ({states[1] + ' states at most' if states else 'small state space'}) costs "
+        f"{_num(exact[ms]):.1f} ms per step, the same order as SIS.",
+    ]
+    return "\n".join(lines) + f"\n\n*Computed from `benchmarks/results/{name}.md`.*"
+
+
+def _foodtrucks_cost(results: Path | None) -> str:
+    """The food-truck sweep's per-(scenario, beta) cost and PublicSelf's extra, from bench_foodtrucks.md."""
+    name = "bench_foodtrucks"
+    rows = _table(name, results)
+    sec = "seconds (median)"
+    btom = _row(rows, name, r"^btom: ")
+    pairs = re.search(r"(\d+) scenarios x (\d+) betas", next(iter(btom.values())))
+    if not pairs:
+        raise ValueError(f"benchmarks/results/{name}.md: no 'N scenarios x M betas' row")
+    n = int(pairs[1]) * int(pairs[2])
+    total = _num(btom[sec])
+    solve = _num(_row(rows, name, r"^solve one map")[sec])
+    one = _num(_row(rows, name, r"^BToM, one \(scenario, beta\)")[sec])
+    ps = _num(_row(rows, name, r"^publicself: ")[sec])
+    return (f"All {pairs[1]} scenarios over {pairs[2]} betas take {total:.0f} s for BToM, solves included: "
+            f"{1000 * total / n:.0f} ms per (scenario, beta) on average. A sweep pays for the POMDP once per map "
+            f"({solve:.1f} s each, three maps). The single (scenario, beta) row is scenario 3, a 31-step path, at "
+            f"{1000 * one:.0f} ms; most of that is the policy at each reachable belief. PublicSelf runs BToM under "
+            f"every world the student cannot rule out, which costs {ps / total:.1f} times as much."
+            f"\n\n*Computed from `benchmarks/results/{name}.md`.*")
+
+
 #: blocks computed (from the results files, the README or shipped results) instead of copied whole
-COMPUTED = {"demo-summary": _demo_summary, "readme-python": _readme_python, "study": _study}
+COMPUTED = {"demo-summary": _demo_summary, "readme-python": _readme_python, "study": _study,
+            "bench_inference-cost": _inference_cost, "bench_foodtrucks-cost": _foodtrucks_cost}
 
 
 def render(name: str, results: Path | None = None) -> str:
