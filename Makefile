@@ -4,6 +4,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+JOBS   ?= 2
 
 .PHONY: demo test test-all bench docs install clean
 
@@ -21,11 +22,12 @@ demo: $(STAMP)
 
 # CI=local unless CI is set: the browser test then skips (saying why) when no chromium is found;
 # under .ci/run (CI=true) it never skips.
+# the tests run in JOBS processes (pytest-xdist), whole files to one process so module fixtures are built once
 test: $(STAMP)
-	CI=$${CI:-local} $(BIN)/python -m pytest -q
+	CI=$${CI:-local} $(BIN)/python -m pytest -q -n $(JOBS) --dist loadfile
 
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m ''
+	$(BIN)/python -m pytest -q -m '' -n $(JOBS) --dist loadfile
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_world.py
