@@ -2,7 +2,7 @@
 
 :func:`pearson` is the one Pearson correlation used by the model comparison
 (:mod:`ppl_publicself.study.compare`), the simulated-observer study
-(:mod:`ppl_publicself.paper.study`) and the food-truck comparison
+(:mod:`ppl_publicself.paper.observer_study`) and the food-truck comparison
 (:mod:`ppl_publicself.worlds.foodtrucks.paper`).
 """
 

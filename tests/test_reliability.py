@@ -577,7 +577,7 @@ def test_bad_arguments_exit_2_one_line_naming_the_flag(tmp_path, capsys, argv, f
 
 def test_cli_bounds_agree_with_the_library():
     from ppl_publicself import cli
-    from ppl_publicself.paper import study
+    from ppl_publicself.paper import observer_study as study
     from ppl_publicself.policies import training
 
     from ppl_publicself.world import config

@@ -72,7 +72,7 @@ def _readme_python(results: Path | None) -> str:
 
 def _study(results: Path | None) -> str:
     """The simulated-observer study's table from the shipped ``ppl_publicself/paper/study.csv``
-    (what ``publicself study`` writes; formatted as ``paper.study.study_table_md`` does)."""
+    (what ``publicself study`` writes; formatted as ``paper.observer_study.study_table_md`` does)."""
     import csv
 
     path = ROOT / "ppl_publicself" / "paper" / "study.csv"

@@ -18,7 +18,7 @@ MAX_TRAIN_STEPS = 10**10
 MAX_ENVS = 1024  # train --envs (ppl_publicself.policies.training.MAX_ENVS)
 MAX_THREADS = 1024
 MAX_EPISODES = 10_000_000  # evaluate --episodes
-MAX_PER_TYPE = 10_000  # study --per-type (ppl_publicself.paper.study.MAX_PER_TYPE)
+MAX_PER_TYPE = 10_000  # study --per-type (ppl_publicself.paper.observer_study.MAX_PER_TYPE)
 FPS_RANGE = (0.1, 100.0)  # render --fps: a GIF stores frame times in 1/100 s up to 655 s
 MAX_RATIONALITY = 1000.0
 

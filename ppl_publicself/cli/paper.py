@@ -20,7 +20,7 @@ def _study_table() -> str | None:
         return None
     import pandas as pd
 
-    from ..paper.study import study_table_md
+    from ..paper.observer_study import study_table_md
 
     return (study_table_md(pd.read_csv(study_csv).to_dict("records")) +
             "\n\n(Shipped results of `publicself study --per-type 200`; see the README for the machine and time.)")
@@ -70,7 +70,7 @@ def add_study(sub) -> None:
 
 
 def _cmd_study(args) -> int:
-    from ..paper.study import STUDY_FILES, run_study, study_table_md
+    from ..paper.observer_study import STUDY_FILES, run_study, study_table_md
 
     check_folder_writable(args.out, "--out", known=STUDY_FILES)
     res = run_study(args.per_type, particles=args.particles, seed=args.seed, out=args.out)

@@ -259,7 +259,7 @@ def test_observation_claim_is_measured_from_its_stated_steps(repro):
 
 
 def test_tiny_study(tmp_path):
-    from ppl_publicself.paper.study import run_study
+    from ppl_publicself.paper.observer_study import run_study
 
     res = run_study(per_type=2, particles=50, out=tmp_path, progress=False)
     assert len(res["rows"]) == 6 and all(r["episodes"] == 2 for r in res["rows"])

@@ -14,14 +14,14 @@
 """
 
 from .campus import ACTIONS, FAR_OPTIONS, TRUCKS, Campus, World
-from .data import BETAS, EXCLUDED, BakerData, Scenario, load
+from .data import BETAS, EXCLUDED, BakerData, TruckScenario, load
 from .infer import final, infer_scenario, sweep
 from .isovist import N_OBS, NOT_SEEN, observation_table, visible_fraction
 from .model import FOODTRUCK_MODELS, FoodTruckModel, FoodTruckPosterior, FoodTruckSpec, make_foodtrucks
 from .planning import BeliefGrid, PlannerSettings, Solution, solve
 from .render import draw_scenario
 
-__all__ = ["ACTIONS", "TRUCKS", "FAR_OPTIONS", "World", "Campus", "Scenario", "BakerData", "load", "BETAS",
+__all__ = ["ACTIONS", "TRUCKS", "FAR_OPTIONS", "World", "Campus", "TruckScenario", "BakerData", "load", "BETAS",
            "EXCLUDED", "visible_fraction", "observation_table", "N_OBS", "NOT_SEEN", "draw_scenario",
            "FOODTRUCK_MODELS", "FoodTruckSpec", "FoodTruckModel", "FoodTruckPosterior", "make_foodtrucks",
            "infer_scenario", "final", "sweep", "BeliefGrid", "PlannerSettings", "Solution", "solve"]

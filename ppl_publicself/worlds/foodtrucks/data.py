@@ -21,7 +21,7 @@ import numpy as np
 from ...errors import InputError
 from .campus import TRUCKS, Campus, World
 
-__all__ = ["Scenario", "BakerData", "load", "find_file", "EXCLUDED", "BETAS", "MODEL_FILES"]
+__all__ = ["TruckScenario", "BakerData", "load", "find_file", "EXCLUDED", "BETAS", "MODEL_FILES"]
 
 #: scenarios the original analysis leaves out (1-based)
 EXCLUDED = (11, 12, 22, 71, 72)
@@ -37,7 +37,7 @@ _SUBDIRS = ("", "data", "BeliefDesireInference/data", "code/visilibity", "Belief
 
 
 @dataclass(frozen=True)
-class Scenario:
+class TruckScenario:
     """One stimulus: its number (from 1), the map as the student knows it, the true world (index
     into ``campus.worlds``), the path, and the original's labels."""
 
@@ -112,10 +112,10 @@ class BakerData:
         return _campuses(self._stimuli)
 
     @property
-    def scenarios(self) -> tuple[Scenario, ...]:
+    def scenarios(self) -> tuple[TruckScenario, ...]:
         return _scenarios(self._stimuli)
 
-    def scenario(self, number: int) -> Scenario:
+    def scenario(self, number: int) -> TruckScenario:
         sc = self.scenarios
         if not isinstance(number, (int, np.integer)) or not 1 <= number <= len(sc):
             raise InputError("scenario", number, f"use a scenario number from 1 to {len(sc)}")
@@ -170,7 +170,7 @@ def _campuses(path: Path) -> tuple[Campus, ...]:
 
 
 @lru_cache(maxsize=8)
-def _scenarios(path: Path) -> tuple[Scenario, ...]:
+def _scenarios(path: Path) -> tuple[TruckScenario, ...]:
     d = _loadmat(path)
     campuses = _campuses(path)
     out = []
@@ -189,7 +189,7 @@ def _scenarios(path: Path) -> tuple[Scenario, ...]:
         ok = campus.open_cells()
         if not all(ok[c] for c in states):
             raise InputError("--data", str(path), f"scenario {i + 1}: the path crosses the wall")
-        out.append(Scenario(i + 1, campus, cond[1] - 1, states, bool(_need(s, "finished", path)),
+        out.append(TruckScenario(i + 1, campus, cond[1] - 1, states, bool(_need(s, "finished", path)),
                             bool(_need(s, "irrational", path)), cond))
     return tuple(out)
 
