@@ -14,9 +14,12 @@ The generative story (Baker et al. 2017, written as one Pyro program, :meth:`Foo
 Sights and actions are latent (the observer sees only positions), so the model marginalises over
 every sight and action consistent with the path; beliefs that coincide to ``2**-16`` are merged,
 as in the original. Each step is a small hidden Markov model over the student's reachable
-beliefs, tabulated by :meth:`FoodTruckModel.tables`: the exact engine
-(:func:`ppl_publicself.worlds.foodtrucks.infer.infer_scenario`) and Pyro's enumeration of
-:meth:`~FoodTruckModel.program` run the same tables.
+beliefs, tabulated by :meth:`FoodTruckModel.tables`. A conditioned :class:`FoodTruckModel` is a
+model the package's shared engines run (it implements
+:class:`~ppl_publicself.inference.interface.SequentialModel`: ``init``, ``substeps``,
+``summaries``); :func:`ppl_publicself.worlds.foodtrucks.infer.infer_scenario` runs
+:class:`~ppl_publicself.inference.Enumeration` on it, and Pyro's enumeration of
+:meth:`~FoodTruckModel.program` (the same story as one whole-path model) gives the same answer.
 
 Variants (``FOODTRUCK_MODELS``), one argument of :func:`make_foodtrucks`:
 
@@ -130,7 +133,7 @@ class FoodTruckModel:
     def __init__(self, spec: FoodTruckSpec, scenario, world: int):
         if spec.model == "publicself":
             raise InputError("model", "publicself", "PublicSelf mixes BToM over worlds; use "
-                             "inference.foodtrucks.infer_scenario(spec, scenario)")
+                             "worlds.foodtrucks.infer_scenario(spec, scenario)")
         self.spec, self.scenario, self.world = spec, scenario, world
         self.beta, self._torch = float(spec.beta), None
         campus = scenario.campus
