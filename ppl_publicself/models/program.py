@@ -33,7 +33,7 @@ import torch
 from torch.distributions import constraints
 
 from ..errors import InputError
-from .tom import TheoryOfMindModel
+from .tom import STEP_ORDER, TheoryOfMindModel
 
 __all__ = ["program", "EpisodeProgram", "SETTINGS", "MAX_ELEMENTS", "predict_action", "predictive_actions"]
 
@@ -206,34 +206,53 @@ class EpisodeProgram:
             hyp = iota
         support = self.support[i]
         idx = [torch.tensor(len(support[f]) - 1) for f in range(F)]  # "not known"
+        run = {"view": self._view, "notice": self._states, "entry": self._entry, "act": self._act}
         for t in pyro.markov(range(T)):
-            if bool(m.view_informative[t]):
-                cell = torch.stack(torch.broadcast_tensors(*[support[f][idx[f]] for f in range(F)]), -1)
-                pyro.factor(f"{pre}view_{t}", m.view_log_factor(cell, t, tables["logz"]))
-            for f in range(F):
-                key = (t, f) if bool(ev.witnessed[t]) else ("eye", f)
-                K = cache.get(key)
-                if K is None:
-                    K = cache[key] = (self.kernel(m, tables, t, f, support[f]) if bool(ev.witnessed[t])
-                                      else torch.eye(len(support[f]), dtype=torch.float64))
-                # a site at every step, even where the state cannot change: under pyro.markov an
-                # enumerated state must be re-sampled at each step to keep its dimension
-                idx[f] = pyro.sample(f"{pre}state_{t}_{f}", dist.Categorical(probs=K[idx[f]]),
-                                     infer={"enumerate": "parallel"})
-            for kind in ("entry", "exit"):
-                if (m.has_entry(t) and self._observed(t - 1) if kind == "entry"
-                        else m.has_exit(t) and not bool(ev.action_observed[t]) and self._observed(t)):
-                    # the observer's edges: the action it sees one end of, marginalised (where the
-                    # actions are observed; sampled actions are not conditioned on the recorded edges)
-                    shape, cell, h = self._joint(hyp, support, idx)
-                    total, _ = m.action_terms(cell, h, t, vals["rationality"], kind=kind)
-                    pyro.factor(f"{pre}{kind}_{t}", total.reshape(shape))
-            if bool(ev.action_observed[t]):
-                # one row per joint state, as the engines lay out their states
-                shape, cell, h = self._joint(hyp, support, idx)
-                logp = m.action_logits(cell, h, t, vals["rationality"]).reshape(shape + (-1,))
-                obs = ev.actions[t] if self._observed(t) else None
-                pyro.sample(f"{pre}action_{t}", _ActionCategorical(logits=logp), obs=obs)
+            for kind in STEP_ORDER:  # the engines' order of a step's pieces, written once
+                run[kind](m, pre, t, vals, tables, cache, support, idx, hyp)
+
+    def _view(self, m, pre, t, vals, tables, cache, support, idx, hyp) -> None:
+        """The subject's own view at ``t``, a factor on the fruits' states."""
+        if bool(m.view_informative[t]):
+            cell = torch.stack(torch.broadcast_tensors(*[support[f][idx[f]] for f in range(len(idx))]), -1)
+            pyro.factor(f"{pre}view_{t}", m.view_log_factor(cell, t, tables["logz"]))
+
+    def _states(self, m, pre, t, vals, tables, cache, support, idx, hyp) -> None:
+        """Every fruit's state at ``t`` given its state before (the notice distribution, or the
+        identity where the subject does not see the actor); ``idx`` is updated in place."""
+        witnessed = bool(m.evidence.witnessed[t])
+        for f in range(len(idx)):
+            key = (t, f) if witnessed else ("eye", f)
+            K = cache.get(key)
+            if K is None:
+                K = cache[key] = (self.kernel(m, tables, t, f, support[f]) if witnessed
+                                  else torch.eye(len(support[f]), dtype=torch.float64))
+            # a site at every step, even where the state cannot change: under pyro.markov an
+            # enumerated state must be re-sampled at each step to keep its dimension
+            idx[f] = pyro.sample(f"{pre}state_{t}_{f}", dist.Categorical(probs=K[idx[f]]),
+                                 infer={"enumerate": "parallel"})
+
+    def _edge(self, m, pre, t, kind, vals, support, idx, hyp) -> None:
+        """The observer's edges: the action it sees one end of, marginalised (where the actions are
+        observed; sampled actions are not conditioned on the recorded edges)."""
+        shape, cell, h = self._joint(hyp, support, idx)
+        total, _ = m.action_terms(cell, h, t, vals["rationality"], kind=kind)
+        pyro.factor(f"{pre}{kind}_{t}", total.reshape(shape))
+
+    def _entry(self, m, pre, t, vals, tables, cache, support, idx, hyp) -> None:
+        if m.has_entry(t) and self._observed(t - 1):
+            self._edge(m, pre, t, "entry", vals, support, idx, hyp)
+
+    def _act(self, m, pre, t, vals, tables, cache, support, idx, hyp) -> None:
+        """The action at ``t`` where the subject sees it (observed, or sampled), else the exit."""
+        if bool(m.evidence.action_observed[t]):
+            # one row per joint state, as the engines lay out their states
+            shape, cell, h = self._joint(hyp, support, idx)
+            logp = m.action_logits(cell, h, t, vals["rationality"]).reshape(shape + (-1,))
+            obs = m.evidence.actions[t] if self._observed(t) else None
+            pyro.sample(f"{pre}action_{t}", _ActionCategorical(logits=logp), obs=obs)
+        elif m.has_exit(t) and self._observed(t):
+            self._edge(m, pre, t, "exit", vals, support, idx, hyp)
 
     @staticmethod
     def _joint(hyp, support, idx):

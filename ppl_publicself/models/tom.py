@@ -79,7 +79,13 @@ from .evidence import Evidence
 from .settings import ModelSettings
 from .steps import Substep
 
-__all__ = ["TheoryOfMindModel"]
+__all__ = ["TheoryOfMindModel", "STEP_ORDER"]
+
+#: the order of the pieces of every step, for the engines' program (:meth:`TheoryOfMindModel.substeps`)
+#: and the whole-episode program (:mod:`ppl_publicself.models.program`) alike: the subject's own
+#: view, the notices, the action at which the actor comes back into sight, then the action seen
+#: (or the one at which it leaves)
+STEP_ORDER = ("view", "notice", "entry", "act")
 
 _FAR = -1.0e3  # where a fruit "elsewhere" is put: never in any cone, never read (masked as unknown)
 
@@ -158,26 +164,39 @@ class TheoryOfMindModel(_Tables, _Policy):
         state["cell"] = torch.full((num_particles, ev.n_fruits), self.bucket, dtype=torch.long)
 
     def substeps(self, t: int) -> list[Substep]:
-        """The pieces of step ``t`` in order: the subject's own view (a factor), one notice site
-        per fruit that may be noticed, the action if the subject sees it."""
-        ev = self.evidence
+        """The pieces of step ``t`` in :data:`STEP_ORDER`: the subject's own view (a factor), one
+        notice site per fruit that may be noticed, the entry action, then the action if the subject
+        sees it (else the exit action)."""
+        pieces = {"view": self._view_pieces, "notice": self._notice_pieces, "entry": self._entry_pieces,
+                  "act": self._act_pieces}
+        return [sub for kind in STEP_ORDER for sub in pieces[kind](t)]
+
+    def _view_pieces(self, t: int) -> list[Substep]:
+        return [Substep(f"view_{t}", lambda state: self._view(state, t))] if bool(self.view_informative[t]) else []
+
+    def _notice_pieces(self, t: int) -> list[Substep]:
+        if not bool(self.evidence.witnessed[t]):
+            return []
         out = []
-        if bool(self.view_informative[t]):
-            out.append(Substep(f"view_{t}", lambda state: self._view(state, t)))
-        if bool(ev.witnessed[t]):
-            for f in range(ev.n_fruits):
-                if float(self.pi[t, f]) > 0.0:
-                    support, _ = self._notice_table(t, f)
-                    out.append(Substep(f"notice_{t}_{f}", lambda state, f=f: self._notice(state, t, f),
-                                       branching=len(support) + 1,
-                                       active=lambda state, f=f: state["cell"][..., f] == self.bucket))
-        if self.settings.edge_actions and bool(ev.entry_actions[t].any()):
-            out.append(Substep(f"entry_{t}", lambda state: self._edge(state, t, "entry")))
-        if bool(ev.action_observed[t]):
-            out.append(Substep(f"action_{t}", lambda state: self._act(state, t)))
-        elif self.has_exit(t):
-            out.append(Substep(f"exit_{t}", lambda state: self._edge(state, t, "exit")))
+        for f in range(self.evidence.n_fruits):
+            if float(self.pi[t, f]) > 0.0:
+                support, _ = self._notice_table(t, f)
+                out.append(Substep(f"notice_{t}_{f}", lambda state, f=f: self._notice(state, t, f),
+                                   branching=len(support) + 1,
+                                   active=lambda state, f=f: state["cell"][..., f] == self.bucket))
         return out
+
+    def _entry_pieces(self, t: int) -> list[Substep]:
+        if self.settings.edge_actions and bool(self.evidence.entry_actions[t].any()):
+            return [Substep(f"entry_{t}", lambda state: self._edge(state, t, "entry"))]
+        return []
+
+    def _act_pieces(self, t: int) -> list[Substep]:
+        if bool(self.evidence.action_observed[t]):
+            return [Substep(f"action_{t}", lambda state: self._act(state, t))]
+        if self.has_exit(t):
+            return [Substep(f"exit_{t}", lambda state: self._edge(state, t, "exit"))]
+        return []
 
     def observation(self, t: int) -> tuple[str, int]:
         """The evidence of step ``t`` an engine names when nothing explains it: the action."""

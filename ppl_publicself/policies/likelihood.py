@@ -66,6 +66,10 @@ class MetaLikelihood:
         return self.net.log_probs(features.to(torch.float32), rationality).to(out_dtype)
 
     def __repr__(self) -> str:
+        # the shipped checkpoint by its name, not by where this machine installed it: results
+        # files and notebooks then read the same on every machine
+        if self.path.resolve() == shipped_checkpoint("pi_meta").resolve():
+            return "MetaLikelihood()"
         return f"MetaLikelihood({str(self.path)!r})"
 
 
