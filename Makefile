@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 JOBS   ?= 2
 
-.PHONY: demo test test-all bench docs install clean
+.PHONY: demo test test-all bench docs notebooks install clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,11 @@ bench: $(STAMP)
 docs: $(STAMP)
 	$(BIN)/python tools/gen_docs.py
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
+
+# Execute every notebook in place and save it with its outputs, as the docs show them (CI unset:
+# the full particle counts; no execution timestamps, so an unchanged notebook regenerates unchanged).
+notebooks: $(STAMP)
+	$(BIN)/python tools/run_notebooks.py notebooks/*.ipynb
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache
