@@ -4,7 +4,7 @@
 
 Rows: solving the belief-grid POMDP of one map (value iteration for the 343 desires, the cost a
 sweep pays once per map and model), conditioning one scenario (its reachable beliefs and the
-interpolated Q on its path), one (scenario, beta) forward-backward, and the whole sweep of each
+interpolated Q on its path), one (scenario, beta) on the shared exact engine, and the whole sweep of each
 model over 78 scenarios x 20 betas. Ratios are against one BToM (scenario, beta) in this run.
 """
 
@@ -19,7 +19,7 @@ from _common import machine, median_time, report, table  # noqa: E402
 
 from ppl_publicself.worlds.foodtrucks.infer import final, sweep  # noqa: E402
 from ppl_publicself.worlds.foodtrucks.model import make_foodtrucks  # noqa: E402
-from ppl_publicself.policies import planning  # noqa: E402
+from ppl_publicself.worlds.foodtrucks import planning  # noqa: E402
 from ppl_publicself.worlds.foodtrucks import BETAS, load  # noqa: E402
 
 DEFAULT_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "baker2017"
