@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import shutil
 import signal
@@ -44,7 +45,7 @@ from typing import Any, Iterable, Iterator
 from .errors import InputError
 
 __all__ = ["check_writable", "check_folder_writable", "output_path", "output_folder", "write_bytes",
-           "write_text", "write_json"]
+           "write_text", "write_json", "strict_json", "json_text"]
 
 
 def _kind_of(mode: int) -> str | None:
@@ -204,9 +205,31 @@ def write_text(path: str | os.PathLike, text: str, field: str = "path") -> None:
     write_bytes(path, text.encode("utf-8"), field)
 
 
+def strict_json(obj: Any) -> Any:
+    """``obj`` with every non-finite float (NaN, +/-inf, numpy's too) as ``None``: JSON has no
+    such numbers, and a missing number is ``null``. Numpy scalars and arrays become Python ones;
+    tuples become lists."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    tolist = getattr(obj, "tolist", None)  # numpy scalars and arrays, torch tensors
+    if callable(tolist) and not isinstance(obj, (str, bytes)):
+        return strict_json(tolist())
+    return obj
+
+
+def json_text(obj: Any, **kw) -> str:
+    """``obj`` as strict JSON (``null`` for NaN and infinities; never a bare ``NaN``)."""
+    return json.dumps(strict_json(obj), allow_nan=False, **kw)
+
+
 def write_json(path: str | os.PathLike, obj: Any, field: str = "path") -> None:
-    """Write ``obj`` as indented JSON (with a final newline) to ``path`` through :func:`output_path`."""
-    write_text(path, json.dumps(obj, indent=1) + "\n", field)
+    """Write ``obj`` as indented, strict JSON (with a final newline) to ``path`` through
+    :func:`output_path`: NaN and infinities are written ``null`` (JSON has no such numbers)."""
+    write_text(path, json_text(obj, indent=1) + "\n", field)
 
 
 @contextlib.contextmanager

@@ -761,6 +761,13 @@ BAD_CSVS = [
     (b"t,p_apple,p_pear\ninf,0.5,0.5\n", "t[0]"),
     (b"a,b\n1,2\n", "columns"),
     (b't,p_apple,p_pear\n0,"0.5\n', "CSV"),
+    # issue 24: what the plot relies on besides each value's range
+    (b"t,p_apple,p_pear,se\n0,0.5,0.5,0\n1,0.6,0.4,-0.1\n", "se[1]"),
+    (b"t,p_apple,p_pear,se\n0,0.5,0.5,inf\n", "se[0]"),
+    (b"t,p_apple,p_pear,se\n0,0.5,0.5,-inf\n", "se[0]"),
+    (b"t,p_apple,p_pear\n1,0.5,0.5\n0,0.6,0.4\n", "t[1]"),
+    (b"t,p_apple,p_pear\n0,0.5,0.5\n0,0.6,0.4\n", "increase strictly"),
+    (b"t,p_apple,p_pear\n0,0.9,0.9\n", "sum to 1"),
 ]
 
 
@@ -1237,3 +1244,174 @@ def test_other_public_numbers_and_arguments_are_checked():
             post.interval(z)
     lo, hi = post.interval(np.float64(3.0))
     assert (lo <= post.p_apple).all() and (post.p_apple <= hi).all()
+
+
+
+# ---------------------------------------------------------------------- issue 24: the newer commands
+def _strict_loads(text: str):
+    """``json.loads`` that refuses the non-standard constants NaN, Infinity and -Infinity."""
+    def refuse(name):
+        raise ValueError(f"non-strict JSON constant {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+NON_FINITE = [float("nan"), float("inf"), -float("inf"), np.float64("nan"), np.float32("-inf"), np.array([np.nan, 1.0]),
+              torch.tensor(float("inf"))]
+
+
+@pytest.mark.parametrize("value", NON_FINITE, ids=[repr(v).replace(" ", "") for v in NON_FINITE])
+def test_write_json_writes_null_for_a_missing_number(tmp_path, value):
+    """One rule in the one writer: reliability.json, fit.json and comparison.json all go through it."""
+    path = tmp_path / "out.json"
+    output.write_json(path, {"beta": value, "nested": [{"r": value}], "kept": 1.5, "n": 3, "name": "x"})
+    got = _strict_loads(path.read_text())
+    flat = got["beta"] if isinstance(got["beta"], list) else [got["beta"]]
+    assert None in flat and got["nested"][0]["r"] in (None, [None, 1.0]) and got["kept"] == 1.5 and got["n"] == 3
+
+
+def test_every_json_file_the_package_writes_goes_through_the_strict_writer():
+    """No module writes JSON with ``json.dump``/``json.dumps`` of its own (which allow bare NaN)."""
+    allowed = {"output.py": "the writer itself", "arviz.py": "a sorted-key text attribute, not a file",
+               "stimuli.py": "a hash of an episode", "server.py": "a check that a value is JSON-able"}
+    found = []
+    for path in (REPO / "ppl_publicself").rglob("*.py"):
+        for i, line in enumerate(path.read_text().splitlines(), 1):
+            if re.search(r"\bjson\.dumps?\(", line) and path.name not in allowed:
+                found.append(f"{path.name}:{i}")
+    assert not found, found
+
+
+FIT_BAD = [
+    (["--learn", "p_detect", "--grid", "-5", "5", "3"], "p_detect takes only probabilities"),
+    (["--learn", "p_detect", "--grid", "-1000000", "-1", "3"], "p_detect takes only probabilities"),
+    (["--learn", "q_away", "--grid", "0", "2", "3"], "q_away takes only probabilities"),
+    (["--learn", "p_apple", "--grid", "-0.5", "0.5", "3"], "p_apple takes only probabilities"),
+    (["--learn", "rationality", "--grid", "-1000000", "-1", "3"], "rationality takes only"),
+    (["--learn", "rationality", "--grid", "0", "5", "3"], "rationality takes only"),
+    (["--out", ""], "--out = ''"),
+    (["--out", "  "], "--out = '  '"),
+]
+
+
+@pytest.mark.parametrize("extra, words", FIT_BAD, ids=[" ".join(e) for e, _ in FIT_BAD])
+def test_fit_refuses_impossible_grids_and_an_empty_out_before_any_work(tmp_path, capsys, monkeypatch, extra, words):
+    from ppl_publicself import models
+
+    monkeypatch.setattr(models, "fit", lambda *a, **k: pytest.fail("fit ran on a refused command line"))
+    rc, err = _run_cli(capsys, ["fit", EPISODE, "--belief", "probabilistic", *extra])
+    _assert_one_line_refusal(rc, err, words)
+
+
+@pytest.mark.parametrize("episode, model", [("simple_pi_a", "publicself"), ("misleading_pi_p", "publicself"),
+                                            ("simple_pi_a", "btom")])
+def test_fit_of_an_episode_too_big_to_enumerate_is_one_line_before_any_allocation(capsys, episode, model):
+    """The whole-episode program refuses an enumeration it cannot hold; the CLI says so in one
+    line (not with the Pyro trace's shapes appended, and not with an allocator crash)."""
+    rc, err = _run_cli(capsys, ["fit", episodes_dir() / f"{episode}.json", "--model", model,
+                                "--belief", "probabilistic"])
+    _assert_one_line_refusal(rc, err, "max_elements", "GB")
+    assert "Trace Shapes" not in err
+
+
+@pytest.mark.parametrize("text", ["publicself/", "btom/", "publicself/nonsense", "/deterministic"])
+def test_compare_models_needs_a_belief_after_the_slash(text):
+    from ppl_publicself.study.compare.variants import parse_variant
+
+    with pytest.raises(InputError) as e:
+        parse_variant(text)
+    assert e.value.field == "--models" and e.value.value == text and "\n" not in str(e.value)
+    assert parse_variant("publicself").belief == "deterministic"  # a model alone is still deterministic
+    assert parse_variant("btom/probabilistic").belief == "probabilistic"
+
+
+def test_compare_models_with_a_trailing_slash_exits_2(tmp_path, capsys):
+    judgments = tmp_path / "j.csv"
+    judgments.write_text("participant,episode,step,p_apple\np1,simple_pi_a,0,0.5\n")
+    rc, err = _run_cli(capsys, ["compare", judgments, "--models", "publicself/", "--out", tmp_path / "cmp"])
+    _assert_one_line_refusal(rc, err, "--models", "publicself/")
+
+
+@pytest.mark.parametrize("name, factory, field", [
+    (123, lambda target=None, config=None: None, "name"), ("", lambda **k: None, "name"),
+    ("has space", lambda **k: None, "name"), (None, lambda **k: None, "name"), ("fine_name", 42, "factory"),
+    ("fine_name", "not callable", "factory")])
+def test_register_actor_policy_refuses_bad_names_and_factories(name, factory, field):
+    from ppl_publicself.policies import actor_policy_names
+    from ppl_publicself.policies.base import register_actor_policy
+
+    before = actor_policy_names()
+    with pytest.raises(InputError) as e:
+        register_actor_policy(name, factory)
+    assert e.value.field == field
+    assert actor_policy_names() == before
+
+
+def _random_json_value(rng: random.Random, depth: int = 0):
+    """A random JSON value: the odd ones a hand-edited file holds."""
+    pick = rng.randrange(12 if depth < 3 else 8)
+    simple = [None, True, False, 0, -3, 2.5, float("nan"), "many", "", 10**12, [], {}]
+    if pick < 8:
+        return simple[rng.randrange(len(simple))]
+    if pick < 10:
+        return [_random_json_value(rng, depth + 1) for _ in range(rng.randrange(4))]
+    keys = ["name", "n_steps", "x", "episodes", "practice"]
+    return {rng.choice(keys): _random_json_value(rng, depth + 1) for _ in range(rng.randrange(4))}
+
+
+def _random_manifest(rng: random.Random) -> dict:
+    good = {"name": "a", "n_steps": 3}
+    m = {"episodes": [dict(good)], "practice": {"name": "p", "n_steps": 2}}
+    for _ in range(rng.randint(1, 3)):
+        where = rng.randrange(5)
+        if where == 0:
+            m["episodes"] = _random_json_value(rng)
+        elif where == 1 and isinstance(m.get("episodes"), list) and m["episodes"]:
+            m["episodes"][0] = _random_json_value(rng)
+        elif where == 2 and isinstance(m.get("episodes"), list) and m["episodes"] and isinstance(m["episodes"][0], dict):
+            m["episodes"][0][rng.choice(["name", "n_steps"])] = _random_json_value(rng)
+        elif where == 3:
+            m["practice"] = _random_json_value(rng)
+        else:
+            m.pop(rng.choice(["episodes", "practice"]), None)
+    return m
+
+
+def test_fuzz_manifests_give_the_steps_or_one_input_error():
+    """300 generated manifests: each gives well-formed steps or an InputError, never another error."""
+    from ppl_publicself.study.stimuli import MAX_MANIFEST_STEPS, steps_by_episode
+
+    rng = random.Random(24)
+    refused = 0
+    for _ in range(300):
+        m = _random_manifest(rng)
+        try:
+            eps, practice = steps_by_episode(m)
+        except InputError as e:
+            refused += 1
+            assert "\n" not in str(e) and e.field
+            continue
+        for n in [*eps.values(), *practice.values()]:
+            assert type(n) is int and 1 <= n <= MAX_MANIFEST_STEPS
+    assert refused > 100  # most of them are malformed
+
+
+def test_fuzz_fit_grids_are_checked_against_the_learned_setting(capsys, monkeypatch):
+    """100 generated ``fit --grid`` lines: exit 2 in one line, or a grid inside the setting's range."""
+    from ppl_publicself.cli import inference as cli_inference
+
+    ran = []
+    monkeypatch.setattr(cli_inference, "_cmd_fit", lambda args: (cli_inference._check_fit_args(args), ran.append(args),
+                                                                 0)[-1])
+    rng = random.Random(7)
+    lo_hi = {"rationality": (0.0, 1000.0), "p_detect": (0.0, 1.0), "q_away": (0.0, 1.0), "p_apple": (0.0, 1.0)}
+    for _ in range(100):
+        learn = rng.choice(list(lo_hi))
+        grid = [rng.choice([-1e6, -5, -1, 0, 0.001, 0.5, 1, 2, 5, 999, 1000, 1e6]) for _ in range(2)] + [rng.choice([3, 2, 1])]
+        rc, err = _run_cli(capsys, ["fit", EPISODE, "--belief", "probabilistic", "--learn", learn, "--grid", *grid])
+        if rc == 0:
+            low, high = lo_hi[learn]
+            lo, hi, _ = ran[-1].grid
+            assert low <= lo < hi <= high and (learn != "rationality" or lo > 0), (learn, grid)
+        else:
+            _assert_one_line_refusal(rc, err, "--grid")

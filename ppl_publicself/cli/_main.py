@@ -66,19 +66,66 @@ def _plugins_first(argv) -> None:
         _load_plugin(path)
 
 
+#: the ``--plugin`` files run so far (real paths), to name one when an error comes from inside it
+_PLUGIN_FILES: set[str] = set()
+#: set (to anything but ``0`` or empty) to see the traceback of a plug-in's error instead of one line
+TRACEBACK_ENV = "PUBLICSELF_TRACEBACK"
+
+
+def _plugin_frame(e: BaseException) -> tuple[BaseException, str, int] | None:
+    """The error, file and line of the innermost frame of a ``--plugin`` file in the traceback of
+    ``e`` or of the errors it was raised from (Pyro re-raises a model's error as a new one)."""
+    import os
+    import traceback
+
+    seen = set()
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
+        frames = [f for f in traceback.extract_tb(e.__traceback__) if os.path.realpath(f.filename) in _PLUGIN_FILES]
+        if frames:
+            return e, frames[-1].filename, frames[-1].lineno
+        e = e.__cause__ or e.__context__
+    return None
+
+
+def _plugin_message(e: BaseException) -> str | None:
+    """One line for an error raised inside a plug-in (``None`` if it did not come from one)."""
+    import os
+
+    found = _plugin_frame(e)
+    if found is None or os.environ.get(TRACEBACK_ENV, "") not in ("", "0"):
+        return None
+    err, file, line = found
+    words = (str(err).strip().splitlines() or [""])[0]
+    what = f"{type(err).__name__}: {words}" if words else type(err).__name__
+    if isinstance(err, SystemExit):
+        what = f"it called sys.exit({err.code!r}); a plug-in registers what it defines and does not end the command"
+    return f"the plug-in {file}, line {line}: {what} (set {TRACEBACK_ENV}=1 for the traceback)"
+
+
 def _load_plugin(path: str) -> None:
     """Run a user's plugin file (it registers what it defines); its errors are the user's input."""
+    import os
     import runpy
 
     p = Path(path)
     if p.suffix != ".py" or not p.is_file():
         raise InputError("--plugin", path, "a Python file (.py) that registers perspectives, likelihoods or policies")
+    _PLUGIN_FILES.add(os.path.realpath(p))
     try:
         runpy.run_path(str(p), run_name=f"publicself_plugin_{p.stem}")
     except InputError as e:
         raise InputError("--plugin", path, f"it raised: {e}") from None
-    except Exception as e:  # a user's file: any failure is reported in one line
-        raise InputError("--plugin", path, f"running it failed: {type(e).__name__}: {e}") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as e:  # a user's file: any failure (sys.exit too) is reported in one line
+        if os.environ.get(TRACEBACK_ENV, "") not in ("", "0"):
+            raise
+        found = _plugin_frame(e)
+        line = f", line {found[2]}" if found else ""
+        what = (f"it called sys.exit({e.code!r}); a plug-in registers what it defines and does not end the command"
+                if isinstance(e, SystemExit) else f"running it failed{line}: {type(e).__name__}: {e}")
+        raise InputError("--plugin", path, what) from None
 
 
 def _run(args) -> int:
@@ -95,7 +142,9 @@ def main(argv: list[str] | None = None) -> int:
     The one place where the outside world meets a command: a refused argument or input ends in one
     line and exit code 2, a failure of the system (a full disk, a file that vanished: ``OSError``)
     in one line naming the path and exit code 1, Ctrl-C in one line and exit code 130; never in a
-    traceback."""
+    traceback. An error raised inside a ``--plugin`` file (its factory, ``act``, likelihood; a
+    ``sys.exit`` or another ``BaseException`` too) is the user's input: one line naming the file and
+    the line, exit code 2, and the traceback only with ``PUBLICSELF_TRACEBACK=1``."""
     command = "publicself"
     try:
         _plugins_first(sys.argv[1:] if argv is None else argv)
@@ -107,8 +156,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         command = f"publicself {args.command}" + (f" {args.experiment_command}" if args.command == "experiment" else "")
         return _run(args)
-    except InputError as e:
-        _say(f"{command}: error: {e}")
+    except InputError as e:  # the error as raised, not Pyro's copy of it with the trace's shapes appended
+        _say(f"{command}: error: " + " ".join(str(e.original()).splitlines()))
         return 2
     except KeyboardInterrupt:
         _say(f"{command}: interrupted (no output file was left half-written)")
@@ -117,5 +166,13 @@ def main(argv: list[str] | None = None) -> int:
         _say(f"{command}: error: out of memory; use smaller settings (e.g. fewer --particles)")
         return 1
     except OSError as e:
+        if (message := _plugin_message(e)) is not None:
+            _say(f"{command}: error: {message}")
+            return 2
         _say(f"{command}: error: {_os_error_message(e)}")
         return 1
+    except BaseException as e:  # a plug-in's own error (its factory, act, likelihood), sys.exit included
+        if (message := _plugin_message(e)) is None:
+            raise
+        _say(f"{command}: error: {message}")
+        return 2

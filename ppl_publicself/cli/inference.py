@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..output import check_writable
-from ._args import MAX_PARTICLES, PARTICLES, SEED, add_model_flags, finite_number, whole_number
+from ._args import MAX_PARTICLES, MAX_RATIONALITY, PARTICLES, SEED, add_model_flags, finite_number, whole_number
 
 
 # ---------------------------------------------------------------------- infer
@@ -124,9 +124,18 @@ def add_fit(sub) -> None:
     s.set_defaults(func=_cmd_fit)
 
 
+#: the values each setting ``fit --grid`` may profile: (low, high, low open?, in words)
+_GRID_RANGE = {"rationality": (0.0, MAX_RATIONALITY, True, f"above 0 and at most {MAX_RATIONALITY:g}"),
+               "p_detect": (0.0, 1.0, False, "probabilities from 0 to 1"),
+               "q_away": (0.0, 1.0, False, "probabilities from 0 to 1"),
+               "p_apple": (0.0, 1.0, False, "probabilities from 0 to 1")}
+
+
 def _check_fit_args(args) -> None:
     """``fit``'s checks of ``--out`` and ``--grid``, before any work."""
-    if args.out:
+    if args.out is not None:
+        if not args.out.strip():
+            raise InputError("--out", args.out, "a file name for the JSON of the estimates, e.g. --out fit.json")
         check_writable(args.out, "--out")
     if args.grid is not None:
         lo, hi, n = args.grid
@@ -134,6 +143,9 @@ def _check_fit_args(args) -> None:
             raise InputError("--grid", args.grid, "a profile needs exactly one --learn setting")
         if not (n == int(n) and 2 <= n <= 1000 and lo < hi):
             raise InputError("--grid", args.grid, "LO < HI and a whole number N of values from 2 to 1,000")
+        low, high, open_low, words = _GRID_RANGE[args.learn[0]]
+        if (lo <= low if open_low else lo < low) or hi > high:
+            raise InputError("--grid", args.grid, f"{args.learn[0]} takes only {words}; give LO and HI inside that")
 
 
 def _cmd_fit(args) -> int:

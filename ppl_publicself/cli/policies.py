@@ -61,7 +61,7 @@ def add_evaluate(sub) -> None:
 
 
 def _cmd_evaluate(args) -> int:
-    import json
+    from ..output import json_text
 
     from ..policies.actors import default_target, load_actor
     from ..policies.evaluate import evaluate
@@ -73,7 +73,7 @@ def _cmd_evaluate(args) -> int:
     policy = load_actor(args.policy, target=target)
     res = evaluate(policy, episodes=args.episodes, seed=args.seed, target=target, progress=not args.json)
     if args.json:
-        print(json.dumps({k: res[k] for k in ("success_rate", "wrong_rate", "timeout_rate", "median_steps")}))
+        print(json_text({k: res[k] for k in ("success_rate", "wrong_rate", "timeout_rate", "median_steps")}))
     else:
         print(f"{args.policy} (target {target}), {res['episodes']} random scenarios from seed {args.seed}")
         print(f"  success rate   {res['success_rate']:.3f}   ({target} touched first)")

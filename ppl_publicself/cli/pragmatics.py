@@ -66,7 +66,7 @@ def _iota0(text: str):
 
 
 def _cmd_interpret(args) -> int:
-    import json
+    from ..output import json_text
 
     from .. import inference, models, pragmatics
 
@@ -92,7 +92,7 @@ def _cmd_interpret(args) -> int:
 
         write_json(args.out, res.to_dict())
     if args.json:
-        print(json.dumps(res.to_dict()))
+        print(json_text(res.to_dict()))
     else:
         print(res.report())
         if args.out:

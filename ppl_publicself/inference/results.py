@@ -371,8 +371,30 @@ def read_posterior_csv(path: str | os.PathLike):
     checks = (("t", np.isfinite(df["t"]), "a finite step number"),
               ("p_apple", df["p_apple"].between(0, 1), "a probability in [0, 1]"),
               ("p_pear", df["p_pear"].between(0, 1), "a probability in [0, 1]"))
+    if "se" in df.columns:  # empty (NaN) is a missing error; a given one is finite and >= 0
+        checks += (("se", df["se"].isna() | (np.isfinite(df["se"]) & (df["se"] >= 0)),
+                    "a finite standard error >= 0 (or empty)"),)
     for c, ok, want in checks:
         bad = np.flatnonzero(~ok.to_numpy())
         if len(bad):
             raise InputError(f"{c}[{bad[0]}]", float(df[c].iloc[bad[0]]), f"expected {want}", source=src)
+    _check_rows(df, src)
     return df
+
+
+def _check_rows(df, src: str) -> None:
+    """What a posterior's rows promise together: steps strictly increasing, and P(apple) + P(pear) = 1."""
+    from ..errors import InputError
+
+    t = df["t"].to_numpy()
+    bad = np.flatnonzero(np.diff(t) <= 0)
+    if len(bad):
+        i = int(bad[0]) + 1
+        raise InputError(f"t[{i}]", float(t[i]), f"after t = {t[i - 1]:g}: the steps must increase strictly (no step "
+                         "repeated or out of order); give a CSV written by `publicself infer`", source=src)
+    total = (df["p_apple"] + df["p_pear"]).to_numpy()
+    bad = np.flatnonzero(np.abs(total - 1) > 1e-6)
+    if len(bad):
+        i = int(bad[0])
+        raise InputError(f"p_apple[{i}] + p_pear[{i}]", float(total[i]), "the two probabilities must sum to 1; give a "
+                         "CSV written by `publicself infer`", source=src)

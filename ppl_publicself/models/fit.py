@@ -89,12 +89,14 @@ def _log_likelihood_fn(spec, eps):
     prog = program(spec, eps)
     elbo = TraceEnum_ELBO(max_plate_nesting=0)
 
-    def ll(values: dict) -> torch.Tensor:
+    def ll(values: dict, grad: bool = True) -> torch.Tensor:
         vals = {k: torch.as_tensor(v, dtype=torch.float64) for k, v in values.items()}
         for v in vals.values():
-            if not v.requires_grad:
+            if grad and not v.requires_grad:
                 v.requires_grad_(True)  # the program reads a tensor setting as it is
         prog.settings = _program_kwargs(vals)
+        if not grad:  # a value alone (a profile): at a bound the likelihood may not depend on the setting at all
+            return torch.tensor(-elbo.loss(prog, lambda: None), dtype=torch.float64)
         return -elbo.differentiable_loss(prog, lambda: None)
 
     return prog, ll
@@ -160,8 +162,15 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
         return loss
 
     with pyro.validation_enabled(False):
-        opt.step(closure)
-        est = {k: float(transform_to(_CONSTRAINT[k])(x)) for k, x in xs.items()}
+        try:
+            opt.step(closure)
+        except ValueError as e:  # Pyro: the ELBO has no gradient (no learned setting enters it)
+            if "cannot be differentiated" not in str(e):
+                raise
+            raise InputError("learn", list(learn), f"the likelihood of these episodes does not depend on "
+                             f"{', '.join(learn)} under the {spec.perspective} perspective with {spec.belief} beliefs, "
+                             "so there is nothing to fit; learn another setting or use other episodes") from None
+        est = {k: float(transform_to(_CONSTRAINT[k])(x.detach())) for k, x in xs.items()}
         grad_norm = max(abs(float(x.grad)) for x in xs.values()) if all(x.grad is not None for x in xs.values()) else math.inf
         theta = torch.tensor([est[k] for k in learn], dtype=torch.float64)
 
@@ -169,7 +178,7 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
             return -objective({k: th[i] for i, k in enumerate(learn)})
 
         hess = torch.autograd.functional.hessian(f, theta)
-        ll = -float(f(theta))
+        ll = -float(f(theta).detach())
     se = {k: math.nan for k in learn}
     try:
         cov = torch.linalg.inv(hess)
@@ -192,6 +201,6 @@ def profile(spec, episodes, name: str, values: Sequence[float]) -> np.ndarray:
     out = []
     with pyro.validation_enabled(False):
         for v in values:
-            out.append(log_lik({name: float(v)}).item())
+            out.append(log_lik({name: float(v)}, grad=False).item())
     return np.array(out)
 

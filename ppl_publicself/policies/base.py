@@ -44,7 +44,14 @@ _REGISTRY: dict[str, Callable[..., ActorPolicy]] = {"random": lambda target=None
 
 def register_actor_policy(name: str, factory: Callable[..., ActorPolicy]) -> None:
     """Make ``factory(target=..., config=...)`` available under ``name`` to
-    :func:`get_actor_policy`, :func:`~ppl_publicself.policies.load_actor` and the CLI."""
+    :func:`get_actor_policy`, :func:`~ppl_publicself.policies.load_actor` and the CLI.
+
+    ``name`` is an identifier (it is written on the command line, e.g. ``--policy my_actor``) and
+    ``factory`` a callable; anything else is an :class:`InputError`."""
+    if not isinstance(name, str) or not name.isidentifier():
+        raise InputError("name", name, "an actor policy's name is an identifier, e.g. 'my_actor'")
+    if not callable(factory):
+        raise InputError("factory", factory, "a callable factory(target=..., config=...) returning an ActorPolicy")
     _REGISTRY[name] = factory
 
 

@@ -117,7 +117,11 @@ def check_likelihood(fn: Callable, dim: int | None = None) -> Callable:
     try:
         out = fn(x, 1.0)
     except Exception as e:
-        raise InputError("likelihood", fn, f"calling it on a (3, {dim}) batch failed: {type(e).__name__}: {e}") from None
+        import traceback
+
+        last = traceback.extract_tb(e.__traceback__)[-1]  # where it failed: the user's file and line
+        raise InputError("likelihood", fn, f"calling it on a (3, {dim}) batch failed at {last.filename}, line "
+                         f"{last.lineno}: {type(e).__name__}: {e}") from None
     if not isinstance(out, torch.Tensor) or tuple(out.shape) != (3, 5):
         got = tuple(out.shape) if isinstance(out, torch.Tensor) else type(out).__name__
         raise InputError("likelihood", got, "must return a tensor of log-probabilities of shape (batch, 5)")

@@ -224,6 +224,15 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def _check_finite(policy, src: str) -> None:
+    """Refuse a model whose weights hold NaN or infinities (every action would be NaN)."""
+    for name, t in policy.state_dict().items():
+        if torch.is_tensor(t) and t.is_floating_point() and not bool(torch.isfinite(t).all()):
+            raise CheckpointError(f"weights {name}", f"{int((~torch.isfinite(t)).sum())} of {t.numel()} values "
+                                  "NaN or infinite", "a trained model has finite weights; retrain it, or save it "
+                                  "again before training diverged", source=src)
+
+
 def load_sb3_model(path: str | os.PathLike, *, config: WorldConfig | None = None, role: str | None = None) -> SB3Model:
     """Read a stable-baselines3 ``.zip`` on the CPU and check it against the environment of ``config``.
 
@@ -285,6 +294,7 @@ def load_sb3_model(path: str | os.PathLike, *, config: WorldConfig | None = None
     if model is None:
         raise CheckpointError("model", src, f"stable-baselines3 could not load it ({'; '.join(errors)})", source=src)
     model.policy.set_training_mode(False)
+    _check_finite(model.policy, src)
     keep = ("n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "ent_coef", "vf_coef", "max_grad_norm",
             "buffer_size", "learning_starts", "tau", "target_update_interval")
     saved = {"num_timesteps": raw.get("num_timesteps"), "seed": raw.get("seed"), "n_envs": raw.get("n_envs"),

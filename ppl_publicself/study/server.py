@@ -28,6 +28,7 @@ from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
 from ..errors import InputError
+from ..output import json_text
 from .stimuli import load_manifest, steps_by_episode
 from .store import TrialError, TrialStore, validate_trials
 
@@ -48,7 +49,7 @@ class _Handler(SimpleHTTPRequestHandler):
 
     # ------------------------------------------------------------ answers
     def _json(self, status: int, obj: dict, *, close: bool = False) -> None:
-        body = (json.dumps(obj) + "\n").encode()
+        body = (json_text(obj) + "\n").encode()
         self.send_response(status)
         self.send_header("Content-Type", "application/json; charset=utf-8")
         self.send_header("Content-Length", str(len(body)))
@@ -63,7 +64,8 @@ class _Handler(SimpleHTTPRequestHandler):
         self._json(status, {"error": message, "field": field, "value": value}, close=close)
 
     def end_headers(self):
-        if not self.path.startswith("/api/"):
+        # a request line that did not parse (send_error before any path) has no ``path``
+        if not getattr(self, "path", "/api/").startswith("/api/"):
             self.send_header("Cache-Control", "no-cache")
         super().end_headers()
 

@@ -189,7 +189,7 @@ def build_site(out: str | Path, episodes: Sequence[str | Path] = (), *, shipped:
 
     ``episodes`` are episode files to add to the six shipped ones (``shipped=False``: instead of
     them). Every file is loaded and checked (:meth:`Episode.load`) before anything is drawn."""
-    from ..output import check_folder_writable, output_folder, write_json, write_text
+    from ..output import check_folder_writable, json_text, output_folder, write_json, write_text
 
     check_folder_writable(out, field, known=SITE_ENTRIES)
     chosen = _default_episodes() if shipped else []
@@ -220,7 +220,7 @@ def build_site(out: str | Path, episodes: Sequence[str | Path] = (), *, shipped:
         }
         write_json(stage / "manifest.json", manifest)
         write_text(stage / "manifest.js", "// written by `publicself experiment build`: the manifest, for file:// use\n"
-                   "window.PUBLICSELF_MANIFEST = " + json.dumps(manifest) + ";\n")
+                   "window.PUBLICSELF_MANIFEST = " + json_text(manifest) + ";\n")
         _copy_assets(stage)
     return manifest
 
@@ -249,17 +249,55 @@ def load_manifest(site: str | Path, field: str = "site") -> dict:
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise InputError(field, str(site), f"its manifest.json is not valid JSON ({e}); rebuild it with "
                          "`publicself experiment build`") from None
+    except RecursionError:
+        raise InputError(field, str(site), "its manifest.json is nested too deeply to be a manifest; rebuild it "
+                         "with `publicself experiment build`") from None
     if not isinstance(m, dict) or m.get("format") != MANIFEST_FORMAT or m.get("version") != MANIFEST_VERSION:
         raise InputError(field, str(site), f"its manifest.json is not a {MANIFEST_FORMAT} manifest version "
                          f"{MANIFEST_VERSION}; give {hint}")
+    steps_by_episode(m, source=str(path))  # the episodes' shape, checked once here
     return m
 
 
-def steps_by_episode(manifest: dict) -> tuple[dict[str, int], dict[str, int]]:
-    """``({name: n_steps} of the study's episodes, {name: n_steps} of the practice episode})``."""
-    eps = {e["name"]: int(e["n_steps"]) for e in manifest["episodes"]}
+#: the most steps one manifest episode may have (a shipped episode has at most a few hundred)
+MAX_MANIFEST_STEPS = 100_000
+
+
+def _manifest_episode(e, field: str, source: str | None) -> tuple[str, int]:
+    """``(name, n_steps)`` of one manifest episode entry, checked."""
+    fix = "rebuild the site with `publicself experiment build`"
+    if not isinstance(e, dict):
+        raise InputError(field, e, f"an object with 'name' and 'n_steps'; {fix}", source=source)
+    name, n = e.get("name"), e.get("n_steps")
+    if not isinstance(name, str) or not name:
+        raise InputError(f"{field}.name", name, f"a non-empty episode name; {fix}", source=source)
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_MANIFEST_STEPS:
+        raise InputError(f"{field}.n_steps", n, f"a whole number of steps from 1 to {MAX_MANIFEST_STEPS:,}; {fix}",
+                         source=source)
+    return name, n
+
+
+def steps_by_episode(manifest: dict, *, source: str | None = None) -> tuple[dict[str, int], dict[str, int]]:
+    """``({name: n_steps} of the study's episodes, {name: n_steps} of the practice episode})``.
+
+    A malformed manifest (no ``episodes``, not a non-empty list of ``{"name", "n_steps"}``
+    objects, a step count that is not a whole number, a repeated name, a ``practice`` that is not
+    one such object) is an :class:`InputError` naming the field."""
+    fix = "rebuild the site with `publicself experiment build`"
+    entries = manifest.get("episodes") if isinstance(manifest, dict) else None
+    if not isinstance(entries, list) or not entries:
+        raise InputError("episodes", entries, f"a non-empty list of episodes; {fix}", source=source)
+    eps: dict[str, int] = {}
+    for i, e in enumerate(entries):
+        name, n = _manifest_episode(e, f"episodes[{i}]", source)
+        if name in eps:
+            raise InputError(f"episodes[{i}].name", name, f"each episode once; {fix}", source=source)
+        eps[name] = n
     p = manifest.get("practice")
-    return eps, ({p["name"]: int(p["n_steps"])} if p else {})
+    if p is None:
+        return eps, {}
+    name, n = _manifest_episode(p, "practice", source)
+    return eps, {name: n}
 
 
 def episode_order(seed: int, names: Iterable[str]) -> list[str]:

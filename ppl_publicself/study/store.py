@@ -272,8 +272,34 @@ class TrialStore:
         table = "practice_trials" if practice else "trials"
         cols = ", ".join(f'"{c}"' for c in _COLS)
         with self._lock:
-            cur = self._db.execute(f"SELECT {cols} FROM {table} ORDER BY participant, \"order\", episode, step")
-            return [dict(zip(_COLS, r)) for r in cur.fetchall()]
+            try:
+                cur = self._db.execute(f"SELECT {cols} FROM {table} ORDER BY participant, \"order\", episode, step")
+                found = cur.fetchall()
+            except sqlite3.DatabaseError as e:  # a foreign table of that name, or none
+                raise InputError("--db", str(self.path), f"its table {table!r} is not a study table ({e}); give the "
+                                 "--db that `publicself experiment serve` wrote") from None
+        return [_checked_row(dict(zip(_COLS, r)), i, table, str(self.path)) for i, r in enumerate(found)]
+
+
+def _checked_row(row: dict, i: int, table: str, source: str) -> dict:
+    """A stored row, checked for what the export promises ``compare`` (a tampered database is refused)."""
+    def bad(name, want):
+        raise InputError(f"{table}[{i}].{name}", row[name], f"{want}; the database was changed outside "
+                         "`publicself experiment serve`", source=source)
+
+    for name in ("participant", "episode", "received_at"):
+        if not isinstance(row[name], str) or not row[name]:
+            bad(name, "non-empty text")
+    if not _is_int(row["step"]) or row["step"] < 0:
+        bad("step", "a whole number >= 0")
+    if not _is_num(row["p_apple"]) or not 0 <= row["p_apple"] <= 1:
+        bad("p_apple", "a probability from 0 to 1")
+    if not _is_num(row["rt_ms"]) or not 0 <= row["rt_ms"] <= MAX_RT_MS:
+        bad("rt_ms", f"a reaction time from 0 to {MAX_RT_MS:,} ms")
+    for name in ("order", "order_seed"):
+        if row[name] is not None and (not _is_int(row[name]) or row[name] < 0):
+            bad(name, "a whole number >= 0, or empty")
+    return row
 
 
 def _csv_value(v) -> str:

@@ -255,6 +255,15 @@ def test_cli_writes_predictions_and_the_comparison(tmp_path, data):
     assert mine["original"]["beta"] == 2.5 and mine["original"]["r_desire"] > 0.9
     assert max(a["max_abs_diff"] for a in res["agreement"]) < 1e-5
     assert (tmp_path / "ft" / "scatter.png").stat().st_size > 10_000
+    import json
+
+    def refuse(name):
+        raise AssertionError(f"comparison.json holds the non-JSON constant {name}")
+
+    # issue 24: the motion heuristic has no beta; it was written as a bare NaN, and is null now
+    saved = json.loads((tmp_path / "ft" / "comparison.json").read_text(), parse_constant=refuse)
+    heuristic = next(m for m in saved["models"] if m["model"] == "motionheuristic")
+    assert heuristic["original"]["beta"] is None and heuristic["cv"]["beta_mean"] is None
 
 
 def test_cli_refuses_a_missing_data_path(tmp_path, capsys):
@@ -263,3 +272,81 @@ def test_cli_refuses_a_missing_data_path(tmp_path, capsys):
     assert main(["foodtrucks", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "o")]) == 2
     assert "--data" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+# ---------------------------------------------------------------------- issue 24: corrupted copies of the files
+def _copy(tmp_path):
+    import shutil
+
+    folder = tmp_path / "baker"
+    shutil.copytree(DATA, folder)
+    return folder
+
+
+def _rewrite(folder, name, change):
+    """Load ``name`` as scipy.io writes it back, ``change(variables)`` it, and save it again."""
+    import scipy.io as sio
+
+    d = {k: v for k, v in sio.loadmat(folder / name).items() if not k.startswith("__")}
+    change(d)
+    sio.savemat(folder / name, d)
+
+
+def _scenario_field(d, field, value, i=0):
+    d["scenario"][0, i][field][0, 0] = value
+
+
+def _world_field(d, field, value):
+    d["worlds"][0, 0][0, 0][field][0, 0] = value
+
+
+def _string_into(d, key):
+    d[key] = np.array(["not a number"] * 3, dtype=object)
+
+
+CORRUPT = [
+    ("human_data.mat", lambda d: _string_into(d, "des_inf_mean"), "des_inf_mean holds"),
+    ("human_data.mat", lambda d: d.update(bel_inf_mean_norm=np.full((3, 78), np.nan)), "NaN"),
+    ("human_data.mat", lambda d: d.update(des_inf=np.zeros((3, 78))), "des_inf has shape"),
+    ("stimuli.mat", lambda d: _scenario_field(d, "condition", np.array([[np.nan, 1, 1]])), "condition holds NaN"),
+    ("stimuli.mat", lambda d: _scenario_field(d, "condition", np.array([["a", "b"]])), "condition holds"),
+    ("stimuli.mat", lambda d: _scenario_field(d, "finished", np.array(["yes"])), "finished = "),
+    ("stimuli.mat", lambda d: _scenario_field(d, "irrational", np.array([[7]])), "irrational = [7]"),
+    ("stimuli.mat", lambda d: _scenario_field(d, "path", np.array([[1.5, 2.5]])), "not whole"),
+    ("stimuli.mat", lambda d: _world_field(d, "obst_pose", np.array([[2, 3, 4]])), "obst_pose (3 numbers)"),
+    ("stimuli.mat", lambda d: _world_field(d, "graph_sz", np.array([[np.inf, 5]])), "graph_sz holds NaN"),
+    ("btom_results_complete.mat", lambda d: d.update(desire_model=np.zeros((3, 5))), "desire_model has shape"),
+    ("btom_results_complete.mat", lambda d: d.update(belief_model=np.zeros((3, 78, 7))), "belief_model has shape"),
+    ("btom_results_complete.mat", lambda d: d["desire_model"].__setitem__((0, 0, 0), np.nan), "desire_model holds NaN"),
+    ("nocost_results_complete.mat", lambda d: _string_into(d, "beta_score_values"), "beta_score_values holds"),
+]
+
+
+@needs_data
+@pytest.mark.parametrize("name, change, words", CORRUPT, ids=[w for _, _, w in CORRUPT])
+def test_cli_refuses_a_corrupted_copy_in_one_line_before_the_sweep(tmp_path, capsys, monkeypatch, name, change, words):
+    """Issue 24: these were tracebacks (or ran on: ``finished='yes'``, NaN predictions giving
+    r = nan); every one is now exit 2 with one line naming the file, before the long sweep."""
+    from ppl_publicself.cli import main
+    from ppl_publicself.worlds.foodtrucks import paper
+
+    monkeypatch.setattr(paper, "predict_all", lambda *a, **k: pytest.fail("the sweep ran on a corrupted copy"))
+    folder = _copy(tmp_path)
+    _rewrite(folder, name, change)
+    rc = main(["foodtrucks", "--data", str(folder), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert words in err and name in err, (words, err)
+    assert not (tmp_path / "out").exists()
+
+
+@needs_data
+def test_an_unchanged_rewritten_copy_still_loads(tmp_path):
+    """The corruption helper itself changes nothing when it changes nothing."""
+    folder = _copy(tmp_path)
+    for name in ("stimuli.mat", "human_data.mat", "btom_results_complete.mat"):
+        _rewrite(folder, name, lambda d: None)
+    data = load(folder)
+    assert len(data.scenarios) == 78 and data.human()["desire"].shape == (78, 3)
+    assert data.baker_predictions("btom")["desire"].shape == (20, 78, 3)
+    assert data.scenarios == load(DATA).scenarios or [s.path for s in data.scenarios] == [s.path for s in load(DATA).scenarios]

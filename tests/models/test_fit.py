@@ -2,6 +2,7 @@
 against the grid search it replaces and against the values synthetic episodes were made with."""
 
 import json
+import math
 import warnings
 
 import numpy as np
@@ -114,3 +115,35 @@ def test_fit_recovers_the_p_detect_episodes_were_made_with():
     print(res)
     p, se = res.estimate["p_detect"], res.se["p_detect"]
     assert abs(p - 0.6) < 0.1 and abs(p - 0.6) < 3 * se
+
+
+def test_fit_json_is_strict_where_a_profile_reaches_an_impossible_value(tmp_path, capsys):
+    """Issue 24: ``fit.json`` held ``-Infinity`` (and ``NaN`` for a standard error at a bound);
+    JSON has neither, so they are written ``null``."""
+    paths = []
+    for i, ep in enumerate(synthetic(2, rationality=2.0)):
+        paths.append(tmp_path / f"e{i}.json")
+        ep.save(paths[-1])
+    out = tmp_path / "fit.json"
+    rc = main(["fit", *map(str, paths), "--model", "privateself", "--belief", "deterministic", "--learn", "p_apple",
+               "--grid", "0", "1", "3", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+
+    def refuse(name):
+        raise AssertionError(f"fit.json holds the non-JSON constant {name}")
+
+    d = json.loads(out.read_text(), parse_constant=refuse)
+    assert d["profile"]["values"] == [0.0, 0.5, 1.0]
+    assert all(v is None or math.isfinite(v) for v in d["profile"]["log_likelihood"])
+
+
+def test_learning_a_setting_the_likelihood_does_not_depend_on_is_one_line(tmp_path, capsys):
+    """Found for issue 24: BToM's probabilistic beliefs on these small-world episodes never use
+    ``q_away``, and Pyro's "ELBO is cannot be differentiated" came out as a traceback."""
+    paths = []
+    for i, ep in enumerate(synthetic(2, rationality=2.0)):
+        paths.append(tmp_path / f"e{i}.json")
+        ep.save(paths[-1])
+    rc = main(["fit", *map(str, paths), "--model", "btom", "--belief", "probabilistic", "--learn", "q_away"])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "does not depend on q_away" in err, err

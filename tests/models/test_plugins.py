@@ -170,3 +170,100 @@ def test_bad_perspectives_are_refused():
             models.register_perspective(name, WIDE)
     with pytest.raises(InputError, match="^perspective = "):
         models.make("no_such_perspective")
+
+
+# ---------------------------------------------------------------------- issue 24: plug-ins that fail at run time
+BROKEN_PLUGINS = {
+    "factory": ("""
+        from ppl_publicself.policies import register_actor_policy
+        def factory(target=None, config=None):
+            raise RuntimeError("factory broke")
+        register_actor_policy("broken", factory)
+     """, "simulate", 3, "RuntimeError: factory broke"),
+    "act": ("""
+        from ppl_publicself.policies import RandomPolicy, register_actor_policy
+        class Bad(RandomPolicy):
+            def act(self, observation, info):
+                raise ValueError("act broke")
+        register_actor_policy("broken", lambda target=None, config=None: Bad())
+     """, "simulate", 4, "ValueError: act broke"),
+    "act-base-exception": ("""
+        from ppl_publicself.policies import RandomPolicy, register_actor_policy
+        class Odd(BaseException):
+            pass
+        class Bad(RandomPolicy):
+            def act(self, observation, info):
+                raise Odd("not an Exception")
+        register_actor_policy("broken", lambda target=None, config=None: Bad())
+     """, "simulate", 6, "Odd: not an Exception"),
+    "act-generator-exit": ("""
+        from ppl_publicself.policies import RandomPolicy, register_actor_policy
+        class Bad(RandomPolicy):
+            def act(self, observation, info):
+                raise GeneratorExit
+        register_actor_policy("broken", lambda target=None, config=None: Bad())
+     """, "simulate", 4, "GeneratorExit"),
+    "act-sys-exit": ("""
+        import sys
+        from ppl_publicself.policies import RandomPolicy, register_actor_policy
+        class Bad(RandomPolicy):
+            def act(self, observation, info):
+                sys.exit(0)
+        register_actor_policy("broken", lambda target=None, config=None: Bad())
+     """, "simulate", 5, "sys.exit(0)"),
+    "likelihood": ("""
+        from ppl_publicself.policies import HeuristicLikelihood, register_likelihood
+        class Bad(HeuristicLikelihood):
+            def __call__(self, features, rationality=1.0):
+                raise ZeroDivisionError("likelihood broke")
+        register_likelihood("broken", lambda: Bad())
+     """, "infer", 4, "ZeroDivisionError: likelihood broke"),
+    "likelihood-factory": ("""
+        from ppl_publicself.policies import register_likelihood
+        def factory():
+            return 1 / 0
+        register_likelihood("broken", factory)
+     """, "infer", 3, "ZeroDivisionError"),
+}
+
+
+@pytest.mark.parametrize("kind", list(BROKEN_PLUGINS))
+def test_a_plugin_failing_at_run_time_is_one_line_naming_its_file_and_line(tmp_path, capsys, registered, monkeypatch,
+                                                                         kind):
+    from ppl_publicself.cli import _main
+
+    monkeypatch.delenv(_main.TRACEBACK_ENV, raising=False)
+    text, command, line, words = BROKEN_PLUGINS[kind]
+    plugin = tmp_path / "mine.py"
+    plugin.write_text(textwrap.dedent(text).lstrip("\n"))
+    out = tmp_path / "out.json"
+    src = str(episodes_dir() / "simple_pi_a.json")
+    argv = {"simulate": ["simulate", "--policy", "broken", "--seed", "0", "--out", str(out)],
+            "infer": ["infer", src, "--likelihood", "broken", "--out", str(out)]}[command]
+    rc = main(["--plugin", str(plugin), *argv])
+    err = capsys.readouterr().err.split("\r")[-1]  # after the progress bar, closed before the message
+    assert rc == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert f"{plugin}, line {line}" in err and words in err, err
+    assert not out.exists()
+
+
+def test_a_plugin_error_shows_its_traceback_under_the_flag(tmp_path, registered, monkeypatch):
+    from ppl_publicself.cli import _main
+
+    monkeypatch.setenv(_main.TRACEBACK_ENV, "1")
+    plugin = tmp_path / "mine.py"
+    plugin.write_text(textwrap.dedent(BROKEN_PLUGINS["act"][0]).lstrip("\n"))
+    with pytest.raises(ValueError, match="act broke"):
+        main(["--plugin", str(plugin), "simulate", "--policy", "broken", "--seed", "0", "--out", str(tmp_path / "o.json")])
+
+
+@pytest.mark.parametrize("code", ["sys.exit(0)", "sys.exit(3)", "raise SystemExit", "raise GeneratorExit"])
+def test_a_plugin_ending_the_process_while_it_loads_is_refused(tmp_path, capsys, registered, code):
+    """Issue 24: ``sys.exit(0)`` in a plug-in ended the command silently with exit code 0."""
+    plugin = tmp_path / "mine.py"
+    plugin.write_text(f"import sys\n{code}\n")
+    out = tmp_path / "out.json"
+    rc = main(["--plugin", str(plugin), "simulate", "--seed", "0", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--plugin" in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()

@@ -170,3 +170,29 @@ def test_a_non_zip_or_truncated_model_gets_one_line(ppo_zip, tmp_path, capsys):
             assert f"{path}: model = '{path}'" in err and words in err
             assert "stable-baselines3 model written by model.save('model.zip')" in err
     assert not out.exists() and not pt.exists()
+
+
+@pytest.fixture(scope="module")
+def nan_zip(ppo_zip, tmp_path_factory):
+    """The tiny PPO with one NaN in its action head (as a diverged training leaves it)."""
+    from stable_baselines3 import PPO
+
+    model = PPO.load(ppo_zip, device="cpu")
+    with torch.no_grad():
+        model.policy.action_net.weight[0, 0] = float("nan")
+    path = tmp_path_factory.mktemp("sb3nan") / "nan.zip"
+    model.save(path)
+    return path
+
+
+@pytest.mark.parametrize("command", ["import-policy", "simulate", "evaluate"])
+def test_a_model_with_nan_weights_is_refused_in_one_line(nan_zip, tmp_path, capsys, command):
+    """Issue 24: these were tracebacks (NaN probabilities deep in the sampler)."""
+    out = tmp_path / ("p.pt" if command == "import-policy" else "ep.json")
+    argv = {"import-policy": ["import-policy", str(nan_zip), "--out", str(out)],
+            "simulate": ["simulate", "--policy", str(nan_zip), "--seed", "0", "--out", str(out)],
+            "evaluate": ["evaluate", str(nan_zip), "--episodes", "2"]}[command]
+    assert main(argv) == 2
+    err = one_line_error(capsys)
+    assert "NaN or infinite" in err and "action_net.weight" in err and "nan.zip" in err, err
+    assert not out.exists()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import os
 import signal
 import subprocess
@@ -232,3 +233,168 @@ def test_sigkill_mid_run_loses_no_acknowledged_trial(site, tmp_path):
             proc2.kill()
             out, err = proc2.communicate()
     assert "stopped" in out, f"no clean stop after SIGINT; stdout {out!r}, stderr {err[-2000:]!r}"
+
+
+# ---------------------------------------------------------------------- issue 24: malformed manifests, raw garbage, odd databases
+def _fake_site(tmp_path, manifest_text: str):
+    from ppl_publicself.study.stimuli import MANIFEST_FORMAT, MANIFEST_VERSION
+
+    site = tmp_path / "site"
+    site.mkdir()
+    head = f'{{"format": "{MANIFEST_FORMAT}", "version": {MANIFEST_VERSION}'
+    (site / "manifest.json").write_text(head + manifest_text + "}")
+    return site
+
+
+def _deep(n):
+    return "[" * n + "]" * n
+
+
+BAD_MANIFESTS = [
+    ("", "episodes = None"),
+    (', "episodes": "simple_pi_a"', "episodes = 'simple_pi_a'"),
+    (', "episodes": {"simple_pi_a": 11}', "episodes = {"),
+    (', "episodes": []', "episodes = []"),
+    (', "episodes": [1]', "episodes[0] = 1"),
+    (', "episodes": [{"n_steps": 3}]', "episodes[0].name = None"),
+    (', "episodes": [{"name": "a", "n_steps": "many"}]', "episodes[0].n_steps = 'many'"),
+    (', "episodes": [{"name": "a", "n_steps": NaN}]', "episodes[0].n_steps = nan"),
+    (', "episodes": [{"name": "a", "n_steps": 2.5}]', "episodes[0].n_steps = 2.5"),
+    (', "episodes": [{"name": "a", "n_steps": true}]', "episodes[0].n_steps = True"),
+    (', "episodes": [{"name": "a", "n_steps": -3}]', "episodes[0].n_steps = -3"),
+    (', "episodes": [{"name": "a", "n_steps": 3}, {"name": "a", "n_steps": 4}]', "each episode once"),
+    (', "episodes": [{"name": "a", "n_steps": 3}], "practice": [1]', "practice = [1]"),
+    (', "episodes": [{"name": "a", "n_steps": 3}], "practice": {"name": "p", "n_steps": "x"}', "practice.n_steps"),
+    (', "episodes": ' + _deep(100_000), "nested too deeply"),
+]
+
+
+@pytest.mark.parametrize("text, words", BAD_MANIFESTS, ids=[w for _, w in BAD_MANIFESTS])
+def test_serve_refuses_a_malformed_manifest_in_one_line(tmp_path, capsys, text, words):
+    from ppl_publicself.cli import main
+
+    site = _fake_site(tmp_path, text)
+    rc = main(["experiment", "serve", str(site), "--db", str(tmp_path / "db.sqlite"), "--port", "0"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert words in err, (words, err)
+
+
+@pytest.mark.parametrize("raw", [b"\x00\x01garbage\r\n\r\n", b"GET\r\n\r\n", b"NOT A REQUEST LINE AT ALL\r\n\r\n",
+                                 b"GET / HTTP/9.9\r\n\r\n", b"\xff\xfe\r\n\r\n", b"GET /" + b"a" * 70_000 + b" HTTP/1.1\r\n\r\n",
+                                 b"GET / HTTP/1.1\r\n" + b"X: y\r\n" * 200 + b"\r\n"])
+def test_a_garbage_request_line_gets_an_answer_and_no_server_side_traceback(lab, capfd, raw):
+    import socket
+
+    with socket.create_connection(("127.0.0.1", lab.port), timeout=10) as s:
+        s.sendall(raw)
+        s.shutdown(socket.SHUT_WR)
+        answer = b""
+        while chunk := s.recv(65536):
+            answer += chunk
+    status = answer.split(b"\r\n", 1)[0]  # an HTTP/0.9-style line gets the error page without a status line
+    assert (status.startswith(b"HTTP/") and status[9:10] in (b"4", b"5")) or re.search(rb"Error code: [45]", answer), answer[:200]
+    assert request(lab.port, "GET", "/api/health")[0] == 200
+    time.sleep(0.1)  # the handler thread's last words
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "AttributeError" not in err, err
+
+
+def _export(tmp_path, capsys, db, *extra):
+    from ppl_publicself.cli import main
+
+    out = tmp_path / "out.csv"
+    rc = main(["experiment", "export", "--db", str(db), "--out", str(out), *extra])
+    return rc, capsys.readouterr().err, out
+
+
+def test_export_of_a_database_with_a_foreign_trials_table_is_one_line(tmp_path, capsys):
+    import sqlite3
+
+    db = tmp_path / "foreign.sqlite"
+    with sqlite3.connect(db) as c:
+        c.execute("CREATE TABLE trials (x TEXT)")
+        c.execute("INSERT INTO trials VALUES ('hello')")
+    c.close()
+    rc, err, out = _export(tmp_path, capsys, db)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "'trials' is not a study table" in err, err
+    assert not out.exists()
+
+
+def test_export_without_a_practice_table(tmp_path, capsys):
+    import sqlite3
+
+    db = tmp_path / "study.sqlite"
+    with TrialStore(db) as store:
+        store.add(validate_one(trial()))
+    with sqlite3.connect(db) as c:
+        c.execute("DROP TABLE practice_trials")
+    c.close()
+    rc, err, out = _export(tmp_path, capsys, db)
+    assert rc == 0 and out.read_text().count("\n") == 2, err  # the data are still there
+    rc, err, _ = _export(tmp_path, capsys, db, "--practice")
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "'practice_trials'" in err, err
+
+
+def validate_one(t):
+    from ppl_publicself.study.store import validate_trials
+
+    return validate_trials(t, {"simple_pi_a": 11}, {})
+
+
+TAMPERED = [("p_apple", 7.5, "p_apple"), ("p_apple", -0.1, "p_apple"), ("rt_ms", -5, "rt_ms"),
+            ("step", -1, "step"), ("step", "'two'", "step"), ("p_apple", "'high'", "p_apple"),
+            ("participant", "''", "participant")]
+
+
+@pytest.mark.parametrize("column, value, words", TAMPERED, ids=[f"{c}={v}" for c, v, _ in TAMPERED])
+def test_export_refuses_a_tampered_database(tmp_path, capsys, column, value, words):
+    """Issue 24: a database changed outside the server (CHECKs off) exported p_apple 7.5."""
+    import sqlite3
+
+    db = tmp_path / "study.sqlite"
+    with TrialStore(db) as store:
+        store.add(validate_one([trial(step=0), trial(step=1)]))
+    c = sqlite3.connect(db)
+    c.execute("PRAGMA ignore_check_constraints = ON")
+    c.execute(f'UPDATE trials SET "{column}" = {value} WHERE step = 1 OR "{column}" = 1')
+    c.commit()
+    c.close()
+    rc, err, out = _export(tmp_path, capsys, db)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and words in err and "changed outside" in err, err
+    assert not out.exists()
+
+
+def test_fuzz_tampered_databases_export_checked_rows_or_one_line(tmp_path, capsys):
+    """60 generated tamperings: the export holds only rows compare can trust, or exits 2 in one line."""
+    import csv
+    import io
+    import random
+    import sqlite3
+
+    rng = random.Random(24)
+    values = ["7.5", "-1", "0.5", "1e308", "'x'", "NULL", "''", "3", "0", "'1'", "X'00'", "-0.0", "86400001"]
+    columns = ["p_apple", "rt_ms", "step", "participant", "episode", "\"order\"", "order_seed", "received_at"]
+    for i in range(60):
+        db = tmp_path / f"s{i}.sqlite"
+        with TrialStore(db) as store:
+            store.add(validate_one([trial(step=0), trial(step=1)]))
+        c = sqlite3.connect(db)
+        c.execute("PRAGMA ignore_check_constraints = ON")
+        try:
+            c.execute(f"UPDATE trials SET {rng.choice(columns)} = {rng.choice(values)} WHERE step = 1")
+        except sqlite3.DatabaseError:  # NOT NULL and the like: that tampering is impossible
+            pass
+        c.commit()
+        c.close()
+        out = tmp_path / f"o{i}.csv"
+        from ppl_publicself.cli import main
+
+        rc = main(["experiment", "export", "--db", str(db), "--out", str(out)])
+        err = capsys.readouterr().err
+        if rc == 0:
+            rows = list(csv.DictReader(io.StringIO(out.read_text())))
+            assert all(0 <= float(r["p_apple"]) <= 1 and float(r["rt_ms"]) >= 0 and int(r["step"]) >= 0 for r in rows)
+        else:
+            assert rc == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+            assert not out.exists()

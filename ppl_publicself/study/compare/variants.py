@@ -40,7 +40,10 @@ VARIANTS = tuple(Variant(m, b) for m in ("publicself", "btom", "privateself") fo
 
 def parse_variant(text: str) -> Variant:
     """``"publicself/probabilistic"`` (or ``"btom"``, deterministic by default) as a :class:`Variant`."""
-    model, _, belief = str(text).partition("/")
+    model, slash, belief = str(text).partition("/")
+    if slash and not belief:  # "publicself/" names no belief; it is not the default silently
+        raise InputError("--models", text, f"a belief after the '/': {', '.join(models.BELIEF_MODES)}; write "
+                         "MODEL/BELIEF, e.g. publicself/probabilistic, or MODEL alone for deterministic")
     try:
         return Variant(model, belief or "deterministic")
     except InputError as e:

@@ -84,14 +84,58 @@ def _need(obj, name: str, path: Path):
     return getattr(obj, name)
 
 
+def _numbers(obj, name: str, path: Path, *, ndim: int | None = None) -> np.ndarray:
+    """``obj`` (a variable or field of a file) as finite floats, else an :class:`InputError`
+    naming the file, the variable and what it holds."""
+    try:
+        a = np.asarray(obj, dtype=float)
+    except (TypeError, ValueError):
+        kind = type(np.asarray(obj).flat[0]).__name__ if np.asarray(obj).size else "nothing"
+        raise InputError("--data", str(path), f"{name} holds {kind} values, not numbers; replace the file with the "
+                         "original from clbaker/BToM") from None
+    if ndim is not None and a.ndim != ndim:
+        raise InputError("--data", str(path), f"{name} has shape {a.shape}, not {ndim} dimensions; replace the file "
+                         "with the original from clbaker/BToM")
+    if not np.all(np.isfinite(a)):
+        raise InputError("--data", str(path), f"{name} holds NaN or infinite values; replace the file with the "
+                         "original from clbaker/BToM")
+    return a
+
+
+def _ints(obj, name: str, path: Path) -> np.ndarray:
+    """``obj`` as whole numbers (1-D), else an :class:`InputError`."""
+    a = np.atleast_1d(_numbers(obj, name, path)).ravel()
+    if not np.all(a == np.round(a)):
+        raise InputError("--data", str(path), f"{name} = {a.tolist()} holds numbers that are not whole; replace the "
+                         "file with the original from clbaker/BToM")
+    return a.astype(int)
+
+
+def _flag(obj, name: str, path: Path) -> bool:
+    """A 0/1 flag of the original (``finished``, ``irrational``)."""
+    if isinstance(obj, (str, np.str_)) or np.asarray(obj).dtype.kind in "USO":
+        raise InputError("--data", str(path), f"{name} = {obj!r}: a flag of the original is 0 or 1; replace the "
+                         "file with the original from clbaker/BToM")
+    a = _ints(obj, name, path)
+    if a.size != 1 or a[0] not in (0, 1):
+        raise InputError("--data", str(path), f"{name} = {a.tolist()}: a flag of the original is 0 or 1; replace "
+                         "the file with the original from clbaker/BToM")
+    return bool(a[0])
+
+
 def _world(s, path: Path) -> World:
-    size = np.atleast_1d(_need(s, "graph_sz", path)).astype(int)
-    pose = np.atleast_2d(np.asarray(_need(s, "obst_pose", path), int).reshape(2, -1).T)
-    sz = np.atleast_2d(np.asarray(_need(s, "obst_sz", path), int).reshape(2, -1).T)
+    size = _ints(_need(s, "graph_sz", path), "graph_sz", path)
+    pose_raw = _ints(_need(s, "obst_pose", path), "obst_pose", path)
+    sz_raw = _ints(_need(s, "obst_sz", path), "obst_sz", path)
+    if pose_raw.size % 2 or pose_raw.size != sz_raw.size:
+        raise InputError("--data", str(path), f"obst_pose ({pose_raw.size} numbers) and obst_sz ({sz_raw.size}) "
+                         "should hold two numbers per obstacle each; replace the file with the original")
+    pose = np.atleast_2d(pose_raw.reshape(2, -1).T)
+    sz = np.atleast_2d(sz_raw.reshape(2, -1).T)
     goals = _need(s, "goal_pose", path)
     trucks = []
     for g in np.atleast_1d(goals):
-        g = np.asarray(g).astype(int).ravel()
+        g = _ints(g, "goal_pose", path) if np.asarray(g).size else np.zeros(0, int)
         trucks.append(None if g.size == 0 else (int(g[0]), int(g[1])))
     if size.shape != (2,) or len(trucks) != len(TRUCKS):
         raise InputError("--data", str(path), "a world needs graph_sz [cols rows] and one goal_pose per truck K, L, M")
@@ -127,10 +171,10 @@ class BakerData:
         (normalised, L M nothing); ``desire_all``/``belief_all`` ``(16, 78, 3)`` per participant."""
         path = find_file(self.path, "human_data.mat")
         d = _loadmat(path)
-        out = {"desire": np.asarray(_need(d, "des_inf_mean", path), float).T,
-               "belief": np.asarray(_need(d, "bel_inf_mean_norm", path), float).T,
-               "desire_all": np.transpose(np.asarray(_need(d, "des_inf", path), float), (2, 1, 0)),
-               "belief_all": np.transpose(np.asarray(_need(d, "bel_inf", path), float), (2, 1, 0))}
+        out = {"desire": _numbers(_need(d, "des_inf_mean", path), "des_inf_mean", path, ndim=2).T,
+               "belief": _numbers(_need(d, "bel_inf_mean_norm", path), "bel_inf_mean_norm", path, ndim=2).T,
+               "desire_all": np.transpose(_numbers(_need(d, "des_inf", path), "des_inf", path, ndim=3), (2, 1, 0)),
+               "belief_all": np.transpose(_numbers(_need(d, "bel_inf", path), "bel_inf", path, ndim=3), (2, 1, 0))}
         n = len(self.scenarios)
         for k in ("desire", "belief"):
             if out[k].shape != (n, 3) or not np.all(np.isfinite(out[k])):
@@ -143,11 +187,18 @@ class BakerData:
             raise InputError("model", model, f"use one of {sorted(MODEL_FILES)}")
         path = find_file(self.path, MODEL_FILES[model])
         d = _loadmat(path)
-        des = np.asarray(_need(d, "desire_model", path), float)
-        bel = np.asarray(_need(d, "belief_model", path), float)
+        des = _numbers(_need(d, "desire_model", path), "desire_model", path)
+        bel = _numbers(_need(d, "belief_model", path), "belief_model", path)
         if des.ndim == 2:
             des, bel = des[..., None], bel[..., None]
-        betas = np.atleast_1d(np.asarray(d.get("beta_score_values", [np.nan]), float))
+        raw_betas = d.get("beta_score_values")
+        betas = (np.array([np.nan]) if raw_betas is None  # the motion heuristic has no beta
+                 else np.atleast_1d(_numbers(raw_betas, "beta_score_values", path)).ravel())
+        n = len(self.scenarios)
+        for name, a in (("desire_model", des), ("belief_model", bel)):
+            if a.ndim != 3 or a.shape[:2] != (3, n) or a.shape[2] != len(betas):
+                raise InputError("--data", str(path), f"{name} has shape {a.shape}; Baker's predictions are 3 x {n} "
+                                 f"x {len(betas)} (options x scenarios x betas); replace the file with the original")
         return {"desire": np.transpose(des, (2, 1, 0)), "belief": np.transpose(bel, (2, 1, 0)), "betas": betas}
 
     def observation_distribution(self) -> list[np.ndarray]:
@@ -175,8 +226,8 @@ def _scenarios(path: Path) -> tuple[TruckScenario, ...]:
     campuses = _campuses(path)
     out = []
     for i, s in enumerate(np.atleast_1d(_need(d, "scenario", path))):
-        cond = tuple(int(c) for c in np.atleast_1d(_need(s, "condition", path)))
-        raw = np.atleast_1d(_need(s, "path", path)).astype(int)
+        cond = tuple(int(c) for c in _ints(_need(s, "condition", path), f"scenario {i + 1}'s condition", path))
+        raw = _ints(_need(s, "path", path), f"scenario {i + 1}'s path", path)
         if len(cond) < 2 or not 1 <= cond[0] <= len(campuses):
             raise InputError("--data", str(path), f"scenario {i + 1} has condition {cond}: it should name one of "
                              f"the {len(campuses)} maps and a world")
@@ -189,8 +240,9 @@ def _scenarios(path: Path) -> tuple[TruckScenario, ...]:
         ok = campus.open_cells()
         if not all(ok[c] for c in states):
             raise InputError("--data", str(path), f"scenario {i + 1}: the path crosses the wall")
-        out.append(TruckScenario(i + 1, campus, cond[1] - 1, states, bool(_need(s, "finished", path)),
-                            bool(_need(s, "irrational", path)), cond))
+        out.append(TruckScenario(i + 1, campus, cond[1] - 1, states,
+                                 _flag(_need(s, "finished", path), f"scenario {i + 1}'s finished", path),
+                                 _flag(_need(s, "irrational", path), f"scenario {i + 1}'s irrational", path), cond))
     return tuple(out)
 
 

@@ -156,17 +156,17 @@ def run_foodtrucks(data_path, out: str | os.PathLike | None = None, *, models=MO
     human = data.human()
     numbers = [s.number for s in data.scenarios]
     include = np.array([i for i, n in enumerate(numbers) if n not in EXCLUDED])
-    t0 = time.perf_counter()
-    preds = predict_all(data, models, betas, progress=progress)
-    seconds = time.perf_counter() - t0
     baker = {}
-    for m in MODEL_FILES:
+    for m in MODEL_FILES:  # read (and checked) before the long sweep
         try:
             baker[m] = data.baker_predictions(m)
         except InputError as e:  # a folder without Baker's predictions still gets the package's figures
             if "holds no" not in str(e):
                 raise  # a damaged file is reported, not skipped
             continue
+    t0 = time.perf_counter()
+    preds = predict_all(data, models, betas, progress=progress)
+    seconds = time.perf_counter() - t0
     res = {"models": [], "timing": {"seconds": seconds, "scenarios": len(numbers), "betas": len(betas),
                                     "models": list(models)}}
     chosen = {}
