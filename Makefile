@@ -24,7 +24,7 @@ demo: $(STAMP)
 # under .ci/run (CI=true) it never skips.
 # the tests run in JOBS processes (pytest-xdist), whole files to one process so module fixtures are built once
 test: $(STAMP)
-	CI=$${CI:-local} $(BIN)/python -m pytest -q -n $(JOBS) --dist loadfile
+	CI=$${CI:-local} $(BIN)/python -m pytest -q -rs -n $(JOBS) --dist loadfile
 
 test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m '' -n $(JOBS) --dist loadfile
