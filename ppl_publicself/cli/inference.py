@@ -195,20 +195,21 @@ def _cmd_plot(args) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..world.render import check_figure_path, save_figure
+    import numpy as np
 
-    from ..inference.results import read_posterior_csv
+    from ..inference.posterior_csv import read_posterior_columns  # numpy only: no pandas, torch or Pyro
+    from ..world.render import check_figure_path, save_figure
 
     out = args.out or str(Path(args.posterior[0]).with_suffix(".png"))
     check_writable(check_figure_path(out, "--out"), "--out")
-    frames = [read_posterior_csv(path) for path in args.posterior]  # every file checked before drawing
+    frames = [read_posterior_columns(path) for path in args.posterior]  # every file checked before drawing
     fig, ax = plt.subplots(figsize=(6.5, 3.2))
     for path, df in zip(args.posterior, frames):
         name = Path(path).stem
         line, = ax.plot(df["t"], df["p_apple"], label=f"{name}: P(apple)")
-        if "se" in df.columns and (df["se"].fillna(0) > 0).any():
-            se = df["se"].fillna(0).to_numpy()
-            ax.fill_between(df["t"], (df["p_apple"] - 3 * se).clip(0, 1), (df["p_apple"] + 3 * se).clip(0, 1),
+        se = np.nan_to_num(df["se"], nan=0.0) if "se" in df else None
+        if se is not None and (se > 0).any():
+            ax.fill_between(df["t"], np.clip(df["p_apple"] - 3 * se, 0, 1), np.clip(df["p_apple"] + 3 * se, 0, 1),
                             color=line.get_color(), alpha=0.25, lw=0, label=f"{name}: +/- 3 MC s.e.")
         ax.plot(df["t"], df["p_pear"], ls="--", label=f"{name}: P(pear)")
     ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))

@@ -10,7 +10,8 @@ from __future__ import annotations
 import importlib
 
 from ..errors import InputError
-from .results import Posterior, read_posterior_csv
+from .posterior_csv import read_posterior_csv
+from .results import Posterior
 
 # the engines and the ArviZ export load torch, Pyro and ArviZ (seconds): loaded on first use, so
 # that reading a posterior CSV (``publicself plot``) needs pandas only

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -12,8 +11,7 @@ import numpy as np
 from ..world.config import INTENTIONS, SIDES
 
 
-__all__ = ["Posterior", "read_posterior_csv"]
-
+__all__ = ["Posterior"]
 
 
 @dataclass
@@ -300,101 +298,3 @@ class Posterior:
         ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))
         ax.legend(fontsize=7, loc="best")
         return ax
-
-
-def _numbers(column):
-    """A CSV column as floats, NaN where a value is not a number (integers too long for a float
-    become infinite instead of raising, as pandas would)."""
-    import pandas as pd
-
-    try:
-        return pd.to_numeric(column, errors="coerce")
-    except (OverflowError, ValueError, TypeError):
-        def one(v):
-            try:
-                return float(v)
-            except (TypeError, ValueError, OverflowError):
-                return float("nan")
-
-        return pd.Series([one(v) for v in column], index=column.index, dtype=float)
-
-
-def read_posterior_csv(path: str | os.PathLike):
-    """Read a posterior CSV written by :meth:`Posterior.to_csv` (a pandas DataFrame).
-
-    Refused with an :class:`~ppl_publicself.errors.InputError`: a missing or non-regular file,
-    bytes that are not UTF-8 text (a binary file), an empty file or one without rows, missing
-    columns ``t, p_apple, p_pear``, and any value in those columns (or in ``se``) that is not a
-    number; ``t`` must be finite and the probabilities in [0, 1]."""
-    import io
-
-    import pandas as pd
-
-    from ..errors import InputError
-
-    p = Path(path)
-    src = str(p)
-    if p.exists() and not p.is_file():
-        raise InputError("posterior", src, "is not a regular file; give a CSV written by `publicself infer`")
-    if not p.is_file():
-        raise InputError("posterior", src, "no such file; write one with `publicself infer ... --out FILE.csv`")
-    data = p.read_bytes()
-    try:
-        text = data.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise InputError("posterior", f"byte {e.start}", "not UTF-8 text (a binary file?); give a CSV written by "
-                         "`publicself infer`", source=src) from None
-    if "\x00" in text:
-        raise InputError("posterior", f"byte {text.index(chr(0))}", "holds a NUL byte (a binary file?); give a CSV "
-                         "written by `publicself infer`", source=src)
-    try:
-        df = pd.read_csv(io.StringIO(text))
-    except pd.errors.EmptyDataError:
-        raise InputError("posterior", src, "the file is empty; give a CSV written by `publicself infer`") from None
-    except pd.errors.ParserError as e:
-        raise InputError("posterior", src, f"not a readable CSV ({str(e).strip().splitlines()[-1]})") from None
-    missing = [c for c in ("t", "p_apple", "p_pear") if c not in df.columns]
-    if missing:
-        raise InputError("columns", list(df.columns), f"a posterior CSV needs columns t, p_apple, p_pear (missing {missing})",
-                         source=src)
-    if len(df) == 0:
-        raise InputError("posterior", src, "has a header but no rows; give a CSV written by `publicself infer`")
-    for c in ("t", "p_apple", "p_pear", "se"):
-        if c not in df.columns:
-            continue
-        num = _numbers(df[c])
-        bad = np.flatnonzero(num.isna().to_numpy() & df[c].notna().to_numpy())
-        if len(bad):
-            raise InputError(f"{c}[{bad[0]}]", df[c].iloc[bad[0]], "not a number; every value in this column must be "
-                             "numeric", source=src)
-        df[c] = num.astype(float)
-    checks = (("t", np.isfinite(df["t"]), "a finite step number"),
-              ("p_apple", df["p_apple"].between(0, 1), "a probability in [0, 1]"),
-              ("p_pear", df["p_pear"].between(0, 1), "a probability in [0, 1]"))
-    if "se" in df.columns:  # empty (NaN) is a missing error; a given one is finite and >= 0
-        checks += (("se", df["se"].isna() | (np.isfinite(df["se"]) & (df["se"] >= 0)),
-                    "a finite standard error >= 0 (or empty)"),)
-    for c, ok, want in checks:
-        bad = np.flatnonzero(~ok.to_numpy())
-        if len(bad):
-            raise InputError(f"{c}[{bad[0]}]", float(df[c].iloc[bad[0]]), f"expected {want}", source=src)
-    _check_rows(df, src)
-    return df
-
-
-def _check_rows(df, src: str) -> None:
-    """What a posterior's rows promise together: steps strictly increasing, and P(apple) + P(pear) = 1."""
-    from ..errors import InputError
-
-    t = df["t"].to_numpy()
-    bad = np.flatnonzero(np.diff(t) <= 0)
-    if len(bad):
-        i = int(bad[0]) + 1
-        raise InputError(f"t[{i}]", float(t[i]), f"after t = {t[i - 1]:g}: the steps must increase strictly (no step "
-                         "repeated or out of order); give a CSV written by `publicself infer`", source=src)
-    total = (df["p_apple"] + df["p_pear"]).to_numpy()
-    bad = np.flatnonzero(np.abs(total - 1) > 1e-6)
-    if len(bad):
-        i = int(bad[0])
-        raise InputError(f"p_apple[{i}] + p_pear[{i}]", float(total[i]), "the two probabilities must sum to 1; give a "
-                         "CSV written by `publicself infer`", source=src)
