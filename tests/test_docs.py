@@ -108,8 +108,11 @@ def test_computed_cost_sentences_follow_their_results_files(tmp_path):
     with pytest.raises(ValueError, match="bench_inference.md"):
         gen_docs.render("bench_inference-cost", tmp_path)
     body = (gen_docs.RESULTS / "bench_foodtrucks.md").read_text(encoding="utf-8")
-    (tmp_path / "bench_foodtrucks.md").write_text(body.replace("| 20.5782 ", "| 41.1564 "), encoding="utf-8")
-    assert "take 41 s for BToM" in gen_docs.render("bench_foodtrucks-cost", tmp_path)
+    row = re.search(r"(\| btom: 78 scenarios x 20 betas \(solves included\)\s*\| )([\d.]+)", body)
+    assert row, "bench_foodtrucks.md has no BToM sweep row"
+    body = body[:row.start(2)] + "4321.0000" + body[row.end(2):]
+    (tmp_path / "bench_foodtrucks.md").write_text(body, encoding="utf-8")
+    assert "take 4321 s for BToM" in gen_docs.render("bench_foodtrucks-cost", tmp_path)
 
 def test_readme_is_short():
     n = len(README.read_text(encoding="utf-8").splitlines())

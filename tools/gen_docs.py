@@ -170,8 +170,9 @@ def _foodtrucks_cost(results: Path | None) -> str:
     return (f"All {pairs[1]} scenarios over {pairs[2]} betas take {total:.0f} s for BToM, solves included: "
             f"{1000 * total / n:.0f} ms per (scenario, beta) on average. A sweep pays for the POMDP once per map "
             f"({solve:.1f} s each, three maps). The single (scenario, beta) row is scenario 3, a 31-step path, at "
-            f"{1000 * one:.0f} ms; most of that is the policy at each reachable belief. PublicSelf runs BToM under "
-            f"every world the student cannot rule out, which costs {ps / total:.1f} times as much."
+            f"{1000 * one:.0f} ms, run by the shared exact engine (every state of the student's beliefs expanded "
+            f"by its action and sight, then merged). PublicSelf runs BToM under every world the student cannot "
+            f"rule out: its sweep takes {ps / total:.1f} times BToM's in this run.
             f"\n\n*Computed from `benchmarks/results/{name}.md`.*")
 
 
