@@ -172,7 +172,7 @@ def _foodtrucks_cost(results: Path | None) -> str:
             f"({solve:.1f} s each, three maps). The single (scenario, beta) row is scenario 3, a 31-step path, at "
             f"{1000 * one:.0f} ms, run by the shared exact engine (every state of the student's beliefs expanded "
             f"by its action and sight, then merged). PublicSelf runs BToM under every world the student cannot "
-            f"rule out: its sweep takes {ps / total:.1f} times BToM's in this run.
+            f"rule out: its sweep takes {ps / total:.1f} times BToM's in this run."
             f"\n\n*Computed from `benchmarks/results/{name}.md`.*")
 
 
