@@ -20,7 +20,8 @@ from ppl_publicself.worlds.foodtrucks import Campus, World, load, observation_ta
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "baker2017"
 needs_data = pytest.mark.skipif(not (DATA / "stimuli.mat").is_file() and os.environ.get("CI", "") in ("", "local"),
-                                reason=f"Baker's data not found at {DATA}")
+                                reason=f"Baker's data not found at {DATA}: git clone https://github.com/clbaker/BToM "
+                                "and put its .mat files there (they have no licence and are not shipped)")
 
 
 @pytest.fixture(scope="module")

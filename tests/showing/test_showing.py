@@ -20,7 +20,8 @@ from ppl_publicself.worlds.showing.planning import boltzmann
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "ho2016"
 needs_data = pytest.mark.skipif(not (DATA / "grids.json").is_file() and os.environ.get("CI", "") in ("", "local"),
-                                reason=f"Ho et al.'s data not found at {DATA}")
+                                reason=f"Ho et al.'s data not found at {DATA}: the CSV copy of the pickles in "
+                                "github.com/smilli/pedagogy-exps (or markkho/demonstration-teach-learn), with grids.json")
 
 #: the README's picture of the task, top row first (S start, G goal; both white/yellow)
 PICTURE = ["y=4  . o o o o .",
