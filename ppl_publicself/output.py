@@ -17,6 +17,9 @@ checkpoints, the reproduction's and the study's folders) goes through this modul
 * **Folders swapped whole.** :func:`output_folder` stages a folder of results beside the
   destination and swaps it in at the end (old aside, new in, old deleted), so an interrupted run
   leaves an earlier result exactly as it was.
+* **No stale temporaries.** Temporary names carry the writer's process id (``.NAME.PID-*``); a
+  later write of the same name removes those whose process is gone (killed by SIGKILL, a power
+  cut), and puts back an earlier folder a killed swap had set aside.
 
 ::
 
@@ -164,6 +167,54 @@ def _fsync_folder(folder: Path) -> None:
         os.close(fd)
 
 
+def _stage_prefix(path: Path) -> str:
+    """The start of a temporary name beside ``path``: ``.NAME.PID-`` (the writer's process id, so a
+    later run can tell a temporary whose writer is gone, e.g. killed by SIGKILL, from one in use)."""
+    return f".{path.name}.{os.getpid()}-"
+
+
+def _owner_gone(pid: int) -> bool:
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except (PermissionError, OverflowError, OSError):
+        return False  # another user's process (alive), or a number no process can have
+    return False
+
+
+def _clear_stale(path: Path, suffix: str) -> None:
+    """Remove the temporaries ``.NAME.PID-*SUFFIX`` beside ``path`` whose process ``PID`` is gone.
+
+    A ``.old`` folder holds an earlier result set aside during a swap: where its writer died before
+    the new result came in (``path`` missing), the earlier result is moved back to ``path`` instead."""
+    prefix = f".{path.name}."
+    try:
+        entries = [e for e in os.listdir(path.parent) if e.startswith(prefix) and e.endswith(suffix)]
+    except OSError:
+        return
+    for entry in entries:
+        pid, dash, rand = entry[len(prefix):len(entry) - len(suffix)].partition("-")
+        # exactly PID-RANDOM (tempfile's letters): not another output's name that starts with this one's
+        if not (pid.isdigit() and dash and rand and all(c.isalnum() or c == "_" for c in rand)):
+            continue
+        if not _owner_gone(int(pid)):
+            continue
+        stale = path.parent / entry
+        st = _lstat(stale)
+        if st is None or stat.S_ISLNK(st.st_mode):
+            continue
+        with contextlib.suppress(OSError):
+            if stat.S_ISDIR(st.st_mode):
+                if suffix == ".old" and _lstat(path) is None and _lstat(stale / path.name) is not None:
+                    os.rename(stale / path.name, path)
+                shutil.rmtree(stale)
+            elif stat.S_ISREG(st.st_mode):
+                stale.unlink()
+
+
 @contextlib.contextmanager
 def output_path(path: str | os.PathLike, field: str = "path") -> Iterator[Path]:
     """A temporary file name beside ``path``, renamed over ``path`` when the block ends without error.
@@ -174,7 +225,8 @@ def output_path(path: str | os.PathLike, field: str = "path") -> Iterator[Path]:
     any exception it is removed and ``path`` is untouched."""
     path = check_writable(path, field)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=f".tmp{path.suffix}")
+    _clear_stale(path, f".tmp{path.suffix}")
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=_stage_prefix(path), suffix=f".tmp{path.suffix}")
     os.close(fd)
     tmp = Path(name)
     try:
@@ -258,7 +310,7 @@ def _swap_in(stage: Path, path: Path) -> None:
     aside = None
     with _interrupts_held() as caught:
         if _lstat(path) is not None:
-            aside = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".old"))
+            aside = Path(tempfile.mkdtemp(dir=path.parent, prefix=_stage_prefix(path), suffix=".old"))
             os.rename(path, aside / path.name)
         try:
             os.rename(stage, path)
@@ -285,7 +337,9 @@ def output_folder(path: str | os.PathLike, field: str = "path", *, known: Iterab
     hold (see :func:`check_folder_writable`)."""
     path = check_folder_writable(path, field, known=known)
     path.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial"))
+    _clear_stale(path, ".partial")
+    _clear_stale(path, ".old")
+    stage = Path(tempfile.mkdtemp(dir=path.parent, prefix=_stage_prefix(path), suffix=".partial"))
     try:
         os.chmod(stage, 0o777 & ~_umask())
         yield stage

@@ -20,7 +20,7 @@
 One module per group of commands, each holding its subparsers beside their handlers: ``world``
 (scenario, simulate, render, episodes), ``policies`` (train, evaluate, import-policy),
 ``inference`` (infer, fit, plot), ``paper`` (reproduce, study, foodtrucks, demo), ``experiment``
-(experiment build/serve/export, compare, synthetic-judgments) and ``pragmatics`` (interpret);
+(experiment build/serve/export, compare, synthetic-judgments), ``pragmatics`` (interpret) and ``showing`` (showing);
 ``_args`` has what they share, ``_main`` the parser and :func:`main`. Nothing here imports torch
 or Pyro: each handler imports what it needs when it runs, so ``publicself --help`` is quick.
 
@@ -40,6 +40,7 @@ from .inference import _cmd_fit, _cmd_infer, _cmd_plot
 from .paper import DEMO_FILES, REPRODUCTION_PARTICLES, _cmd_demo, _cmd_foodtrucks, _cmd_reproduce, _cmd_study
 from .policies import _cmd_evaluate, _cmd_import_policy, _cmd_train
 from .pragmatics import _cmd_interpret
+from .showing import _cmd_showing
 from .world import _cmd_episodes, _cmd_render, _cmd_scenario, _cmd_simulate, render_episode
 
 __all__ = ["main", "build_parser"]

@@ -4,18 +4,20 @@ in one line with its exit code."""
 from __future__ import annotations
 
 import argparse
+import atexit
 import sys
 from pathlib import Path
 
 from ..errors import InputError
-from . import experiment, inference, paper, policies, pragmatics, world
+from . import experiment, inference, paper, policies, pragmatics, showing, world
 from ._args import ArgumentRefused, _argument_message, _Parser
 
 #: the commands, in the order ``publicself --help`` lists them
 COMMANDS = (world.add_scenario, world.add_simulate, world.add_render, policies.add_train, policies.add_evaluate,
             policies.add_import_policy, inference.add_infer, inference.add_fit, inference.add_plot,
-            world.add_episodes, paper.add_reproduce, paper.add_study, paper.add_foodtrucks, experiment.add_compare,
-            experiment.add_synthetic_judgments, pragmatics.add_interpret, paper.add_demo, experiment.add_experiment)
+            world.add_episodes, paper.add_reproduce, paper.add_study, paper.add_foodtrucks, showing.add_showing,
+            experiment.add_compare, experiment.add_synthetic_judgments, pragmatics.add_interpret, paper.add_demo,
+            experiment.add_experiment)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -136,6 +138,48 @@ def _run(args) -> int:
     return getattr(cli, args.func.__name__, args.func)(args)
 
 
+#: set once the program's command is over (see :func:`_late_interrupts`)
+_FINISHED: list[str] = []
+
+
+def _quiet_finalization() -> None:
+    """The last exit handler (registered first): past it the interpreter answers SIGINT with the
+    default action, death with no line, so a finished command ignores it from here on."""
+    import signal
+
+    if _FINISHED:
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+        except ValueError:
+            pass
+
+
+atexit.register(_quiet_finalization)
+
+
+def _late_interrupts(command: str) -> None:
+    """From here on (the command is over: its output complete, its line printed) Ctrl-C ends the
+    process at once with one line and exit code 130, instead of a traceback from an exit handler
+    (torch's) or a silent death by the signal; after the last exit handler it is ignored."""
+    import os
+    import signal
+
+    def stop(signum, frame):
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:  # a closed or broken stream must not keep the line back
+                pass
+        os.write(2, f"{command}: interrupted after it had finished (its output is complete)\n".encode())
+        os._exit(130)
+
+    try:
+        signal.signal(signal.SIGINT, stop)
+    except ValueError:  # not the main thread
+        return
+    _FINISHED.append(command)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``publicself`` command line; returns the exit code.
 
@@ -176,3 +220,6 @@ def main(argv: list[str] | None = None) -> int:
             raise
         _say(f"{command}: error: {message}")
         return 2
+    finally:
+        if argv is None:  # the program itself (not a test calling main): its last moments too
+            _late_interrupts(command)

@@ -120,6 +120,9 @@ def add_fit(sub) -> None:
                    default=["rationality"], help="the settings to learn (default rationality); the others stay fixed")
     s.add_argument("--grid", nargs=3, type=finite_number(-1e6, 1e6, "a number"), metavar=("LO", "HI", "N"),
                    help="also profile the one learned setting on N values from LO to HI (the grid search)")
+    s.add_argument("--max-iter", type=whole_number(1, 1000, "a number of L-BFGS iterations"), default=100,
+                   help="L-BFGS iterations at most (default 100; evaluations at most 5/4 of that): the budget "
+                        "stated before the fit starts")
     s.add_argument("--out", help="JSON with the estimates, standard errors and (with --grid) the profile")
     s.set_defaults(func=_cmd_fit)
 
@@ -158,7 +161,7 @@ def _cmd_fit(args) -> int:
     _check_fit_args(args)
     eps = [Episode.load(p) for p in args.episodes]
     spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
-    res = models.fit(spec, eps, args.learn, progress=True)
+    res = models.fit(spec, eps, args.learn, max_iter=args.max_iter, progress=True)
     out = {**{k: v for k, v in dataclasses.asdict(res).items() if k != "trace"},
            "model": {"perspective": args.model, "belief": args.belief, "likelihood": args.likelihood,
                      "rationality": args.rationality}, "episodes": [str(p) for p in args.episodes]}
@@ -168,7 +171,7 @@ def _cmd_fit(args) -> int:
         lo, hi, n = args.grid
         values = np.linspace(lo, hi, int(n))
         out["profile"] = {"values": values.tolist(),
-                          "log_likelihood": models.profile(spec, eps, args.learn[0], values).tolist()}
+                          "log_likelihood": models.profile(spec, eps, args.learn[0], values, progress=True).tolist()}
     if args.out:
         write_json(args.out, out)
     for k, v in res.estimate.items():

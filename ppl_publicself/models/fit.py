@@ -23,7 +23,7 @@ from torch.distributions import constraints, transform_to
 from ..errors import InputError
 from .program import program
 
-__all__ = ["fit", "profile", "FitResult", "log_likelihood"]
+__all__ = ["fit", "profile", "FitResult", "log_likelihood", "work_estimate"]
 
 #: the settings :func:`fit` can learn, each a scalar (``prior`` is fitted as P(apple))
 FITTABLE = ("rationality", "p_detect", "q_away", "p_apple")
@@ -109,6 +109,28 @@ def log_likelihood(spec, episodes, **values) -> torch.Tensor:
     return _log_likelihood_fn(spec, eps)[1](values)
 
 
+def work_estimate(prog) -> int:
+    """Elements one evaluation of the likelihood of ``prog`` enumerates: per episode, the largest
+    tensor (:attr:`~ppl_publicself.models.program.EpisodeProgram.enumeration_size`) times its steps.
+    On one CPU core an evaluation takes about 2 s plus 1e-8 s per element."""
+    return int(sum(n * len(m.evidence.action_observed) for (n, _), m in zip(prog._enumeration_sizes(), prog.models)))
+
+
+def _budget(prog, total: int, desc: str, unit: str, progress: bool):
+    """Refuse, before any work, a program whose enumeration exceeds its bound (the estimate named);
+    state the budget (``total`` evaluations of the work estimate, on stdout) and return the progress
+    bar (on stderr where it is a terminal)."""
+    from tqdm.auto import tqdm
+
+    prog.check_size()
+    if progress:
+        n = max(s for s, _ in prog._enumeration_sizes())
+        limit = "no limit" if prog.max_elements is None else f"limit {prog.max_elements:.3g}"
+        print(f"{desc}: budget at most {total} {unit}s of the exact likelihood, each enumerating about "
+              f"{work_estimate(prog):.3g} elements (largest tensor {n:.3g} elements, {limit})", flush=True)
+    return tqdm(total=total, desc=desc, unit=unit, disable=None if progress else True, leave=False)
+
+
 def _initial(spec, name: str, init: dict | None) -> float:
     if init and name in init:
         return float(init[name])
@@ -144,6 +166,8 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
     history: list[float] = []
 
     prog, log_lik = _log_likelihood_fn(spec, eps)
+    max_eval = max_iter * 5 // 4  # torch's L-BFGS default bound on evaluations
+    bar = _budget(prog, max_eval, "fit", "evaluation", progress)
 
     def objective(values):
         ll = log_lik(values)
@@ -157,8 +181,8 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
         loss = -objective(values)
         loss.backward()
         history.append(-loss.item())
-        if progress:
-            print(f"fit: {len(history)} evaluations, log likelihood {history[-1]:.6f}", flush=True)
+        bar.update(1)
+        bar.set_postfix_str(f"log likelihood {history[-1]:.6f}", refresh=False)
         return loss
 
     with pyro.validation_enabled(False):
@@ -177,8 +201,10 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
         def f(th):
             return -objective({k: th[i] for i, k in enumerate(learn)})
 
+        bar.set_description_str("fit: standard errors (Hessian)")
         hess = torch.autograd.functional.hessian(f, theta)
         ll = -float(f(theta).detach())
+        bar.close()
     se = {k: math.nan for k in learn}
     try:
         cov = torch.linalg.inv(hess)
@@ -191,16 +217,20 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
                      converged=grad_norm < 1e-4, method="MAP" if priors else "ML", trace=history)
 
 
-def profile(spec, episodes, name: str, values: Sequence[float]) -> np.ndarray:
+def profile(spec, episodes, name: str, values: Sequence[float], *, progress: bool = False) -> np.ndarray:
     """The exact log likelihood at each of ``values`` of the setting ``name`` (others at the
     spec's): the grid search that :func:`fit` replaces, and a check of it."""
     import pyro
 
     eps, _ = _check(spec, episodes, (name,))
-    _, log_lik = _log_likelihood_fn(spec, eps)
+    prog, log_lik = _log_likelihood_fn(spec, eps)
+    values = list(values)
+    bar = _budget(prog, len(values), f"profile {name}", "point", progress)
     out = []
     with pyro.validation_enabled(False):
         for v in values:
             out.append(log_lik({name: float(v)}, grad=False).item())
+            bar.update(1)
+    bar.close()
     return np.array(out)
 

@@ -131,33 +131,91 @@ def save_checkpoint(net: PolicyNet, path: str | os.PathLike) -> None:
         torch.save(blob, tmp)
 
 
-def load_checkpoint(path: str | os.PathLike, *, role: str | None = None, obs_dim: int | None = None) -> PolicyNet:
-    """Load a checkpoint written by :func:`save_checkpoint`; ``role``/``obs_dim`` are checked if given."""
-    path = Path(path)
-    src = str(path)
+_WRITTEN_BY = "expected a .pt policy checkpoint written by `publicself train` or `publicself import-policy`"
+_ROLE_USE = {"actor": "an actor policy on image strips: use it with --policy",
+             "meta": "a pi_meta-style policy on belief features phi: use it with --likelihood or --policy"}
+MAX_WIDTH = 1 << 16  # inputs or units of one layer; the shipped policies have 1024 inputs and 64 units
+MAX_WEIGHTS = 50_000_000  # 200 MB of float32
+
+
+def _why_unreadable(e: Exception) -> str:
+    """What is wrong with a file ``torch.load`` refuses, in a few words (torch's own text runs to a paragraph)."""
+    text = str(e).lower()
+    if "central directory" in text or "zip archive" in text or isinstance(e, EOFError) or "eof" in text:
+        return "truncated or damaged (not a complete torch zip archive)"
+    if "weights only" in text or "weights_only" in text or "unpickl" in text or type(e).__name__ == "UnpicklingError":
+        return "not a torch checkpoint of tensors and plain values (unreadable with weights_only=True)"
+    return f"not a readable torch file ({type(e).__name__})"
+
+
+def _read_blob(path: Path, src: str) -> dict:
     if not path.is_file():
         raise CheckpointError("checkpoint", src, "no such file; give the path of a .pt policy checkpoint", source=src)
     try:
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises many types for a corrupt file
-        raise CheckpointError("checkpoint", src, f"not a readable torch checkpoint ({type(e).__name__}: {e}); "
-                              "expected a file written by `publicself train`", source=src) from None
+        raise CheckpointError("checkpoint", path.name, f"{_why_unreadable(e)}; {_WRITTEN_BY}", source=src) from None
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         got = blob.get("format") if isinstance(blob, dict) else type(blob).__name__
-        raise CheckpointError("format", got, f"expected a {FORMAT!r} checkpoint written by `publicself train`", source=src)
+        raise CheckpointError("format", got, f"not a {FORMAT!r} checkpoint; {_WRITTEN_BY}", source=src)
     if blob.get("version") != VERSION:
-        raise CheckpointError("version", blob.get("version"), f"this version reads checkpoint version {VERSION}", source=src)
-    if role is not None and blob.get("role") != role:
-        raise CheckpointError("role", blob.get("role"), f"expected a {role!r} policy here", source=src)
-    if obs_dim is not None and blob.get("obs_dim") != obs_dim:
-        raise CheckpointError("obs_dim", blob.get("obs_dim"),
+        raise CheckpointError("version", blob.get("version"), f"this version reads checkpoint version {VERSION}",
+                              source=src)
+    return blob
+
+
+def _whole(v, lo: int, hi: int) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi
+
+
+def _check_header(blob: dict, src: str) -> None:
+    """The fields a network is built from, checked before anything is allocated."""
+    if not _whole(blob.get("obs_dim"), 1, MAX_WIDTH):
+        raise CheckpointError("obs_dim", blob.get("obs_dim"), f"expected a whole number of inputs in [1, {MAX_WIDTH}] "
+                              "(a damaged or hand-edited checkpoint?)", source=src)
+    hidden = blob.get("hidden")
+    if not isinstance(hidden, (list, tuple)) or len(hidden) > 16 or not all(_whole(w, 1, MAX_WIDTH) for w in hidden):
+        raise CheckpointError("hidden", hidden, f"expected a list of at most 16 layer widths in [1, {MAX_WIDTH}] "
+                              "(a damaged or hand-edited checkpoint?)", source=src)
+    widths = [blob["obs_dim"], *hidden, N_ACTIONS]
+    n_weights = sum(a * b for a, b in zip(widths, widths[1:]))
+    if n_weights > MAX_WEIGHTS:
+        raise CheckpointError("hidden", hidden, f"a network of {n_weights:,} weights with {blob['obs_dim']} inputs; "
+                              f"at most {MAX_WEIGHTS:,} are read (the shipped ones have about 70,000)", source=src)
+    if blob.get("role") not in _ROLE_USE:
+        raise CheckpointError("role", blob.get("role"), "expected 'actor' or 'meta'", source=src)
+    fs = blob.get("frame_stack", 1)
+    if not _whole(fs, 1, blob["obs_dim"]) or blob["obs_dim"] % fs:
+        raise CheckpointError("frame_stack", fs, f"expected a whole number >= 1 dividing obs_dim {blob['obs_dim']}",
+                              source=src)
+    if blob.get("intention") not in (None, "apple", "pear"):
+        raise CheckpointError("intention", blob.get("intention"), "expected 'apple', 'pear' or null", source=src)
+    if not isinstance(blob.get("state_dict"), dict):
+        raise CheckpointError("state_dict", type(blob.get("state_dict")).__name__, "expected the network's weights "
+                              "(a dict of tensors)", source=src)
+
+
+def load_checkpoint(path: str | os.PathLike, *, role: str | None = None, obs_dim: int | None = None) -> PolicyNet:
+    """Load a checkpoint written by :func:`save_checkpoint`; ``role``/``obs_dim`` are checked if given.
+    Any failure is a one-line :class:`CheckpointError` naming the file and what is wrong."""
+    path = Path(path)
+    src = str(path)
+    blob = _read_blob(path, src)
+    _check_header(blob, src)
+    if role is not None and blob["role"] != role:
+        raise CheckpointError("role", blob["role"], f"{_ROLE_USE[blob['role']]}; here a {role!r} checkpoint is needed "
+                              f"({_ROLE_USE[role].split(':')[0]})", source=src)
+    if obs_dim is not None and blob["obs_dim"] != obs_dim:
+        raise CheckpointError("obs_dim", blob["obs_dim"],
                               f"expected {obs_dim} inputs (the features of these world settings)", source=src)
     meta = {k: v for k, v in blob.items() if k not in ("format", "version", "obs_dim", "hidden", "state_dict")}
     net = PolicyNet(int(blob["obs_dim"]), tuple(blob["hidden"]), meta)
     try:
         net.load_state_dict(blob["state_dict"])
-    except (RuntimeError, KeyError) as e:
-        raise CheckpointError("state_dict", "(weights)", f"weights do not fit the declared network: {e}", source=src) from None
+    except (RuntimeError, KeyError, TypeError, ValueError) as e:
+        first = " ".join(str(e).split())[:160]
+        raise CheckpointError("state_dict", "(weights)", f"weights do not fit the declared network ({first})",
+                              source=src) from None
     bad = [k for k, v in net.state_dict().items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
     if bad:
         raise CheckpointError(f"state_dict.{bad[0]}", "(weights)", "holds NaN or infinite weights (a diverged "

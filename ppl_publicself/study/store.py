@@ -26,6 +26,7 @@ order, order_seed, started_at, answered_at, received_at`` that ``publicself comp
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import math
 import sqlite3
@@ -190,6 +191,23 @@ def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
 
 
+#: SQLite's result codes that are faults of the system, with the errno they stand for: SQLITE_FULL,
+#: SQLITE_IOERR, SQLITE_CANTOPEN, SQLITE_NOMEM, SQLITE_BUSY, SQLITE_LOCKED, SQLITE_READONLY
+_FAULTS = {13: errno.ENOSPC, 10: errno.EIO, 14: errno.EIO, 7: errno.ENOMEM, 5: errno.EBUSY, 6: errno.EBUSY,
+           8: errno.EROFS}
+
+
+def _fault(e: sqlite3.Error) -> int | None:
+    """The errno of a SQLite failure that is the system's (see :data:`_FAULTS`), else ``None``."""
+    code = getattr(e, "sqlite_errorcode", None)
+    if code is not None:
+        return _FAULTS.get(code & 0xFF)
+    text = str(e).lower()
+    if "disk is full" in text:
+        return errno.ENOSPC
+    return errno.EIO if ("disk i/o error" in text or "unable to open" in text) else None
+
+
 class TrialStore:
     """The SQLite file of a study's judgments (see the module docstring); safe to share between
     the threads of one server (one connection, one lock)."""
@@ -216,6 +234,9 @@ class TrialStore:
                     self._db.execute(_SCHEMA.format(table=table))
             self._db.execute("SELECT count(*) FROM trials").fetchone()
         except sqlite3.DatabaseError as e:
+            fault = _fault(e)
+            if fault is not None:  # the system failed (a full disk, an I/O error), not the user's file
+                raise OSError(fault, f"the study database cannot be written ({e})", str(path)) from None
             raise InputError(field, str(path), f"not a study database ({e}); give a new file name or the "
                              "--db that `publicself experiment serve` wrote") from None
 

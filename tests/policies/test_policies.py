@@ -73,12 +73,12 @@ def test_shipped_checkpoints_give_normalised_deterministic_log_probs(name):
 def test_corrupt_or_mismatched_checkpoints_are_refused(tmp_path):
     bad = tmp_path / "broken.pt"
     bad.write_bytes(b"not a checkpoint at all")
-    with pytest.raises(CheckpointError, match="broken.pt.*not a readable torch checkpoint"):
+    with pytest.raises(CheckpointError, match="broken.pt: checkpoint = 'broken.pt': not a (torch checkpoint|readable torch file)"):
         load_checkpoint(bad)
     torch.save({"weights": 1}, tmp_path / "other.pt")
-    with pytest.raises(CheckpointError, match="format = None: expected a 'ppl-publicself-policy' checkpoint"):
+    with pytest.raises(CheckpointError, match="format = None: not a 'ppl-publicself-policy' checkpoint"):
         load_checkpoint(tmp_path / "other.pt")
-    with pytest.raises(CheckpointError, match="role = 'actor': expected a 'meta' policy"):
+    with pytest.raises(CheckpointError, match="role = 'actor': an actor policy on image strips: use it with --policy; here a 'meta'"):
         MetaLikelihood(shipped_checkpoint("pi_a"))
     with pytest.raises(CheckpointError, match="no such file"):
         load_checkpoint(tmp_path / "missing.pt")

@@ -1,0 +1,137 @@
+"""The report and the figure of ``publicself showing`` (:mod:`.study`), from its summary."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .fit import MODELS, OBSERVERS
+
+__all__ = ["FILE_COLOUR", "report_md", "save_figure", "verdicts"]
+
+#: the learner files' name of each colour
+FILE_COLOUR = {"orange": "orange", "purple": "purple", "cyan": "blue"}
+
+
+def _f(x, nd: int = 3) -> str:
+    return "–" if x is None or (isinstance(x, float) and not np.isfinite(x)) else f"{x:.{nd}f}"
+
+
+def _word(soph, naive) -> str:
+    if soph is None or naive is None or not (np.isfinite(soph) and np.isfinite(naive)):
+        return "cannot be compared with"
+    return "beats" if soph > naive + 1e-12 else "ties with" if abs(soph - naive) <= 1e-12 else "does not beat"
+
+
+def verdicts(summary: dict) -> list[str]:
+    """Plain sentences: where the sophisticated observer beats the naive one, and where not."""
+    ob = summary["observers"]
+    out = []
+    for cell, e in ob["accuracy"].items():
+        if e["naive"] is None:
+            continue
+        word = _word(e["sophisticated"], e["naive"])
+        out.append(f"accuracy, teacher/learner {cell}: the sophisticated observer {word} the naive one "
+                   f"({_f(e['sophisticated'])} vs {_f(e['naive'])}; people {_f(e['people'])})")
+    for li, e in ob["item_r"].items():
+        word = _word(e["sophisticated"], e["naive"])
+        out.append(f"per-item r with learners told {li}: the sophisticated observer {word} the naive one "
+                   f"({_f(e['sophisticated'])} vs {_f(e['naive'])})")
+    for li, e in ob["bernoulli_loglik"].items():
+        word = _word(e["sophisticated"], e["naive"])
+        out.append(f"Bernoulli log-likelihood of the answers of learners told {li} ({e['n_judgments']}): the "
+                   f"sophisticated observer {word} the naive one ({_f(e['sophisticated'], 1)} vs "
+                   f"{_f(e['naive'], 1)}; base rate {_f(e['base_rate'], 1)})")
+    return out
+
+
+def _demonstrator_md(dm: dict) -> list[str]:
+    lines = ["| model | do-demos: NLL ± s.e. | original | show-demos: NLL ± s.e. | original |",
+             "|---|---|---|---|---|"]
+    for m in MODELS:
+        e = dm["nll_per_demonstration"][m]
+        lines.append(f"| {m} | {_f(e['do']['mean'], 2)} ± {_f(e['do']['se'], 2)} | {e['do']['original']:.2f} | "
+                     f"{_f(e['show']['mean'], 2)} ± {_f(e['show']['se'], 2)} | {e['show']['original']:.2f} |")
+    sh = dm["better_fit_by_own_model"]
+    lines += ["", f"Share of show-condition participants better fit by showing (held-out, summed over their "
+              f"demonstrations): {_f(sh['show']['share'])} of {sh['show']['n']}; do-condition participants better "
+              f"fit by doing: {_f(sh['do']['share'])} of {sh['do']['n']}.",
+              f"AUC of the per-demonstration log-likelihood ratio (showing - doing) for telling show- from "
+              f"do-demonstrations: {_f(dm['auc_llr_show_vs_do'])}.",
+              "Held-out settings chosen (beta over 2^-5..2^5 in half powers; showing's lambda over "
+              f"{', '.join(f'{x:g}' for x in dm['lam_grid'])}): doing beta "
+              f"{', '.join(_f(b, 3) for _, b in dm['held_out_lam_beta']['doing'])}; showing (lambda, beta) "
+              f"{', '.join(f'({lam:g}, {_f(b, 3)})' for lam, b in dm['held_out_lam_beta']['showing'])}."]
+    return lines
+
+
+def _observer_md(ob: dict) -> list[str]:
+    lines = [f"Naive observer: a doing teacher at beta {_f(ob['naive']['beta'])} (the doing model's fit on the "
+             f"do-demonstrations); sophisticated: a showing teacher at lambda {ob['sophisticated']['lam']:g}, beta "
+             f"{_f(ob['sophisticated']['beta'])} (the showing model's fit on the show-demonstrations). "
+             "Accuracy = share of judgments where the model's final P(safe) is on the correct side of .5 "
+             "(a model's is the same for both learner instructions: each demonstration was judged under both).",
+             "",
+             "| teacher / learner | people | people (README) | naive | sophisticated | naive P(correct) | "
+             "sophisticated P(correct) |", "|---|---|---|---|---|---|---|"]
+    for cell, e in ob["accuracy"].items():
+        lines.append(f"| {cell} | {_f(e['people'])} | {e['people_readme']:.3f} | {_f(e['naive'])} | "
+                     f"{_f(e['sophisticated'])} | {_f(e['naive_p_correct'])} | {_f(e['sophisticated_p_correct'])} |")
+    lines += ["", "| learners told | items | r naive | r sophisticated | loglik naive | loglik sophisticated | "
+              "loglik base rate |", "|---|---|---|---|---|---|---|"]
+    for li in ("doing", "showing"):
+        r, ll = ob["item_r"][li], ob["bernoulli_loglik"][li]
+        lines.append(f"| {li} | {r['n_items']} | {_f(r['naive'])} | {_f(r['sophisticated'])} | "
+                     f"{_f(ll['naive'], 1)} | {_f(ll['sophisticated'], 1)} | {_f(ll['base_rate'], 1)} |")
+    return lines
+
+
+def report_md(summary: dict) -> str:
+    """The Markdown report of a run."""
+    st = summary["showing_settings"]
+    lines = [f"# Showing vs doing (Ho et al. 2016, 2018): {summary['n_demonstrations']} demonstrations of "
+             f"{summary['n_participants']} teachers", "",
+             f"Showing actor: lambda in {', '.join(f'{x:g}' for x in st['lam'])}, observer's doing beta "
+             f"{_f(st['observer_beta'])}, discount {st['discount']}, exact search {st['horizon']} moves deep "
+             f"(|Q_H - Q| <= {', '.join(_f(b, 2) for b in summary['search_error_bound'])} by lambda; beyond the "
+             "horizon the task value alone); its lambda and beta and the doing model's beta fitted by "
+             "leave-one-participant-out cross-validation.", "", "## Demonstrators (held-out NLL per demonstration)",
+             "", *_demonstrator_md(summary["demonstrators"]), "", "## Observers", "",
+             *_observer_md(summary["observers"]), "", "## Sophisticated vs naive observer", "",
+             *[f"- {v}" for v in verdicts(summary)], "",
+             f"Run time {summary['timing_s']['total']:.0f} s (showing actor "
+             f"{summary['timing_s']['showing_actor']:.0f} s)."]
+    return "\n".join(lines) + "\n"
+
+
+def save_figure(summary: dict, rows: list[dict], jrows: list[dict], judgments, path) -> None:
+    """Two panels: held-out NLL per demonstration (model x condition, the original's as dots), and
+    per item P(safe) of each observer against the share of learners answering safe."""
+    from ...reporting import pyplot
+    from ...world.render import save_figure as save
+
+    plt = pyplot()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    nll = summary["demonstrators"]["nll_per_demonstration"]
+    for k, m in enumerate(MODELS):
+        x = np.arange(2) + (k - 0.5) * 0.38
+        a1.bar(x, [nll[m][c]["mean"] or 0 for c in ("do", "show")], 0.36, label=m,
+               yerr=[nll[m][c]["se"] or 0 for c in ("do", "show")])
+        a1.plot(x, [nll[m][c]["original"] for c in ("do", "show")], "ko", ms=5,
+                label="original" if k == 0 else None)
+    a1.set_xticks([0, 1], ["do-demonstrations", "show-demonstrations"])
+    a1.set_ylabel("held-out NLL per demonstration")
+    a1.legend()
+    share: dict = {}
+    for j in judgments:
+        share.setdefault(("s_" + j.teacher[1:], j.rf, FILE_COLOUR[j.colour]), []).append(j.safe)
+    for o in OBSERVERS:
+        pts = [(r["p_safe"], np.mean(share[(r["teacher_id"], r["rf"], r["color"])])) for r in jrows
+               if r["model"] == o and (r["teacher_id"], r["rf"], r["color"]) in share]
+        if pts:
+            p, h = np.array(pts).T
+            a2.scatter(p, h + np.random.default_rng(0).uniform(-0.02, 0.02, len(h)), s=6, alpha=0.4, label=o)
+    a2.set_xlabel("observer's P(colour safe)")
+    a2.set_ylabel("share of learners answering safe (jittered)")
+    a2.legend()
+    fig.tight_layout()
+    save(fig, path)

@@ -1,0 +1,197 @@
+"""``publicself showing``: the doing and showing models against Ho et al.'s people, end to end.
+
+    publicself showing --data path/to/ho2016 --out showing/
+
+:func:`run_showing` scores the demonstration phase (:mod:`.fit`), writes
+
+* ``demonstrations.csv``: per demonstration and model (``doing``, ``showing``), the held-out
+  log-likelihood (leave-one-participant-out ``beta``) and the number of actions;
+* ``judgments.csv``: per demonstration, colour and observer (``naive``, ``sophisticated``),
+  P(colour safe) after the demonstration (ids and colour names as in ``learning_responses.csv``);
+* ``summary.json`` (strict JSON), ``report.md`` and ``showing.png`` (:mod:`.report`).
+
+The observers' settings are fitted on the demonstrations, never on the judgments: the naive
+observer assumes a doing teacher at the doing model's ``beta`` fitted on the do-condition
+demonstrations, the sophisticated one a showing teacher at the showing model's ``lam`` and
+``beta`` fitted on the show-condition ones.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+
+import numpy as np
+
+from ...output import output_folder, write_json, write_text
+from ...stats import pearson
+from .fit import BETAS, LAMS, MODELS, OBSERVERS, full_fits, held_out, observer_p_safe, score_demos
+from .grid import COLOURS, rf_safe
+from .report import FILE_COLOUR, report_md, save_figure
+from .showing import ShowingSettings
+
+__all__ = ["FILES", "ANCHORS", "PEOPLE_ACCURACY", "run_showing", "select_demos", "demonstrator_summary",
+           "observer_summary"]
+
+FILES = ("demonstrations.csv", "judgments.csv", "summary.json", "report.md", "showing.png")
+#: the original's mean NLL per demonstration (doing: the authors' code re-run; showing: as reported)
+ANCHORS = {"doing": {"do": 21.11, "show": 43.00}, "showing": {"do": 28.08, "show": 26.93}}
+#: people's accuracy by teacher x learner instruction (the data README's table b)
+PEOPLE_ACCURACY = {"doing/doing": 0.708, "doing/showing": 0.723, "showing/doing": 0.765, "showing/showing": 0.791}
+CLIP = 1e-3
+
+
+def select_demos(data, participants: int | None = None) -> list:
+    """The demonstration-phase episodes, of the first ``participants`` teachers of each
+    condition (by id number) when given, else of all."""
+    demos = [d for d in data.demonstrations if d.phase == "demonstration"]
+    if participants is None:
+        return demos
+    keep = set()
+    for cond in ("do", "show"):
+        ids = sorted({d.participant for d in demos if d.cond == cond}, key=lambda p: int(p[1:]))
+        keep |= set(ids[:participants])
+    return [d for d in demos if d.participant in keep]
+
+
+def _csv(rows: list[dict], cols) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(cols), extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
+def _auc(pos: np.ndarray, neg: np.ndarray) -> float:
+    """P(a positive's score > a negative's), ties half (the Mann-Whitney AUC)."""
+    if not len(pos) or not len(neg):
+        return float("nan")
+    d = pos[:, None] - neg[None, :]
+    return float((d > 0).mean() + 0.5 * (d == 0).mean())
+
+
+def demonstrator_summary(rows: list[dict], fits: dict) -> dict:
+    """Mean held-out NLL per demonstration (model x condition) beside the original's, the share of
+    each condition's participants better fit by its own model, and the AUC of the per-demo
+    log-likelihood ratio (showing - doing) for telling show- from do-demonstrations."""
+    nll = {}
+    for m in MODELS:
+        nll[m] = {}
+        for c in ("do", "show"):
+            v = np.array([-r["loglik"] for r in rows if r["model"] == m and r["cond"] == c])
+            nll[m][c] = {"mean": float(v.mean()) if len(v) else None, "n": int(len(v)),
+                         "se": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None,
+                         "original": ANCHORS[m][c]}
+    ll = {(r["participant"], r["rf"], r["model"]): r for r in rows}
+    demos = sorted({(r["participant"], r["rf"], r["cond"]) for r in rows})
+    llr = {c: np.array([ll[(p, rf, "showing")]["loglik"] - ll[(p, rf, "doing")]["loglik"]
+                        for p, rf, cc in demos if cc == c]) for c in ("do", "show")}
+    share = {}
+    for c, own in (("show", "showing"), ("do", "doing")):
+        parts = sorted({p for p, _, cc in demos if cc == c})
+        tot = {p: {m: sum(r["loglik"] for r in rows if r["participant"] == p and r["model"] == m) for m in MODELS}
+               for p in parts}
+        other = "doing" if own == "showing" else "showing"
+        share[c] = {"own_model": own, "n": len(parts),
+                    "share": float(np.mean([tot[p][own] > tot[p][other] for p in parts])) if parts else None}
+    betas = {m: sorted({(r["lam"] or 0.0, r["beta"]) for r in rows if r["model"] == m}) for m in MODELS}
+    return {"nll_per_demonstration": nll, "better_fit_by_own_model": share,
+            "auc_llr_show_vs_do": _auc(llr["show"], llr["do"]),
+            "beta_grid": list(BETAS), "lam_grid": list(LAMS),
+            "held_out_lam_beta": betas, "fitted_on_all": fits}
+
+
+def _judgment_rows(scores, p_safe: dict) -> tuple[list[dict], dict]:
+    """The rows of ``judgments.csv`` and ``{(teacher, rf, colour): {observer: p}}``."""
+    rows, lookup = [], {}
+    for i, sc in enumerate(scores):
+        d = sc.demo
+        for j, colour in enumerate(COLOURS):
+            lookup[(d.participant, d.rf, colour)] = {o: float(p_safe[o][i, j]) for o in OBSERVERS}
+            for o in OBSERVERS:
+                rows.append({"teacher_id": "s_" + d.participant[1:], "rf": d.rf, "color": FILE_COLOUR[colour],
+                             "model": o, "p_safe": float(p_safe[o][i, j])})
+    return rows, lookup
+
+
+def _correct(p: float, truth: bool) -> float:
+    return 0.5 if p == 0.5 else float((p > 0.5) == truth)
+
+
+def _cells(js, lookup) -> dict:
+    """Accuracy (model's side of .5; people's answers) and the models' mean P(correct), by cell."""
+    acc = {}
+    for ti in ("doing", "showing"):
+        for li in ("doing", "showing"):
+            cell = [j for j in js if j.teacher_inst == ti and j.learner_inst == li]
+            truth = [rf_safe(j.rf)[COLOURS.index(j.colour)] for j in cell]
+            entry = {"n_judgments": len(cell), "people": float(np.mean([j.safe == t for j, t in zip(cell, truth)]))
+                     if cell else None, "people_readme": PEOPLE_ACCURACY[f"{ti}/{li}"]}
+            for o in OBSERVERS:
+                ps = [lookup[(j.teacher, j.rf, j.colour)][o] for j in cell]
+                entry[o] = float(np.mean([_correct(p, t) for p, t in zip(ps, truth)])) if cell else None
+                entry[f"{o}_p_correct"] = float(np.mean([p if t else 1 - p for p, t in zip(ps, truth)])) \
+                    if cell else None
+            acc[f"{ti}/{li}"] = entry
+    return acc
+
+
+def observer_summary(judgments, lookup: dict) -> dict:
+    """Accuracy by teacher x learner instruction, per-item Pearson r of P(safe) with the share of
+    learners answering safe (per learner instruction), and the Bernoulli log-likelihood of the
+    answers (P clipped to [1e-3, 1 - 1e-3]; a base rate, P(safe) = the answers' share, beside)."""
+    js = [j for j in judgments if (j.teacher, j.rf, j.colour) in lookup]
+    out = {"accuracy": _cells(js, lookup), "item_r": {}, "bernoulli_loglik": {}}
+    for li in ("doing", "showing", "all"):
+        sel = [j for j in js if li == "all" or j.learner_inst == li]
+        items: dict = {}
+        for j in sel:
+            items.setdefault((j.teacher, j.rf, j.colour), []).append(j.safe)
+        keys = sorted(items)
+        human = np.array([np.mean(items[k]) for k in keys])
+        answers = np.array([j.safe for j in sel], float)
+        ll = {"n_judgments": len(sel)}
+        if li != "all":
+            out["item_r"][li] = {"n_items": len(keys), **{o: pearson([lookup[k][o] for k in keys], human)
+                                                          for o in OBSERVERS}}
+        for o in OBSERVERS + ("base_rate",):
+            p = np.full(len(sel), answers.mean()) if o == "base_rate" else \
+                np.array([lookup[(j.teacher, j.rf, j.colour)][o] for j in sel])
+            p = np.clip(p, CLIP, 1 - CLIP)
+            ll[o] = float(np.sum(answers * np.log(p) + (1 - answers) * np.log(1 - p)))
+        out["bernoulli_loglik"][li] = ll
+    return out
+
+
+def run_showing(data, out, *, participants: int | None = None, horizon: int = 6, lams=LAMS,
+                progress: bool = True, command: str = "publicself showing") -> dict:
+    """Everything above for the loaded ``data``, written into the folder ``out`` (swapped in
+    whole); returns the summary."""
+    t0 = time.time()
+    settings = ShowingSettings(horizon=horizon)
+    scores = score_demos(data.grid, select_demos(data, participants), settings, lams=lams, progress=progress)
+    t_actor = time.time() - t0
+    rows = held_out(scores)
+    fits = full_fits(scores)
+    naive = fits["doing"].get("do", fits["doing"]["all"])
+    soph = fits["showing"].get("show", fits["showing"]["all"])
+    p_safe = observer_p_safe(data.grid, scores, naive, soph, progress=progress)
+    jrows, lookup = _judgment_rows(scores, p_safe)
+    summary = {"command": command, "n_demonstrations": len(scores),
+               "n_participants": len({sc.demo.participant for sc in scores}),
+               "showing_settings": {**settings.__dict__, "lam": list(lams)},
+               "search_error_bound": [lam * settings.discount ** horizon for lam in lams],
+               "demonstrators": demonstrator_summary(rows, fits),
+               "observers": {"naive": naive, "sophisticated": soph,
+                             **observer_summary(data.judgments, lookup)},
+               "timing_s": {"showing_actor": t_actor, "total": time.time() - t0}}
+    with output_folder(out, "--out", known=FILES) as stage:
+        write_text(stage / "demonstrations.csv",
+                   _csv(rows, ("participant", "cond", "rf", "model", "loglik", "n_actions")))
+        write_text(stage / "judgments.csv", _csv(jrows, ("teacher_id", "rf", "color", "model", "p_safe")))
+        summary["timing_s"]["total"] = time.time() - t0
+        write_json(stage / "summary.json", summary)
+        write_text(stage / "report.md", report_md(summary))
+        save_figure(summary, rows, jrows, data.judgments, stage / "showing.png")
+    return summary
