@@ -67,6 +67,7 @@ nav:
       - Running the paper's study: human-study.md
       - Interpreting utterances: pragmatics.md
   - Food trucks: foodtrucks.md
+  - Showing vs doing: showing.md
   - Benchmarks: benchmarks.md
   - Tests: tests.md
   - Limitations: limitations.md

@@ -7,7 +7,10 @@
 * the *showing* actor (:mod:`.showing`: planning in the naive observer's belief MDP, exactly to a
   horizon) and the sophisticated observer that inverts it;
 * the observers (:mod:`.observer`: the naive and the sophisticated observer as models the shared
-  :class:`~ppl_publicself.inference.Enumeration` runs; :mod:`.infer` runs them).
+  :class:`~ppl_publicself.inference.Enumeration` runs; :mod:`.infer` runs them);
+* the comparison with people (:mod:`.fit`: held-out fits of both actors per demonstration and the
+  observers' P(safe) per judgment; :mod:`.study`: ``publicself showing``'s run and files;
+  :mod:`.report`: its report and figure).
 
 >>> from ppl_publicself.worlds import showing
 >>> data = showing.load("path/to/ho2016")                     # the data folder (never shipped)
