@@ -175,9 +175,11 @@ def test_sigint_after_the_command_finished_is_one_line_or_nothing_never_a_traceb
         _, err = p.communicate(timeout=60)
         assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
         assert p.returncode in (0, 130), (delay, p.returncode, err)
-        if p.returncode == 130:
-            assert err.strip().splitlines()[-1] == ("publicself simulate: interrupted after it had finished "
-                                                    "(its output is complete)")
+        if p.returncode == 130:  # one line; which one depends on where the signal lands
+            lines = err.strip().splitlines()
+            assert lines and lines[-1] in ("publicself simulate: interrupted after it had finished (its output is "
+                                           "complete)", "publicself simulate: interrupted (no output file was left "
+                                           "half-written)"), err
         assert out.is_file()
         seen.add(p.returncode)
     assert 130 in seen or seen == {0}

@@ -222,4 +222,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     finally:
         if argv is None:  # the program itself (not a test calling main): its last moments too
-            _late_interrupts(command)
+            try:
+                _late_interrupts(command)
+            except KeyboardInterrupt:  # Ctrl-C while the handler was being put in place
+                _say(f"{command}: interrupted after it had finished (its output is complete)")
+                raise SystemExit(130) from None
