@@ -78,11 +78,17 @@ def test_bad_fit_requests_are_refused():
         models.fit(det, [], "rationality")
 
 
-def test_fit_command_writes_estimates_and_a_profile(tmp_path, capsys):
+def _saved_episodes(tmp_path) -> list:
+    """Two synthetic episodes (rationality 2) saved as JSON files for the command line."""
     paths = []
     for i, ep in enumerate(synthetic(2, rationality=2.0)):
         paths.append(tmp_path / f"e{i}.json")
         ep.save(paths[-1])
+    return paths
+
+
+def test_fit_command_writes_estimates_and_a_profile(tmp_path, capsys):
+    paths = _saved_episodes(tmp_path)
     out = tmp_path / "fit.json"
     rc = main(["fit", *map(str, paths), "--model", "privateself", "--belief", "deterministic", "--learn", "rationality",
                "--grid", "1", "3", "5", "--out", str(out)])
@@ -120,10 +126,7 @@ def test_fit_recovers_the_p_detect_episodes_were_made_with():
 def test_fit_json_is_strict_where_a_profile_reaches_an_impossible_value(tmp_path, capsys):
     """Issue 24: ``fit.json`` held ``-Infinity`` (and ``NaN`` for a standard error at a bound);
     JSON has neither, so they are written ``null``."""
-    paths = []
-    for i, ep in enumerate(synthetic(2, rationality=2.0)):
-        paths.append(tmp_path / f"e{i}.json")
-        ep.save(paths[-1])
+    paths = _saved_episodes(tmp_path)
     out = tmp_path / "fit.json"
     rc = main(["fit", *map(str, paths), "--model", "privateself", "--belief", "deterministic", "--learn", "p_apple",
                "--grid", "0", "1", "3", "--out", str(out)])
@@ -140,10 +143,7 @@ def test_fit_json_is_strict_where_a_profile_reaches_an_impossible_value(tmp_path
 def test_learning_a_setting_the_likelihood_does_not_depend_on_is_one_line(tmp_path, capsys):
     """Found for issue 24: BToM's probabilistic beliefs on these small-world episodes never use
     ``q_away``, and Pyro's "ELBO is cannot be differentiated" came out as a traceback."""
-    paths = []
-    for i, ep in enumerate(synthetic(2, rationality=2.0)):
-        paths.append(tmp_path / f"e{i}.json")
-        ep.save(paths[-1])
+    paths = _saved_episodes(tmp_path)
     rc = main(["fit", *map(str, paths), "--model", "btom", "--belief", "probabilistic", "--learn", "q_away"])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "does not depend on q_away" in err, err

@@ -34,6 +34,7 @@ Variants (``FOODTRUCK_MODELS``), one argument of :func:`make_foodtrucks`:
 from __future__ import annotations
 
 import copy
+import functools
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -233,11 +234,12 @@ class FoodTruckModel:
     def n_hypotheses(self) -> int:
         return len(self.solution.desires)
 
-    @property
+    @functools.cached_property
     def hypothesis_group(self):
+        """The posterior's answer is the desire itself (built once: the engines read it every step)."""
         import torch
 
-        return torch.arange(self.n_hypotheses)  # the posterior's answer is the desire itself
+        return torch.arange(self.n_hypotheses)
 
     @property
     def state_radix(self) -> int:
