@@ -31,6 +31,9 @@ def add_infer(sub) -> None:
                    "(default 0.02)")
     s.add_argument("--max-particles", type=PARTICLES, default=None, help="SIS: the most particles the effort may "
                    "grow to (default 16000)")
+    s.add_argument("--exact-states", type=whole_number(0, 10**8, "a number of states"), default=0,
+                   help="SIS: the populations stay one exact population while it holds at most this many states, and "
+                        "split into per-intention replicates only when it outgrows them (default 0: --particles)")
     s.add_argument("--populations", choices=["hypothesis", "shared"], default="hypothesis",
                    help="SIS: independent populations per intention hypothesis, with the jackknife standard error "
                         "(default), or one shared population with the genealogy's (the earlier scheme)")
@@ -77,7 +80,8 @@ def _engine(args):
         raise InputError("--max-particles", args.max_particles, f"at least --particles ({args.particles}): the "
                          "effort grows from --particles up to --max-particles")
     return inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed,
-                         populations=args.populations, target_error=args.target_error, max_particles=args.max_particles)
+                         populations=args.populations, target_error=args.target_error, max_particles=args.max_particles,
+                         exact_states=args.exact_states)
 
 
 def _cmd_infer(args) -> int:

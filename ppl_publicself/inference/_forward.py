@@ -13,6 +13,7 @@ from ._expand import _flatten, _PartialExpand, _site_logs, _trace
 from ._hypotheses import _by_group, _hyp_group, _n_groups, _n_hyp
 from ._lineage import _Lineage
 from ._particles import _Particles
+from ._resampling import _draw, _prepare, _selection_measure
 from .interface import RECORD_KEYS
 
 
@@ -109,16 +110,50 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
     return lz
 
 
-def _split(pts, model, K: int, R: int) -> "_Particles":
-    """One population holding every hypothesis's weight, split into ``K * R`` islands: island
-    ``h * R + r`` holds every state with hypothesis ``h``'s weight only, divided by ``R``."""
-    n, J = len(pts), K * R
-    m = model.state_event_dims
-    idx = torch.arange(n).repeat(J)
-    isl = torch.arange(J).repeat_interleave(n)
-    own = (isl // R)[:, None] == torch.arange(K)[None, :]
-    W = torch.where(own, pts.W[idx] - math.log(R), torch.full((), -math.inf, dtype=pts.W.dtype))
-    return _Particles(model, {k: (v[idx] if k in m else v) for k, v in pts.state.items()}, W, isl).merge()
+def _split(pts, model, K: int, R: int, per_island: int, gen: torch.Generator, strata_share: float):
+    """One population holding every hypothesis's weight, split into ``K * R`` islands and each
+    resampled down to ``per_island`` states: island ``h * R + r`` holds the states of positive
+    weight under hypothesis ``h``, with that weight only, divided by ``R``, resampled with the
+    island's own uniform (Fearnhead-Clifford, as :meth:`_Particles.prune`). The ``R`` replicates
+    of a hypothesis share one selection measure and its sorts, so the population is never copied
+    ``K * R`` times."""
+    pts = pts.merge()
+    u = torch.rand(K * R, generator=gen, dtype=torch.float64)  # one uniform per island, in island order
+    rows, cols, shifts, isl = [], [], [], []
+    for h in range(K):
+        idx = torch.nonzero(torch.isfinite(pts.W[:, h])).flatten()
+        n = len(idx)
+        if n == 0:
+            continue
+        if n <= per_island:
+            for r in range(R):
+                rows.append(idx)
+                shifts.append(torch.zeros(n, dtype=pts.W.dtype))
+                isl.append(torch.full((n,), h * R + r, dtype=torch.long))
+            cols += [h] * R
+            continue
+        W = torch.full((n, K), -math.inf, dtype=pts.W.dtype)
+        W[:, h] = pts.W[idx, h]
+        sub = _Particles(model, {k: (v[idx] if k in model.state_event_dims else v) for k, v in pts.state.items()},
+                         W, torch.zeros(n, dtype=torch.long))
+        zero = torch.zeros(n, dtype=torch.long)
+        prep = _prepare(_selection_measure(sub, 1, False, strata_share), zero, torch.tensor([n]), per_island,
+                        torch.zeros(n, dtype=pts.W.dtype))
+        for r in range(R):
+            order, keep, chosen, k_g, ps, _ = _draw(prep, u[h * R + r:h * R + r + 1])
+            sel = order[keep]
+            srt = torch.argsort(sel)
+            rows.append(idx[sel[srt]])
+            shifts.append(torch.where(chosen, torch.log(k_g) - torch.log(ps), torch.zeros_like(ps))[keep][srt])
+            isl.append(torch.full((len(sel),), h * R + r, dtype=torch.long))
+            cols.append(h)
+    n_per = torch.tensor([len(x) for x in rows])
+    rows_t = torch.cat(rows)
+    col = torch.repeat_interleave(torch.tensor(cols), n_per)
+    out = pts.take(rows_t)
+    W = torch.full_like(out.W, -math.inf)
+    W[torch.arange(len(rows_t)), col] = out.W[torch.arange(len(rows_t)), col] - math.log(R) + torch.cat(shifts)
+    return _Particles(model, out.state, W, torch.cat(isl))
 
 
 @functools.lru_cache(maxsize=None)
@@ -195,22 +230,35 @@ def _groups(model, t: int) -> list:
 def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_island: int | None,
              max_candidates: int, max_expand: int, gen: torch.Generator, site_values: int | None = None,
              expand_budget: int | None = None, defensive: bool = False, replicates: int | None = None,
-             draw_gen: torch.Generator | None = None, desc: str = "", strata_share: float = 0.0):
+             draw_gen: torch.Generator | None = None, desc: str = "", strata_share: float = 0.0,
+             exact_states: int = 0, checkpoint: dict | None = None):
     """One pass of the forward algorithm; returns its per-step records and draws.
+
+    ``checkpoint`` (a dict, SIS with replicates): a pass records there the start of the last step
+    its one exact population began unsplit; a later pass with the same exact-phase bounds starts
+    from it instead of step 0. Nothing random is drawn before the split, so it gets the same
+    posterior as a pass from step 0 (its ``draws`` come from where its own stream stands).
 
     ``replicates=R`` (SIS) gives every enumerated hypothesis ``R`` populations of its own
     (``n_islands = K * R`` islands; island ``j`` holds hypothesis ``j // R`` only), so that no
     hypothesis can lose the states that explain it to another's resampling; ``se`` is then the
-    jackknife over the ``R`` independent replicates (see :func:`_summarise`)."""
+    jackknife over the ``R`` independent replicates (see :func:`_summarise`). Until they split, the
+    populations are one exact population of at most ``max(exact_states, per_island * K * R)`` states
+    at the end of a step (twice that within one, eight times that successors of one site)."""
     from tqdm.auto import tqdm
 
     run = _Pass(engine, model, exact=exact, n_islands=n_islands, per_island=per_island,
                 max_candidates=max_candidates, max_expand=max_expand, gen=gen, site_values=site_values,
                 expand_budget=expand_budget, defensive=defensive, replicates=replicates,
-                draw_gen=gen if draw_gen is None else draw_gen, strata_share=strata_share)
+                draw_gen=gen if draw_gen is None else draw_gen, strata_share=strata_share, exact_states=exact_states)
     prev_groups: list = []  # groups of exchangeable fruits whose cells the states keep sorted
-    for t in tqdm(range(model.n_steps), desc=f"{model.name} ({engine.name}{desc})", unit="step",
-                  disable=not progress, leave=False):
+    start = 0
+    if checkpoint is not None and checkpoint.get("key") == run.key and run.key is not None:
+        start, prev_groups = run.restore(checkpoint)
+    for t in tqdm(range(start, model.n_steps), desc=f"{model.name} ({engine.name}{desc})", unit="step",
+                  disable=not progress, leave=False, initial=start, total=model.n_steps):
+        if checkpoint is not None and not run.split and run.key is not None:
+            run.snapshot(checkpoint, t, prev_groups)
         run.resampled = False
         groups = _groups(model, t)
         if groups != prev_groups:
@@ -232,7 +280,7 @@ class _Pass:
     records so far."""
 
     def __init__(self, engine, model, *, exact, n_islands, per_island, max_candidates, max_expand, gen,
-                 site_values, expand_budget, defensive, replicates, draw_gen, strata_share):
+                 site_values, expand_budget, defensive, replicates, draw_gen, strata_share, exact_states=0):
         self.engine, self.model, self.exact, self.per_island = engine, model, exact, per_island
         self.max_candidates, self.max_expand, self.gen, self.draw_gen = max_candidates, max_expand, gen, draw_gen
         self.site_values, self.expand_budget, self.defensive = site_values, expand_budget, defensive
@@ -253,18 +301,36 @@ class _Pass:
         # answer is exact and computed once, not once per replicate
         self.split = replicates is None
         if replicates is not None:
-            n_islands, self.budget = 1, per_island * K * replicates
+            n_islands, self.budget = 1, max(per_island * K * replicates, exact_states)
+            # the exact phase's bounds within a step, as the exact engine's (candidate_factor 8)
+            self.ex_cand = max(max_candidates, 2 * self.budget)
+            self.ex_expand = max(max_expand, 8 * self.budget)
+            self.ex_expand_budget = max(expand_budget or 0, 8 * self.budget)
+        # what the exact phase depends on: passes with the same key split at the same point
+        self.key = None if replicates is None else (self.budget, self.ex_cand, self.ex_expand, self.ex_expand_budget,
+                                                    self.K, replicates)
         self.n_islands = n_islands
         state = {k: (v.expand((n_islands,) + v.shape[1:]).clone() if k in m else v) for k, v in state.items()}
         W = (self.prior[None, :] + inc - math.log(n_islands)).expand(n_islands, K).clone()
         self.pts = _Particles(model, state, W, torch.arange(n_islands))
         self.lineage = None if exact or n_islands > 1 or replicates is not None else _Lineage()
 
+    def snapshot(self, into: dict, t: int, groups: list) -> None:
+        """Record the start of step ``t`` (the states are never changed in place: a reference will do)."""
+        into.update(key=self.key, t=t, groups=list(groups), pts=self.pts, lost=self.lost,
+                    rec={k: list(v) for k, v in self.rec.items()}, draws={k: list(v) for k, v in self.draws.items()})
+
+    def restore(self, ckpt: dict):
+        """Continue from a :meth:`snapshot`; returns its step and groups."""
+        self.pts, self.lost = ckpt["pts"], ckpt["lost"]
+        self.rec = {k: list(v) for k, v in ckpt["rec"].items()}
+        self.draws = {k: list(v) for k, v in ckpt["draws"].items()}
+        return ckpt["t"], list(ckpt["groups"])
+
     def split_now(self, pts):
         """Split the one exact population into the per-hypothesis replicates (and resample them)."""
         self.split, self.n_islands, self.resampled = True, self.K * self.replicates, True
-        out = _split(pts, self.model, self.K, self.replicates)
-        return out.prune(self.per_island, self.gen, self.n_islands, strata_share=self.strata_share)[0]
+        return _split(pts, self.model, self.K, self.replicates, self.per_island, self.gen, self.strata_share)
 
     def prune(self, pts, per_island: int):
         """Resample every island down to ``per_island`` states (what is dropped is lost)."""
@@ -289,10 +355,12 @@ class _Pass:
         sub, pts = subs[i], self.pts
         n_act = self._n_active(sub, pts)
         part = None
-        if not self.split and self.partial is not None and len(pts) + n_act * (sub.branching - 1) > self.expand_budget:
+        whole_ = not self.split  # the one exact population, with the exact phase's bounds
+        if whole_ and self.partial is not None and len(pts) + n_act * (sub.branching - 1) > self.ex_expand_budget:
             pts = self.split_now(pts)  # a partial expansion is random: the replicates start here
             n_act = self._n_active(sub, pts)
-        if self.partial is not None and len(pts) + n_act * (sub.branching - 1) > self.expand_budget:
+            whole_ = False
+        if not whole_ and self.partial is not None and len(pts) + n_act * (sub.branching - 1) > self.expand_budget:
             # the full expansion does not fit: expand each state into as many values as fit
             part = self.partial
             part.values = max(self.site_values, self.expand_budget // max(n_act, 1))
@@ -300,10 +368,10 @@ class _Pass:
         self.lost = self.lost or part_used
         width = sub.branching if part is None else min(sub.branching, part.values)
         n_new = len(pts) + n_act * (width - 1)
-        if n_new > self.max_expand and not self.split:
+        if not self.split and n_new > self.ex_expand:
             pts = self.split_now(pts)
             n_new = len(pts) + self._n_active(sub, pts) * (width - 1)
-        if n_new > self.max_expand:
+        if n_new > (self.max_expand if self.split else self.ex_expand):
             # memory guard: never hold more than max_expand successors at once
             if self.exact:
                 self._too_many(t, len(pts), f"states times up to {sub.branching} values of {sub.name} ({n_new:,} "
@@ -320,7 +388,7 @@ class _Pass:
             if last or not (subs[i + 1].branching > 1 and n_new <= self.max_candidates):
                 pts = pts.sort_groups(groups) if last else pts.merge()
         _check_alive(pts, self.model, t, self.lost)
-        if not self.exact and len(pts) > self.max_candidates:
+        if not self.exact and len(pts) > (self.max_candidates if self.split else self.ex_cand):
             # within a step, keep at most max_candidates successors (the heaviest, and an
             # unbiased resample of the rest) before the action weighs them
             if not self.split:

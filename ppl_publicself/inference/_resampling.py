@@ -93,6 +93,12 @@ def _select(p: torch.Tensor, isl: torch.Tensor, counts: torch.Tensor, M: int, u_
     log-odds of the leading answer, :func:`_lead_margin`), so the survivors are stratified over
     it. Returns the kept states' indices in the order ``p`` was sorted (``order[keep]``), which of
     them were kept by chance, their ``kappa``, the weights ``p`` sorted, and the systematic order."""
+    return _draw(_prepare(p, isl, counts, M, margin), u_isl)
+
+
+def _prepare(p, isl, counts, M: int, margin):
+    """What :func:`_select` computes from the weights alone (the sorts and every island's
+    ``kappa``), so that several uniforms can draw from one island (:func:`_draw`)."""
     n_islands = len(counts)
     order = torch.argsort(isl.double() * 4.0 + (1.0 - p), stable=True)  # by island, heaviest first
     ps, gi = p[order], isl[order]
@@ -116,6 +122,12 @@ def _select(p: torch.Tensor, isl: torch.Tensor, counts: torch.Tensor, M: int, u_
     rest_cum = torch.empty_like(cs)
     rest_cum[o2] = cs - base[gi[o2]]
     k_g = torch.where(kap[gi] > 0, kap[gi], torch.ones_like(ps))
+    return order, sure, light, rest_cum, k_g, ps, gi, o2
+
+
+def _draw(prep, u_isl: torch.Tensor):
+    """The systematic draw of :func:`_select` with one uniform per island (``u_isl``)."""
+    order, sure, light, rest_cum, k_g, ps, gi, o2 = prep
     chosen = light & (torch.floor(rest_cum / k_g - u_isl[gi]) > torch.floor((rest_cum - ps) / k_g - u_isl[gi]))
     return order, sure | chosen, chosen, k_g, ps, o2
 

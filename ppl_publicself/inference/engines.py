@@ -127,12 +127,20 @@ class SIS:
     P(rationality)), which cannot vanish while the replicates disagree.
 
     **Effort** (``target_error``, ``max_particles``). A step whose ``se`` exceeds ``target_error``
-    makes the engine run again from step 0 with more particles (a fresh random stream): the power of
+    makes the engine run again (from step 0, or from the exact prefix) with more particles (a fresh random stream): the power of
     two, at least 2, that ``se ~ 1 / sqrt(particles)`` says should reach the target there; and
     the answers from that step on come from the larger run; this repeats while the budget
     ``max_particles`` (default 16,000, or ``particles`` if more) allows. The choice at step ``t`` reads steps up to ``t`` only, so the answers
     stay causal (a prefix of the episode gets the same bits). Steps still above the target are
     marked ``unresolved`` (:attr:`Posterior.unresolved`); ``target_error=None`` runs once.
+
+    **Exact prefix** (``exact_states``). Until the states outgrow ``max(exact_states,
+    particles)`` at the end of a step (twice that within a step, eight times that successors of
+    one site), the populations are one exact population, computed once; they split into the
+    replicates (each resampled with its own uniform) at the first step that would exceed it, and
+    nothing random is drawn before. Every effort level with the same bounds starts from the
+    recorded start of that step instead of step 0, with the same bits as a pass from step 0. A
+    larger ``exact_states`` keeps episodes exact further (``se`` 0 there) for more time per step.
 
     **Strata** (``strata_share``, default 0.5 with per-hypothesis populations). When a population
     is resampled, that share of its selection mass is spread equally over the model's strata (the
@@ -173,6 +181,7 @@ class SIS:
     target_error: float | None = 0.02
     max_particles: int | None = None
     strata_share: float | None = None
+    exact_states: int = 0
 
     name = "sis"
 
@@ -187,8 +196,9 @@ class SIS:
             return _result(model, eng, rec, draws)
         out = draws = None
         n, level, t0 = eng.particles, 0, 0
+        ckpt: dict = {}  # the exact prefix, shared by the passes that split at the same point
         while True:
-            r, d = _one_thread(lambda: self._pass(eng, model, progress, n, level))
+            r, d = _one_thread(lambda: self._pass(eng, model, progress, n, level, ckpt))
             T = len(r["se"])
             r["particles"] = [n] * T
             if out is None:
@@ -213,7 +223,7 @@ class SIS:
         return _result(model, eng, out, draws)
 
     @staticmethod
-    def _pass(eng, model, progress, n, level):
+    def _pass(eng, model, progress, n, level, checkpoint=None):
         split = eng.populations == "hypothesis"
         cap = eng.max_candidates if eng.max_candidates is not None else (2 if split else 16) * n
         cap = max(cap, n)
@@ -226,7 +236,8 @@ class SIS:
                         site_values=eng.site_values,
                         expand_budget=eng.expand_factor * cap, defensive=eng.resample == "defensive",
                         replicates=eng.replicates if split else None, draw_gen=_stream(eng.seed, 1, level),
-                        desc=f", {n:,} particles" if level else "", strata_share=eng.strata_share)
+                        desc=f", {n:,} particles" if level else "", strata_share=eng.strata_share,
+                        exact_states=eng.exact_states if split else 0, checkpoint=checkpoint if split else None)
 
     def checked(self) -> "SIS":
         """This engine with its settings checked, as plain ints (numpy integers are accepted)."""
@@ -273,7 +284,9 @@ class SIS:
             share = float(share)
         return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
                        max_candidates=cap, site_values=site_values, expand_factor=expand, replicates=reps,
-                       target_error=tgt, max_particles=maxp, strata_share=share)
+                       target_error=tgt, max_particles=maxp, strata_share=share,
+                       exact_states=whole("exact_states", self.exact_states, "a whole number >= 0 of states the "
+                                          "populations may hold exactly before they split (0: `particles`)", lo=0))
 
 
 def _result(model, engine, rec: dict, draws: dict):

@@ -202,3 +202,40 @@ def test_resampling_with_strata_is_unbiased_and_keeps_a_rare_stratum():
     plain = sum(int((pts.prune(20, torch.Generator().manual_seed(s), 1)[0].state["cell"][:, 0] == 3).any())
                 for s in range(400))
     assert plain <= 2
+
+
+def test_exact_states_keep_the_populations_exact_while_the_states_fit():
+    """With ``exact_states`` at the episode's largest exact state count, a run of few particles
+    never splits into replicates: the exact answer, with no error (an identity of the design, kept
+    as a regression check)."""
+    ep = seeded_episodes("medium", 1, start=5)[0]
+    spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
+    exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
+    n = int(exact.n_states.max())
+    sis = inference.infer(ep, spec, inference.SIS(particles=64, seed=0, draws=0, exact_states=n))
+    np.testing.assert_allclose(sis.p_intention, exact.p_intention, atol=1e-12)
+    assert (sis.mc_se == 0).all() and not sis.unresolved_steps.any()
+    few = inference.infer(ep, spec, inference.SIS(particles=64, seed=0, draws=0, target_error=None))
+    assert (few.mc_se > 0).any()  # without them, 64 particles do split and carry an error
+
+
+def test_a_larger_run_resumes_from_the_exact_prefix_with_the_same_bits():
+    """Every effort level starts from the last step the populations began unsplit (recorded by
+    the first pass) instead of step 0: the records are bit-identical to a pass from step 0."""
+    ep = seeded_episodes("medium", 1, start=5)[0]
+    spec = models.make("btom", belief="probabilistic", likelihood=LIK)
+    model = spec.condition(ep)
+    exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
+    eng = inference.SIS(particles=32, seed=3, draws=0, exact_states=int(exact.n_states.max()) // 4).checked()
+    ckpt: dict = {}
+    inference.SIS._pass(eng, model, False, eng.particles, 0, ckpt)
+    assert ckpt and 0 < ckpt["t"] < len(ep.actions) - 1  # it split part-way
+    resumed, _ = inference.SIS._pass(eng, model, False, 4 * eng.particles, 1, ckpt)
+    fresh, _ = inference.SIS._pass(eng, model, False, 4 * eng.particles, 1, None)
+    for k in ("p_intention", "se", "log_evidence", "states", "p_hypothesis"):
+        np.testing.assert_array_equal(np.asarray(resumed[k]), np.asarray(fresh[k]), err_msg=k)
+
+
+def test_exact_states_is_checked():
+    with pytest.raises(inference.InputError, match="exact_states"):
+        inference.SIS(exact_states=-1).checked()
