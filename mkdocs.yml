@@ -68,6 +68,7 @@ nav:
       - Interpreting utterances: pragmatics.md
   - Food trucks: foodtrucks.md
   - Showing vs doing: showing.md
+  - Sweeps on a cluster: scale.md
   - Benchmarks: benchmarks.md
   - Tests: tests.md
   - Limitations: limitations.md

@@ -2,7 +2,10 @@
 reproduction's particle count, against exact enumeration wherever it fits in memory.
 
     python benchmarks/seed_spread.py [--particles N (default: the reproduction's)] [--seeds 10] [--max-states 1000000 (0: no exact runs)]
-        [--save spread.npz]
+        [--save spread.npz] [--workers N | --scheduler ADDRESS]
+
+``--workers N`` runs the seeds on a local Dask cluster of N processes, ``--scheduler`` on an
+existing one (:mod:`ppl_publicself.parallel`); the table is the same whoever runs the seeds.
 
 For every episode and probabilistic model it prints the largest spread (max - min over seeds)
 of P(apple) at any step, the largest reported Monte Carlo standard error, the largest spread in
@@ -36,7 +39,16 @@ def main() -> None:
     ap.add_argument("--episodes", nargs="*", default=None, help="shipped episodes to run (default: all six)")
     ap.add_argument("--models", nargs="*", default=["btom", "publicself"])
     ap.add_argument("--save", default=None, help="write every seed's P(apple) and s.e. to this .npz (for plot_seed_spread.py)")
+    ap.add_argument("--workers", type=int, default=None, help="a local Dask cluster of this many processes")
+    ap.add_argument("--scheduler", default=None, help="an existing Dask cluster's scheduler address or file")
     args = ap.parse_args()
+    from ppl_publicself.parallel import client_for, map_tasks
+
+    with client_for(args.workers, args.scheduler) as client:
+        _spread(args, client, map_tasks)
+
+
+def _spread(args, client, map_tasks) -> None:
     saved = {}
     torch.set_num_threads(1)
     rows = []
@@ -45,8 +57,9 @@ def main() -> None:
         ep = shipped_episode(name)
         for persp in args.models:
             spec = models.make(persp, belief="probabilistic")
-            posts = [inference.infer(ep, spec, inference.SIS(particles=args.particles, seed=s, draws=0))
-                     for s in range(args.seeds)]
+            posts = map_tasks(inference.infer, [(ep, spec, inference.SIS(particles=args.particles, seed=s, draws=0))
+                                                for s in range(args.seeds)], star=True, client=client,
+                              desc=f"{name} {persp}", progress=client is not None)
             p = np.array([q.p_apple for q in posts])
             se = np.array([q.mc_se for q in posts])
             saved[f"{name}/{persp}/p"], saved[f"{name}/{persp}/se"] = p, se

@@ -140,3 +140,29 @@ def add_model_flags(p: argparse.ArgumentParser, *, model: str | None = None, bel
     if particles is not None:
         p.add_argument("--particles", type=PARTICLES, default=particles,
                        help=particles_help or f"SIS particles for probabilistic beliefs (default {particles})")
+
+
+def add_cluster_flags(p: argparse.ArgumentParser) -> None:
+    """``--workers N`` (a local Dask cluster of N processes) and ``--scheduler ADDRESS`` (an existing
+    cluster), exclusive; neither: one process, as before (:mod:`ppl_publicself.parallel`)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=whole_number(1, 256, "a number of worker processes"), default=None,
+                   help="spread the tasks over a local Dask cluster of this many processes (one thread each); the "
+                        "results are the same bytes whatever the count (default: this process alone)")
+    g.add_argument("--scheduler", type=_scheduler, default=None, metavar="ADDRESS",
+                   help="run the tasks on an existing Dask cluster: its scheduler's address (tcp://host:8786) or "
+                        "scheduler file; its workers need this package installed (docs/scale.md)")
+
+
+def _scheduler(text: str) -> str:
+    """An argparse ``type=``: a scheduler address or an existing scheduler file."""
+    from ..errors import InputError
+    from ..parallel import check_cluster
+
+    try:
+        return check_cluster(None, text)[1]
+    except InputError as e:
+        raise argparse.ArgumentTypeError(f"= {text!r}: {e.hint}") from None
+
+
+_scheduler.__name__ = "scheduler address"

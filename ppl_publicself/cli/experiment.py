@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..output import check_folder_writable, check_writable
-from ._args import SEED, add_model_flags, finite_number, whole_number
+from ._args import SEED, add_cluster_flags, add_model_flags, finite_number, whole_number
 
 EPISODE_FILE = "FILE.json"
 
@@ -100,6 +100,7 @@ def add_compare(sub) -> None:
     s.add_argument("--splits", type=whole_number(1, 1_000_000, "a number of splits"), default=200,
                    help="random halves for the split-half reliability (default 200)")
     s.add_argument("--seed", type=SEED, default=0, help="seed of SIS, the bootstrap and the splits")
+    add_cluster_flags(s)
     s.set_defaults(func=_cmd_compare)
 
 
@@ -146,7 +147,8 @@ def _cmd_compare(args) -> int:
     res = compare(args.judgments, args.out, episodes=eps, variants=_variants(args.models), settings=settings,
                   likelihood=args.likelihood, particles=args.particles, seed=args.seed, exclude=args.exclude,
                   exclude_threshold=args.exclude_threshold, bootstrap=args.bootstrap, splits=args.splits,
-                  fit=args.fit or bool(args.grid), grid=args.grid, fit_score=args.fit_score)
+                  fit=args.fit or bool(args.grid), grid=args.grid, fit_score=args.fit_score, workers=args.workers,
+                  scheduler=args.scheduler)
     _print_comparison(res)
     print(f"wrote {args.out}/report.md, report.html, summary.json, ranking.csv and figures/ in {res['wall_time_s']:.0f} s")
     return 0

@@ -7,7 +7,8 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..output import check_writable
-from ._args import MAX_PARTICLES, MAX_RATIONALITY, PARTICLES, SEED, add_model_flags, finite_number, whole_number
+from ._args import (MAX_PARTICLES, MAX_RATIONALITY, PARTICLES, SEED, add_cluster_flags, add_model_flags, finite_number,
+                    whole_number)
 
 
 # ---------------------------------------------------------------------- infer
@@ -128,6 +129,7 @@ def add_fit(sub) -> None:
                    help="L-BFGS iterations at most (default 100; evaluations at most 5/4 of that): the budget "
                         "stated before the fit starts")
     s.add_argument("--out", help="JSON with the estimates, standard errors and (with --grid) the profile")
+    add_cluster_flags(s)  # the profile's values are spread over the workers
     s.set_defaults(func=_cmd_fit)
 
 
@@ -175,7 +177,8 @@ def _cmd_fit(args) -> int:
         lo, hi, n = args.grid
         values = np.linspace(lo, hi, int(n))
         out["profile"] = {"values": values.tolist(),
-                          "log_likelihood": models.profile(spec, eps, args.learn[0], values, progress=True).tolist()}
+                          "log_likelihood": models.profile(spec, eps, args.learn[0], values, progress=True,
+                                                            workers=args.workers, scheduler=args.scheduler).tolist()}
     if args.out:
         write_json(args.out, out)
     for k, v in res.estimate.items():

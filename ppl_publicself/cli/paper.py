@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..output import check_folder_writable
-from ._args import MAX_PER_TYPE, SEED, add_model_flags, whole_number
+from ._args import MAX_PER_TYPE, SEED, add_cluster_flags, add_model_flags, whole_number
 
 REPRODUCTION_PARTICLES = 1000  # the reproduction's starting SIS particles (ppl_publicself.paper.reproduce)
 
@@ -66,6 +66,7 @@ def add_study(sub) -> None:
     add_model_flags(s, likelihood=None, rationality=None, particles=2000)
     s.add_argument("--seed", type=SEED, default=0, help="seed of the SIS runs (episode i uses seed + i)")
     s.add_argument("--out", default="study", help="folder to write (replaced whole; default study)")
+    add_cluster_flags(s)
     s.set_defaults(func=_cmd_study)
 
 
@@ -73,7 +74,8 @@ def _cmd_study(args) -> int:
     from ..paper.observer_study import STUDY_FILES, run_study, study_table_md
 
     check_folder_writable(args.out, "--out", known=STUDY_FILES)
-    res = run_study(args.per_type, particles=args.particles, seed=args.seed, out=args.out)
+    res = run_study(args.per_type, particles=args.particles, seed=args.seed, out=args.out, workers=args.workers,
+                    scheduler=args.scheduler)
     print(study_table_md(res["rows"]))
     for r in res["retried"]:
         print(f"note: SIS lost every hypothesis on episode seed {r['seed']} ({r['perspective']}); {r['rerun']}")
@@ -90,6 +92,7 @@ def add_foodtrucks(sub) -> None:
     s.add_argument("--splits", type=whole_number(1, 100_000, "a number of cross-validation splits"), default=200,
                    help="random cross-validation splits of the scenarios (default 200)")
     s.add_argument("--seed", type=SEED, default=0, help="seed of the cross-validation splits")
+    add_cluster_flags(s)
     s.set_defaults(func=_cmd_foodtrucks)
 
 
@@ -100,7 +103,8 @@ def _cmd_foodtrucks(args) -> int:
     data = load(args.data)  # a missing or malformed data file fails before anything is written
     data.scenarios, data.human()
     check_folder_writable(args.out, "--out", known=FILES)
-    res = run_foodtrucks(args.data, args.out, splits=args.splits, seed=args.seed)
+    res = run_foodtrucks(args.data, args.out, splits=args.splits, seed=args.seed, workers=args.workers,
+                         scheduler=args.scheduler)
     print(table_md(res))
     worst = max((a["max_abs_diff"] for a in res["agreement"]), default=float("nan"))
     print(f"largest difference from Baker's shipped predictions (every beta): {worst:.2g}")

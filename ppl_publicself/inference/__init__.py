@@ -26,7 +26,7 @@ def __getattr__(name: str):
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-__all__ = ["infer", "infer_chains", "Enumeration", "SIS", "Posterior", "InferenceError", "read_posterior_csv",
+__all__ = ["infer", "infer_many", "infer_chains", "Enumeration", "SIS", "Posterior", "InferenceError", "read_posterior_csv",
            "chains_to_inference_data"]
 
 
@@ -47,6 +47,30 @@ def infer(episode, model, engine=None, *, progress: bool = False) -> Posterior:
     if isinstance(episode, Episode):
         post.meta["episode"] = _episode_meta(episode)
     return post
+
+
+def infer_many(episodes, model, engine=None, *, workers: int | None = None, scheduler: str | None = None,
+               client=None, progress: bool = True) -> list[Posterior]:
+    """:func:`infer` for every episode of ``episodes``, the posteriors in input order: here, on a
+    local Dask cluster of ``workers`` processes, on an existing cluster (``scheduler``), or on a
+    ``distributed.Client`` (see :mod:`ppl_publicself.parallel`). Every episode runs with the
+    engine's own seed, so each posterior is the same bits as ``infer(episode, model, engine)``,
+    whoever ran it. ``model`` and a likelihood inside it must pickle (the shipped ones do; a
+    likelihood registered in this process only must be installed on the workers).
+
+    >>> posts = inference.infer_many(episodes, models.make("btom"), inference.Enumeration(), workers=2)
+    """
+    from ..parallel import map_tasks
+    from .engines import Enumeration
+
+    episodes = list(episodes)
+    engine = Enumeration() if engine is None else engine
+    return map_tasks(_infer_task, [(ep, model, engine) for ep in episodes], star=True, workers=workers,
+                     scheduler=scheduler, client=client, desc="infer", progress=progress)
+
+
+def _infer_task(episode, model, engine) -> Posterior:
+    return infer(episode, model, engine)
 
 
 def infer_chains(episode, model, engine=None, *, chains: int = 4, progress: bool = False) -> list[Posterior]:

@@ -217,14 +217,32 @@ def fit(spec, episodes, learn: str | Sequence[str] = ("rationality",), *, init: 
                      converged=grad_norm < 1e-4, method="MAP" if priors else "ML", trace=history)
 
 
-def profile(spec, episodes, name: str, values: Sequence[float], *, progress: bool = False) -> np.ndarray:
+def profile(spec, episodes, name: str, values: Sequence[float], *, progress: bool = False, workers: int | None = None,
+            scheduler: str | None = None, client=None) -> np.ndarray:
     """The exact log likelihood at each of ``values`` of the setting ``name`` (others at the
-    spec's): the grid search that :func:`fit` replaces, and a check of it."""
-    import pyro
+    spec's): the grid search that :func:`fit` replaces, and a check of it. ``workers`` (a local
+    Dask cluster), ``scheduler`` (an existing one) or ``client`` evaluate the values in chunks on
+    several processes (:mod:`ppl_publicself.parallel`): the same numbers, bit for bit."""
+    from ..parallel import client_for, map_tasks
 
     eps, _ = _check(spec, episodes, (name,))
+    values = [float(v) for v in values]
+    with client_for(workers, scheduler, client, quiet=not progress) as client:
+        if client is None:
+            return _profile_chunk(spec, eps, name, values, progress)
+        n = max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
+        size = max(1, -(-len(values) // n))
+        chunks = [values[i:i + size] for i in range(0, len(values), size)]
+        parts = map_tasks(_profile_chunk, [(spec, eps, name, c, False) for c in chunks], star=True, client=client,
+                          desc=f"profile {name}", progress=progress)
+    return np.concatenate(parts) if parts else np.array([])
+
+
+def _profile_chunk(spec, eps, name: str, values: list, progress: bool) -> np.ndarray:
+    """The exact log likelihood at each of ``values`` (one task of :func:`profile`)."""
+    import pyro
+
     prog, log_lik = _log_likelihood_fn(spec, eps)
-    values = list(values)
     bar = _budget(prog, len(values), f"profile {name}", "point", progress)
     out = []
     with pyro.validation_enabled(False):
@@ -233,4 +251,3 @@ def profile(spec, episodes, name: str, values: Sequence[float], *, progress: boo
             bar.update(1)
     bar.close()
     return np.array(out)
-

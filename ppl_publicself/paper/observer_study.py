@@ -34,57 +34,88 @@ STUDY_FILES = ("study.csv", "study_pairs.csv", "study.png")
 MAX_PER_TYPE = 10_000
 
 
-def collect_episodes(per_type: int, *, start: int = 10_000, limit: int = 20_000, progress: bool = True):
+def collect_episodes(per_type: int, *, start: int = 10_000, limit: int = 20_000, progress: bool = True,
+                     client=None, chunk: int = 50):
     """Seeded random episodes (``pi_a`` on odd seeds, ``pi_p`` on even ones, from ``start``),
-    classified, until every type has ``per_type`` of them."""
+    classified, until every type has ``per_type`` of them: the first ``per_type`` of each type in
+    seed order. With a Dask ``client`` the seeds are rolled out in chunks of ``chunk`` on its
+    workers, a wave at a time; the episodes found are the same."""
     from tqdm.auto import tqdm
+
+    from ..parallel import map_tasks
 
     found = {k: [] for k in EPISODE_TYPES}
     bar = tqdm(total=per_type * len(EPISODE_TYPES), desc="collect episodes", disable=not progress)
-    for seed in range(start, start + limit):
-        ep = rollout_seed("pi_a" if seed % 2 else "pi_p", seed)
-        kind = classify(ep)
-        if kind is not None and len(found[kind]) < per_type:
-            found[kind].append(ep)
-            bar.update(1)
-        if all(len(v) >= per_type for v in found.values()):
-            break
+    wave = chunk * (2 * len(client.scheduler_info(n_workers=-1).get("workers", {})) or 2) if client is not None else chunk
+    seed, end = start, start + limit
+    while seed < end and not all(len(v) >= per_type for v in found.values()):
+        hi = min(seed + wave, end)
+        chunks = [(a, min(a + chunk, hi)) for a in range(seed, hi, chunk)]
+        for part in map_tasks(_roll_out, chunks, star=True, client=client, desc="roll out", progress=False):
+            for kind, ep in part:
+                if kind is not None and len(found[kind]) < per_type:
+                    found[kind].append(ep)
+                    bar.update(1)
+        seed = hi
     bar.close()
     return found
 
 
+def _roll_out(lo: int, hi: int) -> list:
+    """``(type, episode)`` for the scenario seeds ``lo..hi-1`` (``(None, None)`` for an episode of no type)."""
+    out = []
+    for seed in range(lo, hi):
+        ep = rollout_seed("pi_a" if seed % 2 else "pi_p", seed)
+        kind = classify(ep)
+        out.append((kind, ep if kind is not None else None))
+    return out
+
+
 def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, likelihood="pi_meta",
-              out: str | os.PathLike | None = None, progress: bool = True) -> dict[str, Any]:
+              out: str | os.PathLike | None = None, progress: bool = True, workers: int | None = None,
+              scheduler: str | None = None, client=None) -> dict[str, Any]:
     """Run the study; returns the table rows and, if ``out`` is given, writes ``study.csv``,
     ``study_pairs.csv`` and ``study.png`` there (a folder written aside and swapped in whole, so
-    an interrupted run leaves an earlier study as it was; ``out`` is checked before the work)."""
-    from tqdm.auto import tqdm
+    an interrupted run leaves an earlier study as it was; ``out`` is checked before the work).
 
-    from ..policies.likelihood import get_likelihood
-
+    ``workers`` (a local Dask cluster of that many processes), ``scheduler`` (an existing one) or
+    ``client`` spread the rollouts and the inference over processes (:mod:`ppl_publicself.parallel`);
+    every episode's SIS seed is ``seed + i`` whatever runs it, so the files are the same bytes."""
     from ..errors import InputError
     from ..output import check_folder_writable
+    from ..parallel import check_cluster, client_for, map_tasks
 
     if not isinstance(per_type, (int, np.integer)) or isinstance(per_type, bool) or not 1 <= per_type <= MAX_PER_TYPE:
         raise InputError("per_type", per_type, f"a whole number of episodes per type from 1 to {MAX_PER_TYPE}")
+    workers, scheduler = check_cluster(workers, scheduler)
     if out is not None:
         check_folder_writable(out, "out", known=STUDY_FILES)  # before the work, not after
-    lik = get_likelihood(likelihood)
-    eps = collect_episodes(per_type, progress=progress)
+    from ..policies.likelihood import get_likelihood
+
+    get_likelihood(likelihood)  # an unknown one fails here, before the work (a callable must pickle to reach workers)
+    with client_for(workers, scheduler, client, quiet=not progress) as client:
+        eps = collect_episodes(per_type, progress=progress, client=client)
+        tasks = [(belief, kind, ep, particles, seed + i, likelihood)
+                 for belief in ("deterministic", "probabilistic") for kind in EPISODE_TYPES
+                 for i, ep in enumerate(eps[kind])]
+        # the probabilistic, long episodes first: on a cluster no long task is left to run alone at the end
+        cost = [(t[0] == "probabilistic") * 10_000 + len(t[2].actions) for t in tasks]
+        done = map_tasks(_study_task, tasks, star=True, client=client, desc="study", progress=progress, cost=cost)
     rows, pairs, retried = [], [], []
     for belief in ("deterministic", "probabilistic"):
         for kind in EPISODE_TYPES:
             xs, ys, ses = [], [], []
-            for i, ep in enumerate(tqdm(eps[kind], desc=f"{kind} ({belief})", disable=not progress, leave=False)):
-                p_pub = _infer(ep, models.make("publicself", belief=belief, likelihood=lik), particles, seed + i, retried)
-                p_bt = _infer(ep, models.make("btom", belief=belief, likelihood=lik), particles, seed + i, retried)
-                if p_pub is None or p_bt is None:
+            for task, (res, notes) in zip(tasks, done):
+                if task[0] != belief or task[1] != kind:
                     continue
-                pub, bt = p_pub.p_apple, p_bt.p_apple
+                retried += notes
+                if res is None:
+                    continue
+                pub, bt, se_pub, se_bt = res
                 xs.append(pub)
                 ys.append(bt)
-                ses.append(np.sqrt(np.nan_to_num(p_pub.mc_se) ** 2 + np.nan_to_num(p_bt.mc_se) ** 2))
-                pairs += [(belief, kind, ep.seed, t, float(a), float(b)) for t, (a, b) in enumerate(zip(pub, bt))]
+                ses.append(np.sqrt(np.nan_to_num(se_pub) ** 2 + np.nan_to_num(se_bt) ** 2))
+                pairs += [(belief, kind, task[2].seed, t, float(a), float(b)) for t, (a, b) in enumerate(zip(pub, bt))]
             x, y = np.concatenate(xs), np.concatenate(ys)
             r = pearson(x, y)
             rows.append({"belief": belief, "type": kind, "episodes": len(xs), "steps": int(len(x)),
@@ -102,6 +133,19 @@ def run_study(per_type: int = 200, *, particles: int = 2000, seed: int = 0, like
             write_text(stage / "study_pairs.csv", pairs_df.to_csv(index=False, float_format="%.5f"))
             scatter(pairs, stage / "study.png")
     return result
+
+
+def _study_task(belief: str, kind: str, ep, particles: int, seed: int, likelihood: str):
+    """One episode of the study: PublicSelf's and BToM's P(apple) and errors (``None`` where an
+    engine gave up), and the notes of any rerun."""
+    from ..policies.likelihood import get_likelihood
+
+    lik, notes = get_likelihood(likelihood), []
+    p_pub = _infer(ep, models.make("publicself", belief=belief, likelihood=lik), particles, seed, notes)
+    p_bt = _infer(ep, models.make("btom", belief=belief, likelihood=lik), particles, seed, notes)
+    if p_pub is None or p_bt is None:
+        return None, notes
+    return (p_pub.p_apple, p_bt.p_apple, p_pub.mc_se, p_bt.mc_se), notes
 
 
 def _infer(ep, spec, particles: int, seed: int, retried: list):

@@ -351,3 +351,19 @@ def test_an_unchanged_rewritten_copy_still_loads(tmp_path):
     assert len(data.scenarios) == 78 and data.human()["desire"].shape == (78, 3)
     assert data.baker_predictions("btom")["desire"].shape == (20, 78, 3)
     assert data.scenarios == load(DATA).scenarios or [s.path for s in data.scenarios] == [s.path for s in load(DATA).scenarios]
+
+
+@needs_data
+def test_the_sweep_on_local_workers_gives_the_same_numbers(data):
+    """One task per (model, scenario) on a local Dask cluster: the same arrays, bit for bit."""
+    from ppl_publicself.parallel import cluster_client
+    from ppl_publicself.worlds.foodtrucks.paper import predict_all
+
+    sc = data.scenarios[:6]
+    here = predict_all(data, ("btom", "publicself"), (1.0, 4.0), scenarios=sc, progress=False)
+    with cluster_client(workers=2, quiet=True) as client:
+        far = predict_all(data, ("btom", "publicself"), (1.0, 4.0), scenarios=sc, progress=False, client=client)
+    for m in here:
+        for k in ("desire", "belief", "betas"):
+            np.testing.assert_array_equal(here[m][k], far[m][k])
+        assert here[m]["desire"].shape == (2, 6, 3)

@@ -34,6 +34,8 @@ class PosteriorCache:
         self.likelihood = get_likelihood(likelihood)
         self.particles, self.seed = int(particles), int(seed)
         self._store: dict = {}
+        self._second: dict = {}  # the second seed's posteriors (seed_check)
+        self._checks: dict = {}
         self.notes: list[str] = []
 
     def __contains__(self, item) -> bool:
@@ -46,6 +48,37 @@ class PosteriorCache:
             self._store[key] = self._run(variant, settings, name)
         return self._store[key]
 
+    def fill(self, keys, *, client=None, progress: bool = False) -> None:
+        """Compute, at once, the posteriors of ``keys`` not yet held: ``(variant, settings, name)``
+        or ``("seed+1", variant, settings, name)`` (the second seed of :meth:`seed_check`),
+        in this process or on a Dask ``client`` (:func:`ppl_publicself.parallel.map_tasks`). Every
+        task carries its seed, so the posteriors, and the notes (in the order of ``keys``), are
+        the same whoever computes them."""
+        from ...parallel import map_tasks
+
+        todo, seen = [], set()
+        for k in keys:
+            second = k[0] == "seed+1"
+            v, st, name = k[1:] if second else k
+            if second and v.belief == "deterministic":
+                continue
+            key = (("seed+1",) if second else ()) + (v, st.key(v.belief), name)
+            if key in self._store or key in self._second or key in seen:
+                continue
+            seen.add(key)
+            todo.append((key, v, st, name, self.seed + second))
+        done = map_tasks(_posterior, [(self.episodes[name], v, st, self.likelihood, self.particles, seed)
+                                      for _, v, st, name, seed in todo],
+                         star=True, client=client, desc="compare: posteriors", progress=progress)
+        for (key, v, st, name, _), (post, reran) in zip(todo, done):
+            if key[0] == "seed+1":
+                self._second[key] = post
+            else:
+                self._store[key] = post
+            if reran:
+                self.notes.append(f"{v.label} on {name} ({st.text(v.belief)}): SIS lost every hypothesis "
+                                  f"with {self.particles} particles; rerun with {4 * self.particles}")
+
     def seed_check(self, variant: Variant, settings: Settings, name: str) -> dict | None:
         """For a probabilistic variant: the same posterior from a second SIS seed (``seed + 1``),
         its largest difference in P(apple) from the first and that difference in units of their
@@ -54,38 +87,40 @@ class PosteriorCache:
         if variant.belief == "deterministic":
             return None
         key = ("seed+1", variant, settings.key(variant.belief), name)
-        if key not in self._store:
+        if key not in self._checks:
             first = self.get(variant, settings, name)
-            self.seed += 1
-            try:
-                other = self._run(variant, settings, name)
-            finally:
-                self.seed -= 1
+            self.fill([("seed+1", variant, settings, name)])
+            other = self._second[key]
             d = np.abs(first.p_apple - other.p_apple)
             se = np.sqrt(sum(np.nan_to_num(np.asarray(x.mc_se, dtype=float), nan=0.0) ** 2 for x in (first, other)))
             z = np.where(se > 0, d / np.maximum(se, 1e-300), np.where(d > 0, np.inf, 0.0))
             k = int(np.argmax(d))
-            self._store[key] = {"max_diff": float(d[k]), "step": k, "z": float(np.max(z))}
-        return self._store[key]
+            self._checks[key] = {"max_diff": float(d[k]), "step": k, "z": float(np.max(z))}
+        return self._checks[key]
 
     def _run(self, variant: Variant, settings: Settings, name: str):
-        ep = self.episodes[name]
-        spec = models.make(variant.model, belief=variant.belief, likelihood=self.likelihood,
-                           rationality=settings.rationality, p_detect=settings.p_detect, q_away=settings.q_away,
-                           prior=(settings.prior_apple, 1.0 - settings.prior_apple))
-        if variant.belief == "deterministic":
-            return inference.infer(ep, spec, inference.Enumeration(draws=0))
-        try:
-            return inference.infer(ep, spec, inference.SIS(particles=self.particles, seed=self.seed, draws=0,
-                                                                      max_particles=self.particles))
-        except inference.InferenceError as e:
-            if "SIS lost" not in str(e):
-                raise
-        post = inference.infer(ep, spec, inference.SIS(particles=4 * self.particles, seed=self.seed, draws=0,
-                                                                  max_particles=4 * self.particles))
-        self.notes.append(f"{variant.label} on {name} ({settings.text(variant.belief)}): SIS lost every hypothesis "
-                          f"with {self.particles} particles; rerun with {4 * self.particles}")
+        post, reran = _posterior(self.episodes[name], variant, settings, self.likelihood, self.particles, self.seed)
+        if reran:
+            self.notes.append(f"{variant.label} on {name} ({settings.text(variant.belief)}): SIS lost every hypothesis "
+                              f"with {self.particles} particles; rerun with {4 * self.particles}")
         return post
+
+
+def _posterior(ep, variant: Variant, settings: Settings, likelihood, particles: int, seed: int):
+    """One posterior of the comparison (a task) and whether SIS had to rerun with 4 times the particles."""
+    spec = models.make(variant.model, belief=variant.belief, likelihood=likelihood,
+                       rationality=settings.rationality, p_detect=settings.p_detect, q_away=settings.q_away,
+                       prior=(settings.prior_apple, 1.0 - settings.prior_apple))
+    if variant.belief == "deterministic":
+        return inference.infer(ep, spec, inference.Enumeration(draws=0)), False
+    try:
+        return inference.infer(ep, spec, inference.SIS(particles=particles, seed=seed, draws=0,
+                                                       max_particles=particles)), False
+    except inference.InferenceError as e:
+        if "SIS lost" not in str(e):
+            raise
+    return inference.infer(ep, spec, inference.SIS(particles=4 * particles, seed=seed, draws=0,
+                                                   max_particles=4 * particles)), True
 
 
 def predictions(cache: PosteriorCache, variant: Variant, settings: Settings, df) -> tuple[np.ndarray, np.ndarray]:

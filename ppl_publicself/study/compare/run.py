@@ -44,14 +44,27 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
                  particles: int = COMPARE_PARTICLES, seed: int = 0, exclude: bool = True,
                  exclude_threshold: float = EXCLUDE_THRESHOLD, bootstrap: int = 1000, splits: int = 200,
                  fit: bool = False, grid=None, fit_score: str = "mse", figures: bool = True,
-                 progress: bool = True, cache: PosteriorCache | None = None) -> dict[str, Any]:
+                 progress: bool = True, cache: PosteriorCache | None = None, workers: int | None = None,
+                 scheduler: str | None = None, client=None) -> dict[str, Any]:
     """The comparison (see :mod:`ppl_publicself.study.compare`), written file by file into the existing folder
     ``out`` (or nothing written with ``out=None``). Returns ``summary`` (the rows of
     ``summary.json``), ``ranking`` (and ``ranking_fitted`` with ``fit``), ``exclusions`` and
     ``per_participant`` (DataFrames), ``reliability``, ``fit``, ``data`` (:func:`data_label`), ``aligned`` (the
-    judgments beside every variant's P(apple)) and ``wall_time_s``."""
-    from tqdm.auto import tqdm
+    judgments beside every variant's P(apple)) and ``wall_time_s``. ``workers`` (a local Dask
+    cluster of that many processes), ``scheduler`` (an existing one) or ``client`` compute the
+    posteriors in parallel (:mod:`ppl_publicself.parallel`); the results do not depend on it."""
+    from ...parallel import client_for
 
+    with client_for(workers, scheduler, client, quiet=not progress) as client:
+        return _compare_into(judgments, out, episodes=episodes, variants=variants, settings=settings,
+                             likelihood=likelihood, particles=particles, seed=seed, exclude=exclude,
+                             exclude_threshold=exclude_threshold, bootstrap=bootstrap, splits=splits, fit=fit,
+                             grid=grid, fit_score=fit_score, figures=figures, progress=progress, cache=cache,
+                             client=client)
+
+
+def _compare_into(judgments, out, *, episodes, variants, settings, likelihood, particles, seed, exclude,
+                  exclude_threshold, bootstrap, splits, fit, grid, fit_score, figures, progress, cache, client):
     from ..._checks import real, whole
 
     t0 = time.perf_counter()
@@ -77,9 +90,9 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
     counts = bootstrap_counts(len(participants), bootstrap, seed)
     # posteriors at the default settings
     preds, ses = {}, {}
-    tasks = [(v, n) for v in variants for n in used]
-    for v, n in tqdm(tasks, desc="compare: posteriors", unit="run", disable=not progress):
-        cache.get(v, settings, n)
+    # every posterior at once (here or on the cluster): the default seed's, then the second seed's
+    cache.fill([(v, settings, n) for v in variants for n in used] +
+               [("seed+1", v, settings, n) for v in variants for n in used], client=client, progress=progress)
     for v in variants:
         preds[v], ses[v] = predictions(cache, v, settings, df)
     seed_checks = _seed_checks(cache, variants, settings, used)
@@ -89,7 +102,7 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
     ranked = ranking(variants, preds, summary, df, ses)
     rel = _reliability(df, eps, splits, seed)
     fit_res = _fit_all(cache, variants, df, grid, settings, fit_score, pid, counts, label["data"], summary,
-                       progress) if fit else None
+                       progress, client) if fit else None
     res = {"summary": summary, "ranking": ranked, "ranking_fitted": fit_res["ranking"] if fit else None,
            "exclusions": excl, "per_participant": per_participant(variants, preds, df),
            "excluded": sorted(excl.loc[excl["excluded"], "participant"]), "reliability": rel, "fit": fit_res,
@@ -133,9 +146,16 @@ def _reliability(df, eps: Mapping[str, Any], splits: int, seed: int) -> dict[str
     return rel
 
 
-def _fit_all(cache, variants, df, grid, settings, fit_score, pid, counts, data, summary, progress) -> dict[str, Any]:
+def _fit_all(cache, variants, df, grid, settings, fit_score, pid, counts, data, summary, progress,
+             client=None) -> dict[str, Any]:
     """The held-out fit of every variant (``fit.json``); its rows are added to ``summary``."""
     from tqdm.auto import tqdm
+
+    from .fit import grid_points
+
+    names = sorted(set(df["episode"]))
+    cache.fill([(v, s, n) for v in variants for s in grid_points(grid, settings, v.belief) for n in names],
+               client=client, progress=progress)
 
     fit_res = {"grid": {k: list(v) for k, v in grid.items()}, "score": fit_score, "variants": {}}
     held = {}

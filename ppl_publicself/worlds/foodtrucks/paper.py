@@ -41,10 +41,22 @@ MODELS = ("btom", "truebelief", "nocost", "publicself")
 FILES = ("predictions.csv", "comparison.json", "comparison.md", "scatter.png", "baker_agreement.csv")
 
 
-def predict_all(data, models=MODELS, betas=BETAS, *, scenarios=None, progress: bool = True) -> dict:
-    """``{model: {"desire", "belief": (n_beta, n_scen, 3), "betas"}}`` for the package's models."""
+def predict_all(data, models=MODELS, betas=BETAS, *, scenarios=None, progress: bool = True, client=None) -> dict:
+    """``{model: {"desire", "belief": (n_beta, n_scen, 3), "betas"}}`` for the package's models;
+    with a Dask ``client``, one task per (model, scenario) on its workers (the same numbers)."""
     sc = data.scenarios if scenarios is None else scenarios
-    return {m: sweep(make_foodtrucks(m), sc, betas, progress=progress) for m in models}
+    if client is None:
+        return {m: sweep(make_foodtrucks(m), sc, betas, progress=progress) for m in models}
+    from ...parallel import map_tasks
+
+    parts = map_tasks(sweep, [(make_foodtrucks(m), [s], betas) for m in models for s in sc], star=True, client=client,
+                      desc="food trucks", progress=progress)
+    out = {}
+    for k, m in enumerate(models):
+        mine = parts[k * len(sc):(k + 1) * len(sc)]
+        out[m] = {"desire": np.concatenate([p["desire"] for p in mine], axis=1),
+                  "belief": np.concatenate([p["belief"] for p in mine], axis=1), "betas": mine[0]["betas"]}
+    return out
 
 
 def protocol(pred: dict, human: dict, include: np.ndarray) -> dict:
@@ -148,10 +160,15 @@ def _scatter(preds: dict, human: dict, chosen: dict, include: np.ndarray, path: 
 
 
 def run_foodtrucks(data_path, out: str | os.PathLike | None = None, *, models=MODELS, betas=BETAS,
-                   splits: int = 200, seed: int = 0, progress: bool = True) -> dict:
+                   splits: int = 200, seed: int = 0, progress: bool = True, workers: int | None = None,
+                   scheduler: str | None = None) -> dict:
     """Predictions of every model for the 78 scenarios over ``betas``, both comparisons with
     people, the agreement with Baker's shipped predictions and, if ``out`` is given, the files
-    :data:`FILES` there (a folder written aside and swapped in whole)."""
+    :data:`FILES` there (a folder written aside and swapped in whole). ``workers`` or
+    ``scheduler``: the sweep on a Dask cluster (:mod:`ppl_publicself.parallel`), the same files."""
+    from ...parallel import check_cluster, client_for
+
+    workers, scheduler = check_cluster(workers, scheduler)
     data = load(data_path)
     human = data.human()
     numbers = [s.number for s in data.scenarios]
@@ -165,7 +182,8 @@ def run_foodtrucks(data_path, out: str | os.PathLike | None = None, *, models=MO
                 raise  # a damaged file is reported, not skipped
             continue
     t0 = time.perf_counter()
-    preds = predict_all(data, models, betas, progress=progress)
+    with client_for(workers, scheduler, quiet=not progress) as client:
+        preds = predict_all(data, models, betas, progress=progress, client=client)
     seconds = time.perf_counter() - t0
     res = {"models": [], "timing": {"seconds": seconds, "scenarios": len(numbers), "betas": len(betas),
                                     "models": list(models)}}
