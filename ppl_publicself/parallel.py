@@ -78,12 +78,7 @@ def cluster_client(workers: int | None = None, scheduler: str | None = None, *, 
     cluster = None
     try:
         if scheduler is not None:
-            kw = {"scheduler_file": scheduler} if os.path.isfile(scheduler) else {"address": scheduler}
-            try:
-                client = Client(timeout="20s", **kw)
-            except (OSError, TimeoutError) as e:
-                raise InputError("--scheduler", scheduler, f"a running Dask scheduler ({type(e).__name__}: {e}); "
-                                 "start one with `dask scheduler` and workers with `dask worker ADDRESS`") from None
+            client = _connect(scheduler)
         else:
             import dask
 
@@ -120,6 +115,38 @@ def client_for(workers: int | None = None, scheduler: str | None = None, client=
         return
     with cluster_client(workers, scheduler, quiet=quiet) as c:
         yield c
+
+
+def _connect(scheduler: str, wait_s: float = 60.0):
+    """A client on the cluster at ``scheduler`` (an address or a scheduler file) that has at
+    least one worker (waited for up to ``wait_s``): a clear error otherwise, not a hang."""
+    import json
+
+    from distributed import Client
+
+    how = "start one with `dask scheduler` and workers with `dask worker ADDRESS`"
+    if os.path.isfile(scheduler):
+        try:
+            with open(scheduler, encoding="utf-8") as fh:
+                address = json.load(fh)["address"]
+            if not isinstance(address, str):
+                raise TypeError(address)
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise InputError("--scheduler", scheduler, f"a scheduler file as `dask scheduler --scheduler-file` writes "
+                             f"(JSON with an address; this one: {type(e).__name__}: {e})") from None
+    else:
+        address = scheduler
+    try:
+        client = Client(address, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as e:
+        raise InputError("--scheduler", scheduler, f"a running Dask scheduler ({type(e).__name__}: {e}); {how}") from None
+    try:
+        client.wait_for_workers(1, timeout=wait_s)
+    except TimeoutError:
+        client.close()
+        raise InputError("--scheduler", scheduler, f"a cluster with workers: none joined within {wait_s:g} s; {how}") \
+            from None
+    return client
 
 
 def _has_dashboard() -> bool:

@@ -87,7 +87,8 @@ def _cluster(tmp_path: Path, n_workers: int = 2):
         from distributed import Client
 
         with Client(scheduler_file=str(file), timeout="30s") as c:
-            c.wait_for_workers(n_workers, timeout=90)
+            if n_workers:
+                c.wait_for_workers(n_workers, timeout=90)
         yield file, workers
     finally:
         for p in reversed(procs):
@@ -244,3 +245,17 @@ def test_ctrl_c_on_a_local_cluster_cancels_and_leaves_the_earlier_result(tmp_pat
     gone, alive = psutil.wait_procs(kids, timeout=30)
     assert not alive, f"worker processes outlived the command: {alive}"
     shutil.rmtree(out)
+
+
+def test_a_scheduler_without_workers_or_a_bad_scheduler_file_is_a_clear_error(tmp_path, capsys):
+    from ppl_publicself.cli import main
+    from ppl_publicself.parallel import _connect
+
+    bad = tmp_path / "bad.json"
+    bad.write_text("not json")
+    assert main(STUDY + ["--out", str(tmp_path / "a"), "--scheduler", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "scheduler file" in err and len(err.strip().splitlines()) == 1
+    with _cluster(tmp_path, n_workers=0) as (file, _):
+        with pytest.raises(InputError, match="none joined within 2 s"):
+            _connect(str(file), wait_s=2)
