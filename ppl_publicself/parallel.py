@@ -86,7 +86,7 @@ def cluster_client(workers: int | None = None, scheduler: str | None = None, *, 
             # Dask's default MALLOC_TRIM_THRESHOLD_=65536 makes glibc hand every freed block back at
             # once; the engines allocate and free many small tensors per step, which then run slower
             with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
-                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                                        dashboard_address=dash, silence_logs=logging.ERROR,
                                        worker_dashboard_address=None)
             client = Client(cluster)
@@ -180,6 +180,8 @@ def map_tasks(fn: Callable, tasks: Iterable, *, workers: int | None = None, sche
     from tqdm.auto import tqdm
 
     tasks: Sequence = list(tasks)
+    if cost is not None and len(cost) != len(tasks):
+        raise InputError("cost", f"{len(cost)} numbers", f"one number per task ({len(tasks)})")
     with client_for(workers, scheduler, client, quiet=not progress) as client:
         if client is None:
             return [_call(fn, t, star) for t in tqdm(tasks, desc=desc, unit="task", disable=not progress, leave=False)]
@@ -193,11 +195,9 @@ def _on_cluster(client, fn, tasks, star, desc, progress, retries, cost=None):
     from tqdm.auto import tqdm
 
     run = uuid.uuid4().hex[:8]
-    if cost is not None and len(cost) != len(tasks):
-        raise InputError("cost", f"{len(cost)} numbers", f"one number per task ({len(tasks)})")
-    rank = {i: r for r, i in enumerate(sorted(range(len(tasks)), key=lambda i: -cost[i]))} if cost is not None else None
+    # Dask starts the tasks of higher priority first
     futures = [client.submit(_call, fn, t, star, key=f"{desc}-{run}-{i}", pure=False, retries=retries,
-                             priority=0 if rank is None else len(tasks) - rank[i])
+                             priority=0 if cost is None else cost[i])
                for i, t in enumerate(tasks)]
     try:
         with tqdm(total=len(futures), desc=desc, unit="task", disable=not progress, leave=False) as bar:

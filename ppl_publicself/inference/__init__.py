@@ -65,12 +65,8 @@ def infer_many(episodes, model, engine=None, *, workers: int | None = None, sche
 
     episodes = list(episodes)
     engine = Enumeration() if engine is None else engine
-    return map_tasks(_infer_task, [(ep, model, engine) for ep in episodes], star=True, workers=workers,
+    return map_tasks(infer, [(ep, model, engine) for ep in episodes], star=True, workers=workers,
                      scheduler=scheduler, client=client, desc="infer", progress=progress)
-
-
-def _infer_task(episode, model, engine) -> Posterior:
-    return infer(episode, model, engine)
 
 
 def infer_chains(episode, model, engine=None, *, chains: int = 4, progress: bool = False) -> list[Posterior]:

@@ -134,9 +134,9 @@ def _split(pts, model, K: int, R: int, per_island: int, gen: torch.Generator, st
             continue
         W = torch.full((n, K), -math.inf, dtype=pts.W.dtype)
         W[:, h] = pts.W[idx, h]
-        sub = _Particles(model, {k: (v[idx] if k in model.state_event_dims else v) for k, v in pts.state.items()},
-                         W, torch.zeros(n, dtype=torch.long))
         zero = torch.zeros(n, dtype=torch.long)
+        sub = _Particles(model, {k: (v[idx] if k in model.state_event_dims else v) for k, v in pts.state.items()},
+                         W, zero)
         prep = _prepare(_selection_measure(sub, 1, False, strata_share), zero, torch.tensor([n]), per_island,
                         torch.zeros(n, dtype=pts.W.dtype))
         for r in range(R):

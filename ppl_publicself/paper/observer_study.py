@@ -46,7 +46,9 @@ def collect_episodes(per_type: int, *, start: int = 10_000, limit: int = 20_000,
 
     found = {k: [] for k in EPISODE_TYPES}
     bar = tqdm(total=per_type * len(EPISODE_TYPES), desc="collect episodes", disable=not progress)
-    wave = chunk * (2 * len(client.scheduler_info(n_workers=-1).get("workers", {})) or 2) if client is not None else chunk
+    # a wave gives every worker two chunks (here: one chunk), so the search stops soon after the last type is full
+    n_workers = 0 if client is None else len(client.scheduler_info(n_workers=-1).get("workers", {}))
+    wave = chunk * max(1, 2 * n_workers)
     seed, end = start, start + limit
     while seed < end and not all(len(v) >= per_type for v in found.values()):
         hi = min(seed + wave, end)

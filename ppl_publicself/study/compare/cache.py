@@ -45,7 +45,7 @@ class PosteriorCache:
     def get(self, variant: Variant, settings: Settings, name: str):
         key = (variant, settings.key(variant.belief), name)
         if key not in self._store:
-            self._store[key] = self._run(variant, settings, name)
+            self.fill([(variant, settings, name)])
         return self._store[key]
 
     def fill(self, keys, *, client=None, progress: bool = False) -> None:
@@ -97,13 +97,6 @@ class PosteriorCache:
             k = int(np.argmax(d))
             self._checks[key] = {"max_diff": float(d[k]), "step": k, "z": float(np.max(z))}
         return self._checks[key]
-
-    def _run(self, variant: Variant, settings: Settings, name: str):
-        post, reran = _posterior(self.episodes[name], variant, settings, self.likelihood, self.particles, self.seed)
-        if reran:
-            self.notes.append(f"{variant.label} on {name} ({settings.text(variant.belief)}): SIS lost every hypothesis "
-                              f"with {self.particles} particles; rerun with {4 * self.particles}")
-        return post
 
 
 def _posterior(ep, variant: Variant, settings: Settings, likelihood, particles: int, seed: int):
