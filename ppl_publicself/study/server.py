@@ -10,17 +10,25 @@
   :data:`ppl_publicself.study.store.FIELDS`), checks them against the site's manifest, and stores
   them in one transaction before answering ``200 {"stored": n, "repeats": m}``. A bad request
   gets a 4xx with ``{"error": message, "field": ..., "value": ...}`` and stores nothing: 400 for
-  malformed JSON, wrong types, values out of range, unknown episode or step; 409 for a trial
-  already stored with another answer; 411 without a Content-Length; 413 for a body over
-  :data:`MAX_BODY` bytes (not read); 415 for a body that is not UTF-8.
+  malformed JSON, wrong types, values out of range, unknown episode or step; 403 for a request
+  from another site (an ``Origin`` other than the server's own: any page a participant visits
+  could otherwise post trials); 409 for a trial already stored with another answer; 411 without
+  a Content-Length; 413 for a body over :data:`MAX_BODY` bytes (not read); 415 for a body that is
+  not UTF-8.
 
-Requests are handled in threads (several participants at once); the store serialises writes.
+Requests are handled in threads (several participants at once); the store serialises writes. A
+connection that sends nothing for :data:`REQUEST_TIMEOUT_S` seconds (a request line, headers or
+a body announced longer than what comes) is closed, so a slow or stalled sender never holds a
+thread. Only the site's own files are served: no directory listings, nothing a symlink inside
+the site points to outside it.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
+import urllib.parse
 import threading
 from functools import partial
 from http import HTTPStatus
@@ -32,11 +40,12 @@ from ..output import json_text
 from .stimuli import load_manifest, steps_by_episode
 from .store import TrialError, TrialStore, validate_trials
 
-__all__ = ["LabServer", "MAX_BODY", "HOST"]
+__all__ = ["LabServer", "MAX_BODY", "HOST", "REQUEST_TIMEOUT_S"]
 
 HOST = "127.0.0.1"
 MAX_BODY = 1_000_000  # bytes of one POST body
 DRAIN = 16 * MAX_BODY  # an oversized body up to this is read and dropped before the 413; a larger one is not read
+REQUEST_TIMEOUT_S = 30.0  # seconds a connection may stay silent (while a request or its body is awaited)
 
 
 class _Handler(SimpleHTTPRequestHandler):
@@ -45,6 +54,7 @@ class _Handler(SimpleHTTPRequestHandler):
 
     def __init__(self, *args, lab: "LabServer", **kw):
         self.lab = lab
+        self.timeout = lab.request_timeout  # the socket's timeout (StreamRequestHandler.setup)
         super().__init__(*args, directory=str(lab.site), **kw)
 
     # ------------------------------------------------------------ answers
@@ -76,6 +86,33 @@ class _Handler(SimpleHTTPRequestHandler):
     def log_error(self, format, *args):
         super().log_message(format, *args)
 
+    # ------------------------------------------------------------ files
+    def send_head(self):
+        """The site's own files only: a path that resolves outside the site (a symlink) is not found."""
+        real = os.path.realpath(self.translate_path(self.path))
+        root = str(self.lab.site)
+        if real != root and not real.startswith(root + os.sep):
+            self.send_error(HTTPStatus.NOT_FOUND, "File not found")
+            return None
+        return super().send_head()
+
+    def list_directory(self, path):
+        """No directory listings (a folder without an index is not found)."""
+        self.send_error(HTTPStatus.NOT_FOUND, "File not found")
+        return None
+
+    def _foreign_origin(self) -> str | None:
+        """The ``Origin`` of a request sent by a page of another site (``None`` for the server's
+        own pages and for clients that send no ``Origin``, e.g. scripts on the lab machine)."""
+        origin = self.headers.get("Origin")
+        if origin is None:
+            return None
+        host = self.headers.get("Host", "")
+        parts = urllib.parse.urlsplit(origin) if origin != "null" else None
+        if parts is None or parts.scheme not in ("http", "https") or parts.netloc != host or not host:
+            return origin
+        return None
+
     # ------------------------------------------------------------ routes
     def do_GET(self):
         if self.path.split("?", 1)[0] == "/api/health":
@@ -95,6 +132,11 @@ class _Handler(SimpleHTTPRequestHandler):
     def do_POST(self):
         if self.path.split("?", 1)[0] != "/api/trials":
             self._refuse(404, "path", self.path, "POST trials to /api/trials", close=True)
+            return
+        foreign = self._foreign_origin()
+        if foreign is not None:
+            self._refuse(403, "Origin", foreign[:100], "trials are taken from the study's own pages only (same "
+                         "origin); nothing was stored", close=True)
             return
         length = self.headers.get("Content-Length")
         if self.headers.get("Transfer-Encoding") or length is None:
@@ -177,10 +219,13 @@ class _Server(ThreadingHTTPServer):
 
 class LabServer:
     """Serve ``site`` (a folder written by ``publicself experiment build``) on 127.0.0.1 and store
-    trials in SQLite file ``db``. ``port=0`` picks a free port (see :attr:`port`, :attr:`url`)."""
+    trials in SQLite file ``db``. ``port=0`` picks a free port (see :attr:`port`, :attr:`url`);
+    ``request_timeout`` is how long a connection may stay silent before it is closed."""
 
-    def __init__(self, site: str | Path, db: str | Path, port: int = 8000, *, verbose: bool = False):
+    def __init__(self, site: str | Path, db: str | Path, port: int = 8000, *, verbose: bool = False,
+                 request_timeout: float = REQUEST_TIMEOUT_S):
         self.site = Path(site).resolve()
+        self.request_timeout = float(request_timeout)
         self.manifest = load_manifest(site, "site")
         self.episodes, self.practice = steps_by_episode(self.manifest)
         dbp = Path(db).resolve()
