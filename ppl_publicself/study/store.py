@@ -46,15 +46,18 @@ CSV_COLUMNS = ("participant", "episode", "step", "p_apple", "rt_ms", "order", "o
 SOURCE = "experiment"
 #: the fields a trial may carry: name -> (required, what it is)
 FIELDS = {
-    "participant": (True, "the participant's id: text of 1 to 128 printable characters"),
+    "participant": (True, "the participant's id: text of 1 to 128 printable characters, not starting or "
+                          "ending with a space"),
     "episode": (True, "the name of an episode in the site's manifest"),
     "step": (True, "a whole number t from 0 to the episode's number of actions - 1"),
     "p_apple": (True, "the answer as a probability: a number from 0 to 1 (slider / 100)"),
     "rt_ms": (True, "the reaction time in milliseconds: a number from 0 to 86,400,000"),
     "order": (False, "the episode's position in the participant's order (1 = first): a whole number from 1 to 10,000"),
     "order_seed": (False, "the seed the participant's episode order was drawn from: a whole number from 0 to 2**32 - 1"),
-    "started_at": (False, "when the frame appeared, as the browser's ISO 8601 time (at most 40 characters)"),
-    "answered_at": (False, "when the answer was given, as the browser's ISO 8601 time (at most 40 characters)"),
+    "started_at": (False, "when the frame appeared, as the browser's ISO 8601 time with its zone, e.g. "
+                          "2026-01-01T10:00:00.000Z (at most 40 characters)"),
+    "answered_at": (False, "when the answer was given, as the browser's ISO 8601 time with its zone, e.g. "
+                           "2026-01-01T10:00:01.234Z (at most 40 characters)"),
     "practice": (False, "true for a practice trial (kept apart, never exported), else false"),
 }
 MAX_TRIALS_PER_REQUEST = 5000
@@ -128,6 +131,8 @@ def _check_one(t: Any, where: str, episodes: Mapping[str, int], practice: Mappin
     if not isinstance(is_practice, bool):
         raise TrialError(f"{where}practice", _short(is_practice), FIELDS["practice"][1])
     participant = _text(where, "participant", t["participant"], 1, 128)
+    if participant != participant.strip():
+        raise TrialError(f"{where}participant", _short(participant), FIELDS["participant"][1])
     known = practice if is_practice else episodes
     ep = t["episode"]
     if not isinstance(ep, str):
@@ -158,8 +163,19 @@ def _check_one(t: Any, where: str, episodes: Mapping[str, int], practice: Mappin
         out[k] = v
     for k in ("started_at", "answered_at"):
         v = t.get(k)
-        out[k] = None if v is None else _text(where, k, v, 0, 40)
+        out[k] = None if v is None else _timestamp(where, k, _text(where, k, v, 1, 40))
     return out
+
+
+def _timestamp(where: str, name: str, v: str) -> str:
+    """``v`` if it is an ISO 8601 date and time with a time zone (what ``Date.toISOString`` gives)."""
+    try:
+        when = datetime.fromisoformat(v)
+    except ValueError:
+        when = None
+    if when is None or when.tzinfo is None or "T" not in v:
+        raise TrialError(f"{where}{name}", _short(v), FIELDS[name][1])
+    return v
 
 
 def validate_trials(body: Any, episodes: Mapping[str, int], practice: Mapping[str, int] | None = None) -> list[dict]:

@@ -74,6 +74,12 @@ BAD = [  # (name, body, status, words in the message)
     ("bad practice flag", json.dumps(trial(practice="yes")), 400, ["practice"]),
     ("one bad trial in a list", json.dumps([trial(step=0), trial(step=1), trial(step=99)]), 400, ["[2].step", "99"]),
     ("the same trial twice in a list", json.dumps([trial(step=4), trial(step=4)]), 400, ["[1]", "twice"]),
+    ("whitespace participant", json.dumps(trial(participant="   ")), 400, ["participant", "space"]),
+    ("participant with a trailing space", json.dumps(trial(participant="p1 ")), 400, ["participant", "space"]),
+    ("started_at not a time", json.dumps(trial(started_at="hello")), 400, ["started_at", "hello", "ISO 8601"]),
+    ("answered_at without a zone", json.dumps(trial(answered_at="2026-01-01T10:00:00")), 400, ["answered_at", "zone"]),
+    ("started_at a date only", json.dumps(trial(started_at="2026-01-01+00:00")), 400, ["started_at"]),
+    ("started_at empty", json.dumps(trial(started_at="")), 400, ["started_at"]),
 ]
 
 
@@ -87,6 +93,31 @@ def test_bad_input_is_refused_and_stores_nothing(lab, name, body, status, words)
     for w in words:
         assert w in answer["error"], (w, answer)
     assert (_rows(lab), _rows(lab, practice=True)) == before  # the database is unchanged
+
+
+def test_a_write_from_another_site_is_refused_and_stores_nothing(lab):
+    body = json.dumps(trial(participant="forged"))
+    for origin in ("http://evil.example", "null", f"http://127.0.0.1:{lab.port}.evil.example"):
+        got, answer = request(lab.port, "POST", "/api/trials", body, {"Content-Type": "text/plain", "Origin": origin})
+        assert got == 403 and answer["field"] == "Origin" and "own pages" in answer["error"], answer
+    assert _rows(lab) == []
+    own = {"Content-Type": "application/json", "Origin": f"http://127.0.0.1:{lab.port}"}
+    assert request(lab.port, "POST", "/api/trials", body, own)[0] == 200  # the page's own origin
+    assert [r["participant"] for r in _rows(lab)] == ["forged"]
+
+
+def test_a_short_body_is_dropped_after_the_timeout_and_stores_nothing(site, tmp_path):
+    import socket
+
+    from ppl_publicself.study import LabServer
+
+    with LabServer(site, tmp_path / "db.sqlite", port=0, request_timeout=0.5).start() as lab:
+        with socket.create_connection(("127.0.0.1", lab.port), timeout=10) as s:
+            s.sendall(b"POST /api/trials HTTP/1.1\r\nHost: x\r\nContent-Length: 100\r\n\r\n" + b'{"particip')
+            t0 = time.monotonic()
+            assert s.recv(100) == b""  # closed by the server, not held
+            assert time.monotonic() - t0 < 5.0
+        assert request(lab.port, "GET", "/api/health")[1]["n_trials"] == 0
 
 
 def test_body_over_the_limit_gets_413_and_stores_nothing(lab):
