@@ -466,3 +466,29 @@ def test_probabilistic_posteriors_are_checked_against_a_second_seed(eps):
     assert chk["z"] >= 0 and np.isfinite(chk["max_diff"])
     assert a.seed == 0  # the cache's own seed is left as it was
     assert a.seed_check(C.Variant("btom", "deterministic"), C.Settings(), "simple_pi_a") is None
+
+
+def test_too_few_participants_give_no_point_intervals_and_a_note(cache, tmp_path, capsys):
+    """One participant: every bootstrap resample is that participant, so an interval would be the
+    point r. None is given (null in every JSON, strictly parsed), the run says why, and with
+    MIN_PARTICIPANTS_CI participants the intervals are back."""
+    from ppl_publicself.study.compare.tables import MIN_PARTICIPANTS_CI
+
+    curves = _curves(cache, C.Variant("btom", "deterministic"))
+    one = S.judgments_from_curves(curves, participants=1, noise=0.1, seed=3)
+    out = tmp_path / "one"
+    res = C.compare_into(one, out, episodes=cache.episodes, cache=cache, variants=DET, bootstrap=200, splits=20,
+                         progress=False, exclude=False, figures=False)
+    assert all(r["ci_low"] is None and r["ci_high"] is None for r in res["summary"])
+    assert any(r["r"] is not None for r in res["summary"])
+    assert any("1 participant(s)" in n and "no bootstrap intervals" in n for n in res["notes"])
+
+    def strict(name):
+        raise ValueError(f"non-strict JSON constant {name}")
+
+    for f in out.glob("*.json"):
+        json.loads(f.read_text(), parse_constant=strict)
+    enough = S.judgments_from_curves(curves, participants=MIN_PARTICIPANTS_CI, noise=0.1, seed=3)
+    res = _run(enough, cache, exclude=False)
+    assert all(r["ci_low"] is not None for r in res["summary"] if r["r"] is not None)
+    assert not any("no bootstrap intervals" in n for n in res["notes"])

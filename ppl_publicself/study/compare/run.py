@@ -15,7 +15,7 @@ from .fit import fit_loeo, parse_grid
 from .reading import data_label, read_judgments
 from .report import write_comparison
 from .statistics import bootstrap_counts, split_half
-from .tables import per_participant, ranking, rows_for
+from .tables import MIN_PARTICIPANTS_CI, per_participant, ranking, rows_for
 from .variants import VARIANTS, Settings, Variant
 
 __all__ = ["compare", "compare_into", "COMPARISON_FILES"]
@@ -88,6 +88,11 @@ def _compare_into(judgments, out, *, episodes, variants, settings, likelihood, p
     participants = sorted(set(df["participant"]))
     pid = df["participant"].map({p: i for i, p in enumerate(participants)}).to_numpy()
     counts = bootstrap_counts(len(participants), bootstrap, seed)
+    notes = []
+    if len(participants) < MIN_PARTICIPANTS_CI:
+        notes.append(f"only {len(participants)} participant(s) after exclusions: no bootstrap intervals (they "
+                           f"need at least {MIN_PARTICIPANTS_CI}; resampling fewer people gives intervals that look "
+                           "precise and are not); the r values are given without them")
     # posteriors at the default settings
     preds, ses = {}, {}
     # every posterior at once (here or on the cluster): the default seed's, then the second seed's
@@ -106,7 +111,7 @@ def _compare_into(judgments, out, *, episodes, variants, settings, likelihood, p
     res = {"summary": summary, "ranking": ranked, "ranking_fitted": fit_res["ranking"] if fit else None,
            "exclusions": excl, "per_participant": per_participant(variants, preds, df),
            "excluded": sorted(excl.loc[excl["excluded"], "participant"]), "reliability": rel, "fit": fit_res,
-           "data": label, "aligned": _aligned(df, variants, preds, ses), "notes": list(cache.notes),
+           "data": label, "aligned": _aligned(df, variants, preds, ses), "notes": notes + list(cache.notes),
            "pre_action_steps": pre, "seed_checks": seed_checks,
            "settings": settings, "variants": [v.key for v in variants], "exclude": exclude,
            "exclude_threshold": exclude_threshold, "bootstrap": bootstrap, "splits": splits, "seed": seed,

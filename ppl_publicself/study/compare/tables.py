@@ -10,7 +10,7 @@ import numpy as np
 from .statistics import bootstrap_r, pearson
 from .variants import Variant
 
-__all__ = ["IDENTICAL", "groups", "rows_for", "num", "fmt", "mean_curve_r", "per_participant", "ranking"]
+__all__ = ["IDENTICAL", "MIN_PARTICIPANTS_CI", "groups", "rows_for", "num", "fmt", "mean_curve_r", "per_participant", "ranking"]
 
 #: curves closer than this at every judged step are called identical (a tie in the ranking)
 IDENTICAL = 1e-9
@@ -29,13 +29,23 @@ def groups(df) -> list[tuple[str, str | None, np.ndarray]]:
     return out
 
 
+#: the fewest participants behind a row for which a bootstrap interval over participants is given
+#: (with fewer, resampling them says little: with one, every resample is the same and the
+#: "interval" is the point r); below it ``ci_low``/``ci_high`` are null and the run notes why
+MIN_PARTICIPANTS_CI = 5
+
+
 def rows_for(variant: Variant, pred: np.ndarray, df, pid: np.ndarray, counts: np.ndarray, data: str,
               settings: str) -> list[dict[str, Any]]:
+    """One row per group of :func:`groups`: Pearson r, its bootstrap interval over participants
+    (null with fewer than :data:`MIN_PARTICIPANTS_CI` participants), n and the mean squared difference."""
     y = df["p_apple"].to_numpy()
     rows = []
     for typ, ep, m in groups(df):
         r = pearson(pred[m], y[m])
-        lo, hi = bootstrap_r(pred[m], y[m], pid[m], counts) if math.isfinite(r) else (float("nan"), float("nan"))
+        enough = len(set(pid[m])) >= MIN_PARTICIPANTS_CI
+        lo, hi = bootstrap_r(pred[m], y[m], pid[m], counts) if math.isfinite(r) and enough \
+            else (float("nan"), float("nan"))
         rows.append({"model": variant.model, "belief": variant.belief, "type": typ, "episode": ep,
                      "r": num(r), "ci_low": num(lo), "ci_high": num(hi), "n": int(m.sum()),
                      "participants": int(len(set(pid[m]))), "mse": num(float(np.mean((pred[m] - y[m]) ** 2))),
