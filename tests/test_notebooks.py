@@ -54,3 +54,42 @@ def test_outputs_are_portable(path):
         assert m is None, f"{path.name}, code cell {i}: an absolute path ({m and m.group(0)}...) in its outputs"
         assert "execution" not in c.get("metadata", {}), f"{path.name}, code cell {i}: execution timestamps"
     assert path.stat().st_size < MAX_BYTES, f"{path.name}: {path.stat().st_size} bytes"
+
+
+
+def test_the_data_notebook_says_where_to_get_its_data_where_it_is_not(tmp_path, monkeypatch):
+    """Issue 24: on a clone with nothing beside it the food-truck notebook failed `make test`.
+    Without its data it is skipped with the place to get it (outside CI: ``CI`` unset or
+    ``local``); under CI it is never skipped. The notebooks' own collection hook, called as
+    pytest calls it."""
+    from importlib.util import module_from_spec, spec_from_file_location
+
+    folder = NOTEBOOKS[0].parent
+    spec = spec_from_file_location("notebooks_conftest", folder / "conftest.py")
+    conf = module_from_spec(spec)
+    spec.loader.exec_module(conf)
+
+    class Item:
+        fspath = folder / "06_food_trucks.ipynb"
+
+        def __init__(self):
+            self.markers = []
+
+        def add_marker(self, m):
+            self.markers.append(m)
+
+    monkeypatch.setenv("BAKER2017_DATA", str(tmp_path / "nothing"))
+    for ci, skipped in (("local", True), ("", True), ("true", False)):
+        monkeypatch.setenv("CI", ci)
+        item = Item()
+        conf.pytest_collection_modifyitems(None, [item])
+        assert bool(item.markers) == skipped, ci
+        if skipped:
+            reason = item.markers[0].kwargs["reason"]
+            assert "github.com/clbaker/BToM" in reason and "BAKER2017_DATA" in reason and "nothing" in reason
+    (tmp_path / "nothing").mkdir()
+    (tmp_path / "nothing" / "stimuli.mat").write_bytes(b"")
+    monkeypatch.setenv("CI", "local")
+    item = Item()
+    conf.pytest_collection_modifyitems(None, [item])
+    assert item.markers == []  # where the data is, it runs

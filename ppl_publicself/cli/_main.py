@@ -126,7 +126,7 @@ def _load_plugin(path: str) -> None:
         found = _plugin_frame(e)
         line = f", line {found[2]}" if found else ""
         what = (f"it called sys.exit({e.code!r}); a plug-in registers what it defines and does not end the command"
-                if isinstance(e, SystemExit) else f"running it failed{line}: {type(e).__name__}: {e}")
+                if isinstance(e, SystemExit) else f"running it failed{line}: {type(e).__name__}{f': {e}' if str(e) else ''}")
         raise InputError("--plugin", path, what) from None
 
 

@@ -61,6 +61,7 @@ from ..errors import InputError
 from ..world import geometry, render
 from ..world.config import WorldConfig
 from ..world.episode import Episode
+from ..world.scenario import read_json_file
 
 __all__ = ["build_site", "practice_episode", "observer_frame", "field_picture", "load_manifest",
            "MANIFEST_FORMAT", "MANIFEST_VERSION", "SCALE", "QUESTION", "SITE_ENTRIES", "ALIGNMENT"]
@@ -242,16 +243,13 @@ def load_manifest(site: str | Path, field: str = "site") -> dict:
     hint = "a folder written by `publicself experiment build --out FOLDER`"
     if not Path(site).is_dir():
         raise InputError(field, str(site), f"is not a folder; give {hint}")
-    try:
-        m = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(field, str(site), f"has no manifest.json; give {hint}") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise InputError(field, str(site), f"its manifest.json is not valid JSON ({e}); rebuild it with "
-                         "`publicself experiment build`") from None
-    except RecursionError:
-        raise InputError(field, str(site), "its manifest.json is nested too deeply to be a manifest; rebuild it "
-                         "with `publicself experiment build`") from None
+    if not path.exists():
+        raise InputError(field, str(site), f"has no manifest.json; give {hint}")
+    try:  # strict JSON: no NaN or Infinity, no number beyond a float, bounded digits and nesting
+        m = read_json_file(path, InputError, "manifest")
+    except InputError as e:
+        raise InputError(field, str(site), f"its manifest.json is not a valid manifest ({e.hint}: {e.field} = "
+                         f"{str(e.value)[:40]}); rebuild it with `publicself experiment build`") from None
     if not isinstance(m, dict) or m.get("format") != MANIFEST_FORMAT or m.get("version") != MANIFEST_VERSION:
         raise InputError(field, str(site), f"its manifest.json is not a {MANIFEST_FORMAT} manifest version "
                          f"{MANIFEST_VERSION}; give {hint}")

@@ -255,6 +255,9 @@ class TrialStore:
                 raise OSError(fault, f"the study database cannot be written ({e})", str(path)) from None
             raise InputError(field, str(path), f"not a study database ({e}); give a new file name or the "
                              "--db that `publicself experiment serve` wrote") from None
+        except UnicodeDecodeError:  # a damaged schema: SQLite's own message is not text
+            raise InputError(field, str(path), "not a study database (its schema is damaged); give a new file name "
+                             "or the --db that `publicself experiment serve` wrote") from None
 
     def close(self) -> None:
         with self._lock:
@@ -315,6 +318,9 @@ class TrialStore:
             except sqlite3.DatabaseError as e:  # a foreign table of that name, or none
                 raise InputError("--db", str(self.path), f"its table {table!r} is not a study table ({e}); give the "
                                  "--db that `publicself experiment serve` wrote") from None
+            except UnicodeDecodeError:  # damaged text in a row
+                raise InputError("--db", str(self.path), f"its table {table!r} holds text that is not UTF-8 (the file "
+                                 "is damaged or was changed outside `publicself experiment serve`)") from None
         return [_checked_row(dict(zip(_COLS, r)), i, table, str(self.path)) for i, r in enumerate(found)]
 
 

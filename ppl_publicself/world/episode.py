@@ -234,7 +234,7 @@ def _run(env: FruitFieldEnv, scenario: Scenario, choose, policy_name: str, seed:
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=limit, desc="simulate", unit="step", leave=False)
+        bar = tqdm(total=limit, desc="simulate", unit="step", leave=False, disable=None)  # none without a terminal
     while not (terminated or truncated) and len(actions) < limit:
         a = choose(len(actions), obs, info)
         obs, r, terminated, truncated, info = env.step(a)

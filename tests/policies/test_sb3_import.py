@@ -147,10 +147,11 @@ def test_import_policy_refuses_what_a_policy_net_cannot_hold(ppo_zip, tmp_path, 
         assert main(["import-policy", str(path), "--out", str(pt), *extra]) == 2
         assert words in one_line_error(capsys)
     assert not pt.exists()
-    # a DQN cannot be converted but acts through its .zip (greedily)
-    ep = tmp_path / "dqn.json"
-    assert main(["simulate", "--policy", str(dqn), "--seed", "1", "--max-steps", "20", "--out", str(ep)]) == 0
-    assert Episode.load(ep).policy == "dqn"
+    # a DQN or a ReLU PPO cannot be converted but acts through its .zip (greedily)
+    for model in (dqn, relu):
+        ep = tmp_path / f"{model.stem}.json"
+        assert main(["simulate", "--policy", str(model), "--seed", "1", "--max-steps", "20", "--out", str(ep)]) == 0
+        assert Episode.load(ep).policy == model.stem  # named after its file
 
 
 def test_a_non_zip_or_truncated_model_gets_one_line(ppo_zip, tmp_path, capsys):

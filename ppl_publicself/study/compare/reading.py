@@ -72,12 +72,12 @@ def read_judgments(source, episodes: Mapping[str, Any]):
     for i in np.flatnonzero(~np.isfinite(steps) | (steps != np.round(steps))):
         raise InputError(_where(lines[i], "step"), df["step"].iloc[i],
                          "not a whole number; step is t, the row of the model's posterior (0 .. T - 1)", source=where)
-    out["step"] = steps.astype(np.int64)
     lengths = out["episode"].map({n: len(ep.actions) for n, ep in episodes.items()}).to_numpy()
-    for i in np.flatnonzero((out["step"].to_numpy() < 0) | (out["step"].to_numpy() >= lengths)):
+    for i in np.flatnonzero((steps < 0) | (steps >= lengths)):
         raise InputError(_where(lines[i], "step"), df["step"].iloc[i],
                          f"out of range for episode {out['episode'].iloc[i]!r}, which has steps 0 .. {lengths[i] - 1} "
                          "(step t is after action t)", source=where)
+    out["step"] = steps.astype(np.int64)  # whole numbers within an episode's steps: exact
     p = pd.to_numeric(df["p_apple"].str.strip(), errors="coerce").to_numpy(dtype=float)
     for i in np.flatnonzero(~np.isfinite(p)):
         raise InputError(_where(lines[i], "p_apple"), df["p_apple"].iloc[i],
