@@ -41,8 +41,9 @@ def add_experiment(sub) -> None:
 def _cmd_experiment_build(args) -> int:
     from ..study import build_site
 
-    m = build_site(args.out, args.episodes or (), shipped=not args.no_shipped)
-    names = ", ".join(e["name"] for e in m["episodes"])
+    key: dict = {}
+    m = build_site(args.out, args.episodes or (), shipped=not args.no_shipped, key=key)
+    names = ", ".join(f"{key[e['name']]} as {e['name']}" for e in m["episodes"])
     print(f"wrote {args.out}: {len(m['episodes'])} episodes ({names}), {m['n_trials']} trials per participant, "
           f"a practice episode of {m['practice']['n_steps']} frames; open {Path(args.out) / 'index.html'} offline "
           f"or run `publicself experiment serve {args.out} --db study.sqlite`")

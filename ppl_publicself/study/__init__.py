@@ -31,11 +31,13 @@ Participants watch episodes from the observer's view frame by frame and, at ever
 from .compare import COMPARISON_FILES, VARIANTS, Settings, Variant, read_judgments
 from .compare import compare as compare_judgments
 from .server import LabServer
-from .stimuli import ALIGNMENT, QUESTION, build_site, episode_order, load_manifest, practice_episode
+from .stimuli import (ALIGNMENT, QUESTION, build_site, episode_order, load_manifest, practice_episode,
+                      stimulus_id, stimulus_key)
 from .store import CSV_COLUMNS, TrialError, TrialStore, export_csv, validate_trials
 from .synthetic import judgments_from_curves, synthetic_judgments, write_judgments
 
-__all__ = ["build_site", "load_manifest", "practice_episode", "episode_order", "LabServer", "TrialStore",
+__all__ = ["build_site", "load_manifest", "practice_episode", "episode_order", "stimulus_id", "stimulus_key",
+           "LabServer", "TrialStore",
            "TrialError", "validate_trials", "export_csv", "CSV_COLUMNS", "ALIGNMENT", "QUESTION",
            "compare_judgments", "read_judgments", "Variant", "Settings", "VARIANTS", "COMPARISON_FILES",
            "synthetic_judgments", "judgments_from_curves", "write_judgments"]

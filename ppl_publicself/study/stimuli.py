@@ -33,16 +33,19 @@ The site
       index.html             the experiment page (jsPsych, vendored under vendor/)
       experiment.js, experiment.css
       manifest.js            the manifest as a script (so the page runs from file:// too)
-      manifest.json          every frame tied to (episode name, step t); the alignment in words
+      manifest.json          every frame tied to (episode id, step t); the alignment in words
       field.png              the whole field with both areas (the instructions' picture)
-      frames/NAME/start.png  the start frame of episode NAME
-      frames/NAME/tTTT.png   the frame of trial (NAME, t)
+      frames/ID/start.png    the start frame of episode ID
+      frames/ID/tTTT.png     the frame of trial (ID, t)
       vendor/                jsPsych's distribution files, their licence, VENDORED.md
 
 The practice episode (:func:`practice_episode`, constructed, not one of the study's episodes) is
 listed apart in the manifest (``practice``); its answers are sent with ``practice: true`` and
-kept apart by the store. The manifest names each episode's type, policy and seed and a SHA-256
-of its episode file, but not the actor's target (the page is public to its participants).
+kept apart by the store. Episodes appear under **opaque ids** (:func:`stimulus_id`: ``ep-`` and
+12 hex digits of the episode's SHA-256), in frame URLs, the manifest and the stored trials: the
+page is public to its participants, so nothing there names the actor's target or policy. The
+manifest gives each episode's type, seed and full SHA-256; the experimenter's episode files are
+the key (:func:`stimulus_key`), with which ``experiment export`` and ``compare`` put the names back.
 """
 
 from __future__ import annotations
@@ -63,11 +66,12 @@ from ..world.config import WorldConfig
 from ..world.episode import Episode
 from ..world.scenario import read_json_file
 
-__all__ = ["build_site", "practice_episode", "observer_frame", "field_picture", "load_manifest",
+__all__ = ["build_site", "practice_episode", "observer_frame", "field_picture", "load_manifest", "stimulus_id",
+           "stimulus_key",
            "MANIFEST_FORMAT", "MANIFEST_VERSION", "SCALE", "QUESTION", "SITE_ENTRIES", "ALIGNMENT"]
 
 MANIFEST_FORMAT = "ppl-publicself-experiment"
-MANIFEST_VERSION = 1
+MANIFEST_VERSION = 2  # 2: episodes under opaque ids, no policy
 SCALE = 56  # pixels per cell in the frames (the figure panels use 24)
 PRACTICE_NAME = "practice"
 QUESTION = "How likely is it that the robot wants an apple?"
@@ -153,8 +157,28 @@ def _digest(ep: Episode) -> str:
     return hashlib.sha256(json.dumps(ep.to_dict(), sort_keys=True).encode()).hexdigest()
 
 
+def stimulus_id(ep: Episode) -> str:
+    """The opaque name an episode has in a site (its frames' folder, its trials' ``episode``):
+    ``ep-`` and the first 12 hex digits of the SHA-256 of the episode. It reveals nothing about the
+    actor's target to a participant who reads the page; the experimenter's episode files are the
+    key (:func:`stimulus_key`)."""
+    return "ep-" + _digest(ep)[:12]
+
+
+def stimulus_key(episodes) -> dict[str, str]:
+    """``{stimulus id: name}`` of episodes ``{name: Episode}``: how the data's opaque episode
+    ids map back to the episodes' names (``compare`` and ``experiment export`` read it)."""
+    return {stimulus_id(ep): name for name, ep in dict(episodes).items()}
+
+
+def shipped_key() -> dict[str, str]:
+    """:func:`stimulus_key` of the six shipped episodes."""
+    return stimulus_key({n: ep for ep, n in _default_episodes()})
+
+
 def _write_episode(stage: Path, name: str, ep: Episode, scale: int) -> dict:
-    """Render one episode's start frame and trial frames into ``stage/frames/name``; its manifest entry."""
+    """Render one episode's start frame and trial frames into ``stage/frames/name``; its manifest
+    entry (``name`` is the opaque id the page shows; the practice episode keeps its name)."""
     folder = stage / "frames" / name
     folder.mkdir(parents=True)
     poses = ep.poses
@@ -172,7 +196,7 @@ def _write_episode(stage: Path, name: str, ep: Episode, scale: int) -> dict:
                        "actor_visible": bool(sees[t + 1]), "action_observed": bool(sees[t] and sees[t + 1]),
                        "arrow": arrow})
     meta = ep.meta
-    return {"name": name, "type": meta.get("episode_type"), "policy": ep.policy, "seed": ep.seed,
+    return {"name": name, "type": meta.get("episode_type"), "seed": ep.seed,
             "n_steps": T, "sha256": _digest(ep), "spawn_in_sight": spawn_in_sight,
             "start": {"image": f"frames/{name}/start.png", "pose": 0}, "frames": frames}
 
@@ -184,12 +208,14 @@ def _default_episodes() -> list[tuple[Episode, str]]:
 
 
 def build_site(out: str | Path, episodes: Sequence[str | Path] = (), *, shipped: bool = True,
-               scale: int = SCALE, field: str = "--out") -> dict:
+               scale: int = SCALE, field: str = "--out", key: dict | None = None) -> dict:
     """Write the experiment site into folder ``out`` (staged aside and swapped in whole: an
     interrupted build leaves an earlier site as it was) and return its manifest.
 
     ``episodes`` are episode files to add to the six shipped ones (``shipped=False``: instead of
-    them). Every file is loaded and checked (:meth:`Episode.load`) before anything is drawn."""
+    them). Every file is loaded and checked (:meth:`Episode.load`) before anything is drawn. The
+    site names each episode by its opaque :func:`stimulus_id`; ``key``, a dict, receives
+    ``{id: name}`` (the name is the file's stem, or the shipped episode's name)."""
     from ..output import check_folder_writable, json_text, output_folder, write_json, write_text
 
     check_folder_writable(out, field, known=SITE_ENTRIES)
@@ -204,9 +230,15 @@ def build_site(out: str | Path, episodes: Sequence[str | Path] = (), *, shipped:
     if dup:
         raise InputError("--episodes", dup[0], "two episodes have this name; episodes are told apart by name "
                          "(the file name), so rename one of the files")
+    ids = [stimulus_id(ep) for ep, _ in chosen]
+    if len(set(ids)) != len(ids):
+        twin = next(n for (ep, n), i in zip(chosen, ids) if ids.count(i) > 1)
+        raise InputError("--episodes", twin, "the same episode is given twice (under two names); give it once")
+    if key is not None:
+        key.update(zip(ids, names))
     practice = practice_episode()
     with output_folder(out, field, known=SITE_ENTRIES) as stage:
-        entries = [_write_episode(stage, n, ep, scale) for ep, n in chosen]
+        entries = [_write_episode(stage, stimulus_id(ep), ep, scale) for ep, n in chosen]
         prac = _write_episode(stage, PRACTICE_NAME, practice, scale)
         render.save_png(field_picture(practice), stage / "field.png")
         cfg = practice.config

@@ -365,11 +365,17 @@ def rows_to_csv(rows: list[dict]) -> str:
 
 def export_csv(db: str | Path, out: str | Path, *, practice: bool = False) -> int:
     """Write the judgments of database ``db`` as a tidy CSV at ``out`` (atomically); the number of
-    rows. ``practice=True`` writes the practice trials instead (never mixed with the data)."""
+    rows. ``practice=True`` writes the practice trials instead (never mixed with the data). The
+    shipped episodes' opaque ids (:func:`~ppl_publicself.study.stimuli.stimulus_id`) are written as
+    their names; other episodes keep their ids (``compare --episodes FILE`` maps those)."""
     from ..output import check_writable, write_text
+
+    from .stimuli import shipped_key
 
     check_writable(out, "--out")
     with TrialStore(db, readonly=True) as store:
         rows = store.rows(practice=practice)
+    key = shipped_key()  # the shipped episodes' opaque ids, back to their names (others stay ids)
+    rows = [{**r, "episode": key.get(r["episode"], r["episode"])} for r in rows]
     write_text(out, rows_to_csv(rows), "--out")
     return len(rows)

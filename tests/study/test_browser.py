@@ -30,6 +30,10 @@ import pytest
 from ppl_publicself import inference, models
 from ppl_publicself.paper.episodes import shipped_episode
 from ppl_publicself.study import LabServer, TrialStore, episode_order, export_csv, load_manifest
+from ppl_publicself.study.stimuli import shipped_key
+
+KEY = shipped_key()  # the sites' opaque episode ids -> the shipped episodes' names
+ID = {name: i for i, name in KEY.items()}
 
 SEEDS = {"sim_curve": 11, "sim_random": 12}  # the order seeds the two participants' URLs pass
 NOISE_SD = 5.0  # slider units
@@ -117,7 +121,7 @@ def _run_participant(page, url, answers, n_screens, shots: Path | None):
     page.wait_for_function("document.getElementById('ps-field').complete", timeout=20_000)
     if shots:
         page.screenshot(path=str(shots / "experiment_instructions.png"), full_page=True)
-    pause = ["simple_pi_a", 0] if shots else None
+    pause = [ID["simple_pi_a"], 0] if shots else None
     res = page.evaluate(_DRIVER, [answers, pause, n_screens + 5, DEADLINE_S * 1000])
     if res["paused"]:  # the first trial of simple_pi_a: the slider touched (Continue enabled), then answered
         page.wait_for_function("document.querySelector('.ps-frame img').complete", timeout=20_000)
@@ -127,7 +131,7 @@ def _run_participant(page, url, answers, n_screens, shots: Path | None):
                     if (click) document.getElementById('jspsych-html-slider-response-next').click(); }"""
         page.evaluate(move, [70, False])
         page.screenshot(path=str(shots / "experiment_trial.png"), full_page=True)
-        page.evaluate(move, [answers["simple_pi_a"][0], True])
+        page.evaluate(move, [answers[ID["simple_pi_a"]][0], True])
         res = page.evaluate(_DRIVER, [answers, None, n_screens + 5, DEADLINE_S * 1000])
     return res
 
@@ -144,7 +148,7 @@ def browser_study(tmp_path_factory):
 
     site, db = root / "site", root / "study.sqlite"
     manifest = build_site(site)
-    curves = {e["name"]: inference.infer(shipped_episode(e["name"]), models.make("publicself"),
+    curves = {e["name"]: inference.infer(shipped_episode(KEY[e["name"]]), models.make("publicself"),
                                          inference.Enumeration()).p_intention[:, 0]
               for e in manifest["episodes"]}
     n_screens = manifest["n_trials"] + manifest["practice"]["n_steps"] + len(manifest["episodes"]) + 8
@@ -214,13 +218,13 @@ def test_export_gives_the_same_rows(browser_study):
         assert reader.fieldnames[4:6] == ["rt_ms", "order"]
         exported = list(reader)
     assert len(exported) == len(rows)
-    for e, r in zip(exported, rows):
-        assert (e["participant"], e["episode"], int(e["step"])) == (r["participant"], r["episode"], r["step"])
+    for e, r in zip(exported, rows):  # the database holds the site's opaque ids, the export the names
+        assert (e["participant"], ID[e["episode"]], int(e["step"])) == (r["participant"], r["episode"], r["step"])
         assert float(e["p_apple"]) == r["p_apple"] and 0 <= float(e["p_apple"]) <= 1
         assert float(e["rt_ms"]) == r["rt_ms"] and int(e["order"]) == r["order"]
     # the curve participant's answers follow the model (a sanity check of the data path; the
     # analysis, `publicself compare`, reads s["csv"])
-    curve = [(float(e["p_apple"]), float(s["curves"][e["episode"]][int(e["step"])])) for e in exported
+    curve = [(float(e["p_apple"]), float(s["curves"][ID[e["episode"]]][int(e["step"])])) for e in exported
              if e["participant"] == "sim_curve"]
     a, b = np.array(curve).T
     assert np.corrcoef(a, b)[0, 1] > 0.95

@@ -14,7 +14,7 @@ from ppl_publicself import inference, models
 from ppl_publicself.cli import main
 from ppl_publicself.paper.episodes import SHIPPED, shipped_episode
 from ppl_publicself.study import ALIGNMENT, build_site, load_manifest, practice_episode
-from ppl_publicself.study.stimuli import SCALE, observer_frame
+from ppl_publicself.study.stimuli import SCALE, observer_frame, shipped_key, stimulus_id
 
 
 def _red(img: np.ndarray) -> int:
@@ -25,10 +25,11 @@ def _red(img: np.ndarray) -> int:
 
 def test_manifest_ties_every_frame_to_a_posterior_row(site):
     m = load_manifest(site)
-    assert m["alignment"] == ALIGNMENT and [e["name"] for e in m["episodes"]] == list(SHIPPED)
+    key = shipped_key()
+    assert m["alignment"] == ALIGNMENT and [key[e["name"]] for e in m["episodes"]] == list(SHIPPED)
     assert "target" not in json.dumps(m)  # the page is public to its participants
     for e in m["episodes"]:
-        ep = shipped_episode(e["name"])
+        ep = shipped_episode(key[e["name"]])
         post = inference.infer(ep, models.make("publicself"), inference.Enumeration())
         assert e["n_steps"] == len(ep.actions) == len(post)  # one trial per posterior row
         sees = ep.flags("observer_sees_actor")
@@ -45,8 +46,8 @@ def test_manifest_ties_every_frame_to_a_posterior_row(site):
 
 def test_frames_are_the_observer_view_after_each_action_with_the_arrow_at_spawn(site):
     m = load_manifest(site)
-    e = next(e for e in m["episodes"] if e["name"] == "simple_pi_a")
     ep = shipped_episode("simple_pi_a")
+    e = next(e for e in m["episodes"] if e["name"] == stimulus_id(ep))
     x0, x1, y0, y1 = ep.config.area_bounds()
     for f in e["frames"][:3]:
         img = np.asarray(Image.open(site / f["image"]).convert("RGB"))
@@ -86,8 +87,9 @@ def test_build_with_extra_episode_and_refusals(tmp_path, capsys):
     out = tmp_path / "site"
     assert main(["experiment", "build", "--out", str(out), "--episodes", str(ep_path), "--no-shipped"]) == 0
     m = load_manifest(out)
-    assert [e["name"] for e in m["episodes"]] == ["extra_one"]
-    assert "1 episodes (extra_one)" in capsys.readouterr().out
+    ep_id = stimulus_id(practice_episode())
+    assert [e["name"] for e in m["episodes"]] == [ep_id]
+    assert f"1 episodes (extra_one as {ep_id})" in capsys.readouterr().out
     # a rebuild replaces the site whole; a folder with other files is refused
     assert main(["experiment", "build", "--out", str(out), "--episodes", str(ep_path), "--no-shipped"]) == 0
     (out / "notes.txt").write_text("mine")
@@ -125,7 +127,8 @@ def test_export_csv_columns_and_practice_apart(site, tmp_path, capsys):
     eps, prac = steps_by_episode(load_manifest(site))
     db = tmp_path / "study.sqlite"
     with TrialStore(db) as store:
-        store.add(validate_trials([{"participant": "a,b", "episode": "blind_pi_p", "step": 2, "p_apple": 0.25,
+        store.add(validate_trials([{"participant": "a,b", "episode": stimulus_id(shipped_episode("blind_pi_p")),
+                                    "step": 2, "p_apple": 0.25,
                                     "rt_ms": 812.5, "order": 2, "order_seed": 9},
                                    {"participant": "a,b", "episode": "practice", "step": 0, "p_apple": 1,
                                     "rt_ms": 3, "practice": True}], eps, prac))
@@ -135,7 +138,7 @@ def test_export_csv_columns_and_practice_apart(site, tmp_path, capsys):
     rows = list(csv.reader(out.read_text().splitlines()))
     assert rows[0] == ["participant", "episode", "step", "p_apple", "rt_ms", "order", "order_seed", "started_at",
                        "answered_at", "received_at", "source"]
-    assert rows[1][:7] == ["a,b", "blind_pi_p", "2", "0.25", "812.5", "2", "9"] and rows[1][9]
+    assert rows[1][:7] == ["a,b", "blind_pi_p", "2", "0.25", "812.5", "2", "9"] and rows[1][9]  # the name back
     assert main(["experiment", "export", "--db", str(db), "--out", str(out), "--practice"]) == 0
     assert list(csv.reader(out.read_text().splitlines()))[1][:4] == ["a,b", "practice", "0", "1"]
 
@@ -154,3 +157,19 @@ def test_package_data_ships_the_page():
         if f.is_file():
             rel = f.relative_to(root / "ppl_publicself").as_posix()
             assert any(fnmatch.fnmatch(rel, pat) for pat in data), rel
+
+
+def test_nothing_a_participant_can_read_names_the_target_or_the_policy(site):
+    """Frame URLs, the public manifest (and its script) and the folders' names hold opaque ids:
+    no 'apple', 'pear', 'pi_a' or 'pi_p' (the practice episode and the question's wording aside,
+    which name the fruits, not the target). The ids map back through the episode files."""
+    m = load_manifest(site)
+    words = ("apple", "pear", "pi_a", "pi_p")
+    urls = [e["start"]["image"] for e in m["episodes"]] + [f["image"] for e in m["episodes"] for f in e["frames"]]
+    assert urls and not any(w in u for u in urls for w in words)
+    public = json.dumps(m["episodes"])
+    assert not any(w in public for w in words), [w for w in words if w in public]
+    assert sorted(p.name for p in (site / "frames").iterdir()) == sorted([e["name"] for e in m["episodes"]] +
+                                                                        ["practice"])
+    assert {shipped_key()[e["name"]] for e in m["episodes"]} == set(SHIPPED)
+    assert "policy" not in m["episodes"][0]

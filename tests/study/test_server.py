@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from _lab import post, request, trial
+from _lab import ID, post, request, trial
 
 from ppl_publicself.study import TrialStore
 from ppl_publicself.study.server import MAX_BODY
@@ -26,8 +26,7 @@ def _rows(lab, practice=False):
 def test_health_and_static_files(lab):
     status, body = request(lab.port, "GET", "/api/health")
     assert status == 200 and body["ok"] is True and body["service"] == "publicself-lab"
-    assert body["episodes"] == sorted(["simple_pi_a", "simple_pi_p", "blind_pi_a", "blind_pi_p",
-                                       "misleading_pi_a", "misleading_pi_p"]) and body["n_trials"] == 0
+    assert body["episodes"] == sorted(ID.values()) and body["n_trials"] == 0
     assert request(lab.port, "GET", "/index.html")[0] == 200
     assert request(lab.port, "GET", "/manifest.json")[1]["format"] == "ppl-publicself-experiment"
     assert request(lab.port, "GET", "/api/nothing")[0] == 404
@@ -50,10 +49,11 @@ def test_one_trial_and_a_list_are_stored(lab):
 
 BAD = [  # (name, body, status, words in the message)
     ("malformed JSON", '{"participant": "p1", "episode": ', 400, ["not valid JSON"]),
-    ("NaN", '{"participant": "p1", "episode": "simple_pi_a", "step": 0, "p_apple": NaN, "rt_ms": 1}', 400, ["NaN"]),
+    ("NaN", '{"participant": "p1", "episode": "%s", "step": 0, "p_apple": NaN, "rt_ms": 1}' % ID["simple_pi_a"], 400,
+     ["NaN"]),
     ("not an object", json.dumps("hello"), 400, ["JSON object"]),
     ("empty list", "[]", 400, ["empty list"]),
-    ("missing field", json.dumps({"participant": "p1", "episode": "simple_pi_a", "step": 0, "rt_ms": 1}), 400,
+    ("missing field", json.dumps({"participant": "p1", "episode": ID["simple_pi_a"], "step": 0, "rt_ms": 1}), 400,
      ["p_apple", "missing"]),
     ("unknown field", json.dumps(trial(colour="red")), 400, ["colour", "not a field"]),
     ("step as text", json.dumps(trial(step="3")), 400, ["step", "'3'", "whole number"]),
@@ -66,7 +66,7 @@ BAD = [  # (name, body, status, words in the message)
     ("slider as 0-100", json.dumps(trial(p_apple=73)), 400, ["p_apple", "73", "divided by 100"]),
     ("slider below 0", json.dumps(trial(p_apple=-0.01)), 400, ["p_apple", "-0.01"]),
     ("negative rt", json.dumps(trial(rt_ms=-5)), 400, ["rt_ms"]),
-    ("unknown episode", json.dumps(trial(episode="simple_pi_z")), 400, ["episode", "simple_pi_z", "simple_pi_a"]),
+    ("unknown episode", json.dumps(trial(episode="simple_pi_z")), 400, ["episode", "simple_pi_z", ID["simple_pi_a"]]),
     ("step past the end", json.dumps(trial(step=11)), 400, ["step", "11", "0 to 10"]),
     ("negative step", json.dumps(trial(step=-1)), 400, ["step", "-1"]),
     ("practice episode as data", json.dumps(trial(episode="practice")), 400, ["episode", "practice"]),
@@ -152,10 +152,10 @@ def test_repeat_is_an_idempotent_200_and_a_changed_repeat_a_409(lab):
 
 def test_practice_trials_are_kept_apart(lab):
     assert post(lab.port, trial(episode="practice", step=0, practice=True))[0] == 200
-    assert post(lab.port, trial(episode="simple_pi_a", step=0, practice=False))[0] == 200
-    assert post(lab.port, trial(episode="simple_pi_a", step=0, practice=True))[0] == 400  # not a practice episode
+    assert post(lab.port, trial(episode=ID["simple_pi_a"], step=0, practice=False))[0] == 200
+    assert post(lab.port, trial(episode=ID["simple_pi_a"], step=0, practice=True))[0] == 400  # not a practice episode
     assert [r["episode"] for r in _rows(lab, practice=True)] == ["practice"]
-    assert [r["episode"] for r in _rows(lab)] == ["simple_pi_a"]
+    assert [r["episode"] for r in _rows(lab)] == [ID["simple_pi_a"]]
 
 
 def test_twenty_participants_at_once(lab, site):
@@ -371,7 +371,7 @@ def test_export_without_a_practice_table(tmp_path, capsys):
 def validate_one(t):
     from ppl_publicself.study.store import validate_trials
 
-    return validate_trials(t, {"simple_pi_a": 11}, {})
+    return validate_trials(t, {ID["simple_pi_a"]: 11}, {})
 
 
 TAMPERED = [("p_apple", 7.5, "p_apple"), ("p_apple", -0.1, "p_apple"), ("rt_ms", -5, "rt_ms"),

@@ -17,12 +17,12 @@ import threading
 import time
 
 import pytest
-from _lab import request, trial
+from _lab import ID, request, trial
 
 from ppl_publicself.study import LabServer
 
 TIMEOUT = 1.0  # the server's request timeout in these tests (the default is 30 s)
-EPISODES = ["simple_pi_a", "simple_pi_p", "blind_pi_a", "blind_pi_p", "misleading_pi_a", "misleading_pi_p"]
+EPISODES = sorted(ID.values())
 
 
 @pytest.fixture

@@ -8,6 +8,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ...errors import InputError
+from ..stimuli import stimulus_key
 from .episodes import episode_type
 
 __all__ = ["REQUIRED_COLUMNS", "read_judgments", "data_label"]
@@ -25,7 +26,9 @@ def read_judgments(source, episodes: Mapping[str, Any]):
     with the four :data:`REQUIRED_COLUMNS` typed (``participant`` str, ``episode`` str, ``step``
     int, ``p_apple`` float), a column ``type`` (the episode's type), ``source`` (``""`` where the
     file has none) and ``line`` (the CSV line of the row: the header is line 1). Every episode must
-    be in ``episodes`` and every step in ``0 .. T - 1``; a participant answers one step once."""
+    be in ``episodes`` (by name, or by the opaque id the experiment site gave it,
+    :func:`~ppl_publicself.study.stimuli.stimulus_id`) and every step in ``0 .. T - 1``; a
+    participant answers one step once."""
     import pandas as pd
 
     if isinstance(source, pd.DataFrame):
@@ -62,6 +65,8 @@ def read_judgments(source, episodes: Mapping[str, Any]):
                          "an empty participant id; every answer needs the id of who gave it", source=where)
     out["participant"] = part.to_numpy()
     ep_names = df["episode"].astype(str).str.strip()
+    key = stimulus_key(episodes)  # the experiment site's opaque episode ids, back to names
+    ep_names = ep_names.map(lambda v: key.get(v, v))
     known = set(episodes)
     for i in np.flatnonzero(~ep_names.isin(known).to_numpy()):
         raise InputError(_where(lines[i], "episode"), df["episode"].iloc[i],
