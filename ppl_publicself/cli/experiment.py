@@ -24,6 +24,9 @@ def add_experiment(sub) -> None:
     s.add_argument("--episodes", nargs="+", metavar=EPISODE_FILE,
                    help="episode files to show besides the six shipped ones")
     s.add_argument("--no-shipped", action="store_true", help="show only the --episodes, not the six shipped episodes")
+    s.add_argument("--config", metavar="STUDY.json", default=None,
+                   help="the study configuration: consent text, comprehension questions, end questions, debrief, "
+                        "completion URL or code, minimum time per frame (see docs/human-study.md; defaults without)")
     s.set_defaults(func=_cmd_experiment_build)
     s = esub.add_parser("serve", help="serve a site on 127.0.0.1 and store every trial in SQLite")
     s.add_argument("site", help="a folder written by `publicself experiment build`")
@@ -35,6 +38,8 @@ def add_experiment(sub) -> None:
     s.add_argument("--db", required=True, help="the SQLite file `serve` wrote")
     s.add_argument("--out", required=True, help="CSV to write")
     s.add_argument("--practice", action="store_true", help="write the practice trials instead (never mixed with the data)")
+    s.add_argument("--sessions", action="store_true", help="write the session events instead (consent, comprehension, "
+                   "end questions, platform ids, completion), one row per field")
     s.set_defaults(func=_cmd_experiment_export)
 
 
@@ -42,7 +47,7 @@ def _cmd_experiment_build(args) -> int:
     from ..study import build_site
 
     key: dict = {}
-    m = build_site(args.out, args.episodes or (), shipped=not args.no_shipped, key=key)
+    m = build_site(args.out, args.episodes or (), shipped=not args.no_shipped, key=key, config=args.config)
     names = ", ".join(f"{key[e['name']]} as {e['name']}" for e in m["episodes"])
     print(f"wrote {args.out}: {len(m['episodes'])} episodes ({names}), {m['n_trials']} trials per participant, "
           f"a practice episode of {m['practice']['n_steps']} frames; open {Path(args.out) / 'index.html'} offline "
@@ -58,8 +63,17 @@ def _cmd_experiment_serve(args) -> int:
 
 
 def _cmd_experiment_export(args) -> int:
+    from ..errors import InputError
     from ..study import export_csv
 
+    if args.sessions:
+        from ..study.sessions import export_sessions
+
+        if args.practice:
+            raise InputError("--sessions", True, "write the sessions or the practice trials, not both at once")
+        n = export_sessions(args.db, args.out)
+        print(f"wrote {args.out}: {n} session fields (participant, event, field, value, received_at)")
+        return 0
     n = export_csv(args.db, args.out, practice=args.practice)
     what = "practice trials" if args.practice else "judgments"
     print(f"wrote {args.out}: {n} {what} (participant, episode, step, p_apple, rt_ms, order, ...)")

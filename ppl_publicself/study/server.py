@@ -4,6 +4,10 @@
 
 * ``GET /...`` serves the site's files (on ``127.0.0.1`` only: a lab machine, or a tunnel the
   experimenter sets up; nothing is exposed to the network by this program).
+* ``GET /api/progress?participant=ID`` answers what is stored for a participant (its trials'
+  episode and step, its session events: :mod:`ppl_publicself.study.sessions`), so that a
+  reloaded page resumes where it was; ``POST /api/session`` stores a session event (consent,
+  comprehension, end questions, the platform's ids, completion).
 * ``GET /api/health`` answers ``{"ok": true, "episodes": [...], "n_trials": N}``; the page uses
   it to tell a lab server (post every trial) from a static host or ``file://`` (save a CSV).
 * ``POST /api/trials`` takes one trial object or a list of them (see
@@ -38,6 +42,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..output import json_text
 from .stimuli import load_manifest, steps_by_episode
+from .sessions import add_event, progress, validate_event
 from .store import TrialError, TrialStore, validate_trials
 
 __all__ = ["LabServer", "MAX_BODY", "HOST", "REQUEST_TIMEOUT_S"]
@@ -118,8 +123,16 @@ class _Handler(SimpleHTTPRequestHandler):
         if self.path.split("?", 1)[0] == "/api/health":
             self._json(200, {"ok": True, "service": "publicself-lab", "episodes": sorted(self.lab.episodes),
                              "n_trials": self.lab.store.count()})
+        elif self.path.split("?", 1)[0] == "/api/progress":
+            query = urllib.parse.parse_qs(urllib.parse.urlsplit(self.path).query)
+            who = query.get("participant", [""])
+            if len(who) != 1 or not 1 <= len(who[0]) <= 128 or not who[0].isprintable():
+                self._refuse(400, "participant", who[:1], "GET /api/progress?participant=ID with one participant id")
+                return
+            self._json(200, {"ok": True, **progress(self.lab.store, who[0])})
         elif self.path.startswith("/api/"):
-            self._refuse(404, "path", self.path, "no such API; use GET /api/health or POST /api/trials")
+            self._refuse(404, "path", self.path, "no such API; use GET /api/health, GET /api/progress, POST "
+                         "/api/trials or POST /api/session")
         else:
             super().do_GET()
 
@@ -130,8 +143,10 @@ class _Handler(SimpleHTTPRequestHandler):
             super().do_HEAD()
 
     def do_POST(self):
-        if self.path.split("?", 1)[0] != "/api/trials":
-            self._refuse(404, "path", self.path, "POST trials to /api/trials", close=True)
+        route = self.path.split("?", 1)[0]
+        if route not in ("/api/trials", "/api/session"):
+            self._refuse(404, "path", self.path, "POST trials to /api/trials, session events to /api/session",
+                         close=True)
             return
         foreign = self._foreign_origin()
         if foreign is not None:
@@ -178,8 +193,10 @@ class _Handler(SimpleHTTPRequestHandler):
             self._refuse(400, "body", text[:60], "nested too deeply; send one trial object or a list of them")
             return
         try:
-            trials = validate_trials(body, self.lab.episodes, self.lab.practice)
-            result = self.lab.store.add(trials)
+            if route == "/api/session":
+                result = add_event(self.lab.store, validate_event(body))
+            else:
+                result = self.lab.store.add(validate_trials(body, self.lab.episodes, self.lab.practice))
         except TrialError as e:
             self._refuse(e.status, e.field, _jsonable(e.value), str(e))
             return

@@ -208,14 +208,21 @@ def _default_episodes() -> list[tuple[Episode, str]]:
 
 
 def build_site(out: str | Path, episodes: Sequence[str | Path] = (), *, shipped: bool = True,
-               scale: int = SCALE, field: str = "--out", key: dict | None = None) -> dict:
+               scale: int = SCALE, field: str = "--out", key: dict | None = None,
+               config: str | Path | dict | None = None) -> dict:
     """Write the experiment site into folder ``out`` (staged aside and swapped in whole: an
     interrupted build leaves an earlier site as it was) and return its manifest.
 
     ``episodes`` are episode files to add to the six shipped ones (``shipped=False``: instead of
     them). Every file is loaded and checked (:meth:`Episode.load`) before anything is drawn. The
     site names each episode by its opaque :func:`stimulus_id`; ``key``, a dict, receives
-    ``{id: name}`` (the name is the file's stem, or the shipped episode's name)."""
+    ``{id: name}`` (the name is the file's stem, or the shipped episode's name). ``config`` is
+    the study configuration (a JSON file or a dict, :mod:`ppl_publicself.study.config`; the
+    defaults without one): consent, comprehension check, end questions, debrief, completion,
+    checked before anything is written and put in the manifest (``study``)."""
+    from .config import check_config, load_config
+
+    study = check_config(config) if isinstance(config, dict) else load_config(config)
     from ..output import check_folder_writable, json_text, output_folder, write_json, write_text
 
     check_folder_writable(out, field, known=SITE_ENTRIES)
@@ -248,7 +255,7 @@ def build_site(out: str | Path, episodes: Sequence[str | Path] = (), *, shipped:
             "scale_px_per_cell": scale,
             "observer_area": dict(zip(("x_min", "x_max", "y_min", "y_max"), cfg.area_bounds())),
             "field": {"image": "field.png", "cols": cfg.cols, "rows": cfg.rows},
-            "episodes": entries, "practice": prac,
+            "episodes": entries, "practice": prac, "study": study,
             "n_trials": sum(e["n_steps"] for e in entries),
         }
         write_json(stage / "manifest.json", manifest)

@@ -78,6 +78,17 @@ CREATE TABLE IF NOT EXISTS {table} (
     received_at TEXT NOT NULL,
     UNIQUE (participant, episode, step)
 )"""
+#: what the page records about a participant's session (consent, comprehension, questions, the
+#: platform's ids, completion), one row per (participant, event): see :mod:`.sessions`
+_SESSIONS_SCHEMA = """
+CREATE TABLE IF NOT EXISTS sessions (
+    id INTEGER PRIMARY KEY,
+    participant TEXT NOT NULL,
+    event TEXT NOT NULL,
+    data TEXT NOT NULL,
+    received_at TEXT NOT NULL,
+    UNIQUE (participant, event)
+)"""
 _COLS = ("participant", "episode", "step", "p_apple", "rt_ms", "order", "order_seed", "started_at", "answered_at",
          "received_at")
 
@@ -248,6 +259,7 @@ class TrialStore:
                 self._db.execute("PRAGMA busy_timeout=10000")
                 for table in ("trials", "practice_trials"):
                     self._db.execute(_SCHEMA.format(table=table))
+                self._db.execute(_SESSIONS_SCHEMA)
             self._db.execute("SELECT count(*) FROM trials").fetchone()
         except sqlite3.DatabaseError as e:
             fault = _fault(e)

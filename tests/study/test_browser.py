@@ -29,7 +29,7 @@ import pytest
 
 from ppl_publicself import inference, models
 from ppl_publicself.paper.episodes import shipped_episode
-from ppl_publicself.study import LabServer, TrialStore, episode_order, export_csv, load_manifest
+from ppl_publicself.study import LabServer, TrialStore, episode_order, export_csv
 from ppl_publicself.study.stimuli import shipped_key
 
 KEY = shipped_key()  # the sites' opaque episode ids -> the shipped episodes' names
@@ -63,39 +63,90 @@ def _browser_or_skip():
 
 
 _DRIVER = """
-async ([answers, pauseAt, maxScreens, deadlineMs]) => {
+async ([answers, opts]) => {
   const t0 = performance.now(), sleep = ms => new Promise(r => setTimeout(r, ms));
-  const late = () => performance.now() - t0 > deadlineMs;
+  const late = () => performance.now() - t0 > opts.deadlineMs;
   const gone = async el => { while (el.isConnected) { if (late()) throw new Error("a screen did not end"); await sleep(2); } };
+  const quiz = (opts.quiz || []).slice();
   let screens = 0;
   while (!(window.publicselfStatus && window.publicselfStatus.done)) {
     if (late()) throw new Error("timed out after " + screens + " screens");
-    if (screens > maxScreens) throw new Error("more screens than the experiment has");
+    if (screens > opts.maxScreens) throw new Error("more screens than the experiment has");
+    if (opts.stopAfter !== undefined && window.publicselfStatus.answered >= opts.stopAfter) {
+      return {paused: "answered", screens: screens, status: window.publicselfStatus};
+    }
     const slider = document.getElementById("jspsych-html-slider-response-response");
     if (slider) {
       const f = document.querySelector(".ps-frame"), ep = f.dataset.episode, step = Number(f.dataset.step);
-      if (pauseAt && ep === pauseAt[0] && step === pauseAt[1] && !window.__psPaused) {
+      if (opts.pauseAt && ep === opts.pauseAt[0] && step === opts.pauseAt[1] && !window.__psPaused) {
         window.__psPaused = true;
-        return {paused: true, screens: screens};
+        return {paused: "frame", screens: screens};
       }
       const v = (answers[ep] || {})[step];
       if (v === undefined) throw new Error("no answer for " + ep + " step " + step);
       const next = document.getElementById("jspsych-html-slider-response-next");
       if (!next.disabled) throw new Error("Continue was enabled before the slider was touched");
+      while (slider.disabled) { if (late()) throw new Error("the frame never loaded"); await sleep(20); }
       slider.value = String(v);
       slider.dispatchEvent(new Event("input", {bubbles: true}));
       slider.dispatchEvent(new Event("change", {bubbles: true}));
-      if (next.disabled) throw new Error("Continue stayed disabled after the slider was moved");
+      const moved = performance.now();
+      while (next.disabled) {
+        if (performance.now() - moved > 5000) throw new Error("Continue stayed disabled after the slider was moved");
+        await sleep(10);
+      }
       next.click(); screens++; await gone(next); continue;
     }
-    const btn = document.getElementById("jspsych-instructions-next") ||
-                document.querySelector("#jspsych-html-button-response-btngroup button");
-    if (btn) { btn.click(); screens++; await gone(btn); continue; }
+    const multi = document.getElementById("jspsych-survey-multi-choice_form");
+    if (multi) {
+      const comprehension = !!document.querySelector(".jspsych-survey-multi-choice-preamble h3");
+      const picks = comprehension ? quiz.shift() : null;
+      if (comprehension && !picks) throw new Error("a comprehension check more often than the test planned");
+      multi.querySelectorAll(".jspsych-survey-multi-choice-question").forEach((q, i) => {
+        const radios = q.querySelectorAll("input[type=radio]");
+        radios[picks ? picks[i] : 0].click();
+      });
+      const b = document.getElementById("jspsych-survey-multi-choice-next");
+      b.click(); screens++; await gone(b); continue;
+    }
+    const text = document.getElementById("jspsych-survey-text-form");
+    if (text) {
+      text.querySelectorAll("input, textarea").forEach(el => { if (el.type !== "submit") el.value = "41"; });
+      const b = document.getElementById("jspsych-survey-text-next");
+      b.click(); screens++; await gone(b); continue;
+    }
+    const instr = document.getElementById("jspsych-instructions-next");
+    if (instr && opts.pauseAtInstructions && document.getElementById("ps-field") && !window.__psInstr) {
+      window.__psInstr = true;
+      return {paused: "instructions", screens: screens};
+    }
+    const btn = instr || document.querySelector("#jspsych-html-button-response-btngroup button");
+    if (btn) {
+      if (opts.decline && document.querySelectorAll("#jspsych-html-button-response-btngroup button").length === 2 &&
+          !instr) { const d = document.querySelectorAll("#jspsych-html-button-response-btngroup button")[1];
+                    d.click(); screens++; await sleep(200); continue; }
+      btn.click(); screens++; await gone(btn); continue;
+    }
     await sleep(5);
   }
   return {paused: false, screens: screens, status: window.publicselfStatus};
 }
 """
+
+
+def quiz_answers(manifest, wrong_first: bool = False) -> list:
+    """The option indices a scripted participant picks on the comprehension check, per try."""
+    qs = manifest["study"]["comprehension"]["questions"]
+    right = [q["answer"] for q in qs]
+    wrong = [(q["answer"] + 1) % len(q["options"]) for q in qs]
+    return [wrong, right] if wrong_first else [right]
+
+
+def driver_opts(manifest, **kw) -> dict:
+    opts = {"quiz": quiz_answers(manifest), "maxScreens": manifest["n_trials"] + manifest["practice"]["n_steps"] +
+            len(manifest["episodes"]) + 30, "deadlineMs": DEADLINE_S * 1000}
+    opts.update(kw)
+    return opts
 
 
 def _answers(manifest, curves, who: str) -> dict:
@@ -113,26 +164,27 @@ def _answers(manifest, curves, who: str) -> dict:
     return out
 
 
-def _run_participant(page, url, answers, n_screens, shots: Path | None):
+def _run_participant(page, url, answers, manifest, shots: Path | None):
     """One participant from the first page to the last; screenshots of the instructions and of
     the first trial of simple_pi_a into ``shots`` when given."""
     page.goto(url)
-    page.wait_for_selector("#ps-field", timeout=20_000)
-    page.wait_for_function("document.getElementById('ps-field').complete", timeout=20_000)
-    if shots:
+    res = page.evaluate(_DRIVER, [answers, driver_opts(manifest, pauseAtInstructions=bool(shots))])
+    if res["paused"] == "instructions":
+        page.wait_for_function("document.getElementById('ps-field').complete", timeout=20_000)
         page.screenshot(path=str(shots / "experiment_instructions.png"), full_page=True)
-    pause = [ID["simple_pi_a"], 0] if shots else None
-    res = page.evaluate(_DRIVER, [answers, pause, n_screens + 5, DEADLINE_S * 1000])
-    if res["paused"]:  # the first trial of simple_pi_a: the slider touched (Continue enabled), then answered
+        res = page.evaluate(_DRIVER, [answers, driver_opts(manifest, pauseAt=[ID["simple_pi_a"], 0])])
+    if res["paused"] == "frame":  # the first trial of simple_pi_a: the slider touched (Continue enabled), then answered
         page.wait_for_function("document.querySelector('.ps-frame img').complete", timeout=20_000)
         move = """([v, click]) => { const s = document.getElementById('jspsych-html-slider-response-response');
                     s.value = String(v); s.dispatchEvent(new Event('input', {bubbles: true}));
                     s.dispatchEvent(new Event('change', {bubbles: true}));
                     if (click) document.getElementById('jspsych-html-slider-response-next').click(); }"""
         page.evaluate(move, [70, False])
+        page.wait_for_function("!document.getElementById('jspsych-html-slider-response-next').disabled",
+                               timeout=10_000)
         page.screenshot(path=str(shots / "experiment_trial.png"), full_page=True)
         page.evaluate(move, [answers[ID["simple_pi_a"]][0], True])
-        res = page.evaluate(_DRIVER, [answers, None, n_screens + 5, DEADLINE_S * 1000])
+        res = page.evaluate(_DRIVER, [answers, driver_opts(manifest, quiz=[])])
     return res
 
 
@@ -147,11 +199,10 @@ def browser_study(tmp_path_factory):
     from ppl_publicself.study import build_site
 
     site, db = root / "site", root / "study.sqlite"
-    manifest = build_site(site)
+    manifest = build_site(site, config={"min_ms_per_frame": 0})  # the guard is tested on its own
     curves = {e["name"]: inference.infer(shipped_episode(KEY[e["name"]]), models.make("publicself"),
                                          inference.Enumeration()).p_intention[:, 0]
               for e in manifest["episodes"]}
-    n_screens = manifest["n_trials"] + manifest["practice"]["n_steps"] + len(manifest["episodes"]) + 8
     shots_env = os.environ.get("PUBLICSELF_SCREENSHOTS")
     shots = Path(shots_env) if shots_env else root / "shots"
     shots.mkdir(parents=True, exist_ok=True)
@@ -169,7 +220,7 @@ def browser_study(tmp_path_factory):
                                                   else (outside.append(route.request.url), route.abort())))
                 t0 = time.monotonic()
                 results[who] = _run_participant(page, f"{lab.url}?participant={who}&seed={SEEDS[who]}",
-                                                answers[who], n_screens, shots if who == "sim_curve" else None)
+                                                answers[who], manifest, shots if who == "sim_curve" else None)
                 seconds[who] = time.monotonic() - t0
                 assert not errors, errors
                 page.close()
@@ -244,7 +295,7 @@ def test_offline_from_the_disk_saves_a_csv(browser_study, tmp_path):
     exe, sync_playwright = _browser_or_skip()
     s = browser_study
     answers = s["answers"]["sim_random"]
-    n_screens = s["manifest"]["n_trials"] + 50
+
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=exe, args=["--no-sandbox"])
         try:
@@ -253,9 +304,8 @@ def test_offline_from_the_disk_saves_a_csv(browser_study, tmp_path):
             page.route("**/*", lambda route: (route.continue_() if route.request.url.startswith(("file://", "data:"))
                                               else (outside.append(route.request.url), route.abort())))
             page.goto((s["site"] / "index.html").as_uri() + "?PROLIFIC_PID=offline1&seed=5")
-            page.wait_for_selector("#ps-field", timeout=20_000)
             with page.expect_download(timeout=DEADLINE_S * 1000) as dl:
-                res = page.evaluate(_DRIVER, [answers, None, n_screens, DEADLINE_S * 1000])
+                res = page.evaluate(_DRIVER, [answers, driver_opts(s["manifest"])])
             path = tmp_path / dl.value.suggested_filename
             dl.value.save_as(path)
         finally:

@@ -1,41 +1,53 @@
 /*
  * The paper's human study (section 5.1, figure 6) as a jsPsych experiment.
- * Written into a site by `publicself experiment build`; reads window.PUBLICSELF_MANIFEST (manifest.js).
+ * Written into a site by `publicself experiment build`; reads window.PUBLICSELF_MANIFEST (manifest.js),
+ * whose `study` is the study configuration (ppl_publicself/study/config.py).
  *
- * Flow (forward only): participant id (from the URL, else typed in) -> instructions with the
- * paper's points (i)-(iv) and the whole field -> a practice episode -> every episode, in an order
- * shuffled from a recorded seed, as: its start frame, then one trial per frame (step t = 0..T-1,
- * the model's posterior row t) with a 0-100 slider that must be touched before "Continue".
+ * Flow (forward only): participant id (from the URL, else typed in) -> consent (declining ends it)
+ * -> instructions with the paper's points (i)-(iv) and the whole field -> comprehension questions
+ * (all right to go on; after a wrong try the instructions again, at most `attempts` tries) -> a
+ * practice episode -> every episode, in an order shuffled from a recorded seed: its frames
+ * preloaded, its start frame, then one trial per frame (step t = 0..T-1, the model's posterior
+ * row t) with a 0-100 slider that must be touched, and may be answered only once the frame is
+ * shown and `min_ms_per_frame` has passed -> end questions -> debrief -> completion (redirect to
+ * the configured URL, or the code shown).
  *
- * Where the answers go:
- *  - served by `publicself experiment serve` (GET api/health answers): each trial is POSTed to
- *    api/trials as it is answered (retried a few times), practice trials with practice: true;
- *  - anywhere else (a static host, a platform, file://): a tidy CSV is saved at the end
- *    (also saved there if the server refused or never acknowledged a trial).
+ * Nothing lost, nothing repeated:
+ *  - served by `publicself experiment serve` (GET api/health answers): every trial and session
+ *    event goes into a queue kept in localStorage and is POSTed until the server acknowledges it;
+ *    while it cannot be, a status line says so and the participant goes on;
+ *  - a reload resumes where the participant was: the same seed and order, the stages passed and
+ *    the frames answered (from localStorage, and from the server's GET api/progress);
+ *  - anywhere else (a static host, file://): a tidy CSV is saved at the end.
  *
  * URL parameters: PROLIFIC_PID, participant, participant_id, workerId (or JATOS's
- * jatos.urlQueryParameters) give the participant id; seed=N fixes the order seed (else drawn).
- * window.publicselfStatus reports progress (mode, participant, seed, order, sent, done).
+ * jatos.urlQueryParameters) give the participant id; STUDY_ID and SESSION_ID (Prolific) are
+ * recorded with the consent; seed=N fixes the order seed (else drawn, or the stored one).
+ * window.publicselfStatus reports progress (mode, participant, seed, order, sent, unsent, done).
  */
 (function () {
   "use strict";
 
   var M = window.PUBLICSELF_MANIFEST;
+  var S = (M && M.study) || {};
   var ID_KEYS = ["PROLIFIC_PID", "participant", "participant_id", "workerId", "PARTICIPANT_ID"];
   var CSV_COLUMNS = ["participant", "episode", "step", "p_apple", "rt_ms", "order", "order_seed",
     "started_at", "answered_at", "received_at"];
   var status = window.publicselfStatus = {
-    mode: null, participant: null, id_source: null, seed: null, order: null,
-    answered: 0, sent: 0, sent_practice: 0, refused: [], unsent: 0, done: false, saved_csv: null
+    mode: null, participant: null, id_source: null, seed: null, order: null, resumed: false,
+    answered: 0, sent: 0, sent_practice: 0, sent_events: 0, refused: [], unsent: 0, waiting: false,
+    comprehension_failures: 0, stage: "start", done: false, saved_csv: null, redirect: null
   };
-  var answers = [];   // the study's trials (practice excluded), for the CSV
-  var pending = [];   // promises of posts in flight
+  var state = null;   // what survives a reload (localStorage): seed, stages passed, frames answered, queue
+  var storeKey = null;
+  var blurred = 0;
 
   function esc(s) {
     return String(s).replace(/[&<>"']/g, function (c) {
       return {"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "'": "&#39;"}[c];
     });
   }
+  function paras(list) { return (list || []).map(function (p) { return "<p>" + esc(p) + "</p>"; }).join(""); }
 
   // mulberry32: the same generator as ppl_publicself.study.stimuli.episode_order
   function mulberry32(a) {
@@ -64,9 +76,10 @@
     }
     return p;
   }
-  function goodId(v) { return typeof v === "string" && v.trim().length >= 1 && v.trim().length <= 128 && !/[\u0000-\u001f\u007f]/.test(v); }
-
-  function orderSeed(params) {
+  function goodId(v) {
+    return typeof v === "string" && v.trim().length >= 1 && v.trim().length <= 128 && !/[\u0000-\u001f\u007f]/.test(v);
+  }
+  function seedFrom(params) {
     var s = params.seed;
     if (s !== undefined && /^\d{1,10}$/.test(s) && Number(s) <= 4294967295) return Number(s);
     var a = new Uint32Array(1);
@@ -74,6 +87,17 @@
     return a[0];
   }
 
+  // ------------------------------------------------------------------ what survives a reload
+  function save() {
+    if (!storeKey) return;
+    try { window.localStorage.setItem(storeKey, JSON.stringify(state)); } catch (e) { /* storage off: no resume */ }
+  }
+  function load(key) {
+    try { return JSON.parse(window.localStorage.getItem(key) || "null"); } catch (e) { return null; }
+  }
+  function frameKey(ep, step) { return ep + "#" + step; }
+
+  // ------------------------------------------------------------------ the server
   function detectServer() {
     if (!/^https?:$/.test(window.location.protocol)) return Promise.resolve(false);
     var ctl = new AbortController();
@@ -84,32 +108,78 @@
       .catch(function () { return false; })
       .finally(function () { clearTimeout(timer); });
   }
-
+  function serverProgress(participant) {
+    return fetch("api/progress?participant=" + encodeURIComponent(participant), {cache: "no-store"})
+      .then(function (r) { return r.ok ? r.json() : null; })
+      .catch(function () { return null; });
+  }
   function sleep(ms) { return new Promise(function (r) { setTimeout(r, ms); }); }
 
-  function post(trial) {
-    var body = JSON.stringify(trial);
-    var attempt = function (i) {
-      return fetch("api/trials", {method: "POST", headers: {"Content-Type": "application/json"}, body: body,
-                                  keepalive: true})
+  // The queue: every item is {url, body, kind}; an item leaves it when the server answers 200
+  // (stored, or an idempotent repeat) or refuses it (4xx, recorded in status.refused).
+  var flushing = null;
+  function showStatus() {
+    var el = document.getElementById("ps-status");
+    if (!el) {
+      el = document.createElement("div");
+      el.id = "ps-status";
+      el.setAttribute("role", "status");
+      document.body.appendChild(el);
+    }
+    status.unsent = state ? state.queue.length : 0;
+    if (status.mode !== "server" || status.unsent === 0) {
+      el.textContent = ""; el.className = "";
+    } else if (status.waiting) {
+      el.textContent = "The connection to the study server is down: " + status.unsent +
+        " answer(s) are kept here and will be sent when it is back. Please go on.";
+      el.className = "ps-status-down";
+    } else {
+      el.textContent = "Saving " + status.unsent + " answer(s)\u2026";
+      el.className = "ps-status-busy";
+    }
+  }
+  function enqueue(url, body, kind) {
+    if (status.mode !== "server") return;
+    state.queue.push({url: url, body: body, kind: kind});
+    save();
+    flush();
+  }
+  function flush() {
+    if (flushing) return flushing;
+    flushing = (function next() {
+      showStatus();
+      if (!state.queue.length) { flushing = null; status.waiting = false; showStatus(); return Promise.resolve(); }
+      var item = state.queue[0];
+      return fetch(item.url, {method: "POST", headers: {"Content-Type": "application/json"},
+                              body: JSON.stringify(item.body), keepalive: true})
         .then(function (r) {
-          if (r.ok) { if (trial.practice) status.sent_practice += 1; else status.sent += 1; return true; }
+          if (r.ok) {
+            if (item.kind === "practice") status.sent_practice += 1;
+            else if (item.kind === "event") status.sent_events += 1;
+            else status.sent += 1;
+            return true;
+          }
           if (r.status >= 400 && r.status < 500) {
             return r.json().catch(function () { return {}; }).then(function (j) {
-              status.refused.push({trial: trial, status: r.status, error: j.error || String(r.status)});
-              return false;
+              status.refused.push({item: item.body, status: r.status, error: j.error || String(r.status)});
+              return true;
             });
           }
           throw new Error("HTTP " + r.status);
         })
-        .catch(function (e) {
-          if (i >= 5) { status.unsent += 1; return false; }
-          return sleep(300 * Math.pow(2, i)).then(function () { return attempt(i + 1); });
+        .then(function () {
+          state.queue.shift(); save(); status.waiting = false;
+          return next();
+        }, function () {
+          status.waiting = true; showStatus();
+          return sleep(1500).then(next);
         });
-    };
-    var p = attempt(0);
-    pending.push(p);
-    return p;
+    })();
+    return flushing;
+  }
+
+  function event(name, data) {
+    enqueue("api/session", {participant: status.participant, event: name, data: data}, "event");
   }
 
   function csvCell(v) {
@@ -119,7 +189,7 @@
   }
   function answersCsv() {
     var lines = [CSV_COLUMNS.join(",")];
-    answers.forEach(function (a) {
+    state.answers.forEach(function (a) {
       lines.push(CSV_COLUMNS.map(function (c) { return csvCell(a[c]); }).join(","));
     });
     return lines.join("\n") + "\n";
@@ -140,7 +210,13 @@
     var w = Math.round((a.x_max - a.x_min) * s), h = Math.round((a.y_max - a.y_min) * s);
     return '<div class="ps-frame" data-episode="' + esc(ep) + '" data-step="' + esc(step) + '">' +
       '<div class="ps-caption">' + caption + '</div>' +
-      '<img src="' + esc(src) + '" width="' + w + '" height="' + h + '" alt="the observer\'s view"></div>';
+      '<img id="ps-img" src="' + esc(src) + '" width="' + w + '" height="' + h + '" alt="the observer\'s view"></div>';
+  }
+
+  function consentPage() {
+    var c = S.consent;
+    return '<div class="ps-text"><h2>' + esc(S.title) + '</h2>' +
+      '<p><b>About ' + esc(S.duration_minutes) + ' minutes.</b></p>' + paras(c.paragraphs) + '</div>';
   }
 
   function instructionPages(nEpisodes, nTrials) {
@@ -168,23 +244,70 @@
       '<p>At every frame, answer: <b>' + esc(M.question) + '</b> Move the slider: 0 means it surely wants a pear, ' +
       '100 that it surely wants an apple, 50 that you cannot tell. You must touch the slider before you can go on ' +
       '(if you want to keep 50, click it where it is). There is no going back.</p>' +
-      '<p>That is ' + nTrials + ' frames in all. First comes a short practice episode.</p></div>'
+      '<p>That is ' + nTrials + ' frames in all. First a few questions on these instructions, then a short ' +
+      'practice episode.</p></div>'
     ];
   }
 
-  function episodeBlock(ep, k, n, practice, jsPsych, plugins) {
+  // A frame's slider is usable once its picture is shown (a picture that failed is fetched again
+  // until it comes), and its Continue once the slider was touched and min_ms_per_frame has passed.
+  function gateFrame(minMs) {
+    var img = document.getElementById("ps-img");
+    var slider = document.getElementById("jspsych-html-slider-response-response");
+    var next = document.getElementById("jspsych-html-slider-response-next");
+    var out = document.getElementById("ps-value");
+    var t0 = performance.now(), touched = false, shown = false, tries = 0;
+    var update = function () {
+      var ready = shown && touched && performance.now() - t0 >= minMs;
+      next.disabled = !ready;
+      slider.disabled = !shown;
+      if (!shown) out.textContent = "Loading the picture\u2026";
+      else if (touched) out.textContent = "Your answer: " + slider.value + " (out of 100)";
+      else out.textContent = "Move the slider to answer.";
+    };
+    var touch = function () { if (shown) { touched = true; } setTimeout(update, 0); };
+    ["mousedown", "touchstart", "input", "change", "keydown"].forEach(function (ev) {
+      slider.addEventListener(ev, touch);
+    });
+    var loaded = function () { return img.complete && img.naturalWidth > 0; };
+    var retry = function () {
+      if (!document.body.contains(img)) return;
+      if (loaded()) { shown = true; update(); return; }
+      tries += 1;
+      img.src = img.getAttribute("src").split("?")[0] + "?retry=" + tries;
+      setTimeout(retry, 1500);
+    };
+    img.addEventListener("load", function () { shown = loaded(); update(); });
+    if (loaded()) shown = true; else setTimeout(retry, 1500);
+    var timer = setInterval(function () {
+      if (!document.body.contains(next)) { clearInterval(timer); return; }
+      update();
+    }, 100);
+    update();
+  }
+
+  function episodeBlock(ep, k, n, practice, plugins) {
     var trials = [];
     var title = practice ? "Practice episode" : "Episode " + k + " of " + n;
-    var seen = ep.spawn_in_sight ? "The robot has just appeared; the red arrow shows where it faces."
-                                 : "The robot is not in sight yet.";
+    var left = ep.frames.filter(function (f) { return !state.done[frameKey(ep.name, f.step)]; });
+    if (!left.length) return trials;
     trials.push({
-      type: plugins.button,
-      stimulus: frameHtml(ep.start.image, title + " &middot; start", ep.name, "start") +
-                '<p>' + seen + ' Press Start to watch it move.</p>',
-      choices: ["Start"],
-      data: {task: "episode_start", episode: ep.name, practice: practice}
+      type: plugins.preload, images: [ep.start.image].concat(ep.frames.map(function (f) { return f.image; })),
+      message: "<p>Loading the next episode\u2026</p>", continue_after_error: true, max_load_time: 60000,
+      show_progress_bar: false, data: {task: "preload", episode: ep.name}
     });
-    ep.frames.forEach(function (f) {
+    if (left.length === ep.frames.length) {
+      var seen = ep.spawn_in_sight ? "The robot has just appeared; the red arrow shows where it faces."
+                                   : "The robot is not in sight yet.";
+      trials.push({
+        type: plugins.button,
+        stimulus: frameHtml(ep.start.image, title + " &middot; start", ep.name, "start") +
+                  '<p>' + seen + ' Press Start to watch it move.</p>',
+        choices: ["Start"],
+        data: {task: "episode_start", episode: ep.name, practice: practice}
+      });
+    }
+    left.forEach(function (f) {
       var shownAt = null;
       trials.push({
         type: plugins.slider,
@@ -192,18 +315,13 @@
                   '<p class="ps-question">' + esc(M.question) + '</p>',
         labels: ["0<br>surely a pear", "50<br>cannot tell", "100<br>surely an apple"],
         min: M.slider.min, max: M.slider.max, slider_start: M.slider.start, step: 1,
-        slider_width: Math.round((M.observer_area.x_max - M.observer_area.x_min) * M.scale_px_per_cell),
         require_movement: true,
         button_label: "Continue",
         prompt: '<p class="ps-value" id="ps-value">Move the slider to answer.</p>',
         data: {task: "judgment", episode: ep.name, step: f.step, order: practice ? null : k, practice: practice},
         on_load: function () {
           shownAt = new Date().toISOString();
-          var el = document.getElementById("jspsych-html-slider-response-response");
-          var out = document.getElementById("ps-value");
-          var show = function () { out.textContent = "Your answer: " + el.value + " (out of 100)"; };
-          el.addEventListener("input", show);
-          el.addEventListener("change", show);
+          gateFrame(S.min_ms_per_frame || 0);
         },
         on_finish: function (data) {
           var trial = {
@@ -212,23 +330,109 @@
           };
           if (practice) trial.practice = true; else trial.order = k;
           data.p_apple = trial.p_apple;
-          if (!practice) { answers.push(trial); status.answered += 1; }
-          if (status.mode === "server") post(trial);
+          state.done[frameKey(ep.name, f.step)] = 1;
+          if (!practice) { state.answers.push(trial); status.answered += 1; }
+          save();
+          enqueue("api/trials", trial, practice ? "practice" : "trial");
         }
       });
     });
     return trials;
   }
 
+  function comprehensionBlock(jsPsych, plugins, nEpisodes) {
+    var q = S.comprehension;
+    var instructions = {
+      type: plugins.instructions, pages: instructionPages(nEpisodes, M.n_trials),
+      show_clickable_nav: true, allow_backward: false, allow_keys: false,
+      button_label_next: "Continue", data: {task: "instructions"}
+    };
+    if (!q.questions.length) return [instructions];
+    var wrong = false;
+    var quiz = {
+      type: plugins.multi, preamble: '<div class="ps-text"><h3>A few questions on the instructions</h3></div>',
+      questions: q.questions.map(function (x, i) {
+        return {prompt: esc(x.prompt), options: x.options.map(esc), required: true, name: "Q" + i};
+      }),
+      button_label: "Check my answers", data: {task: "comprehension"},
+      on_finish: function (data) {
+        wrong = q.questions.some(function (x, i) { return data.response["Q" + i] !== esc(x.options[x.answer]); });
+        if (wrong) status.comprehension_failures += 1;
+      }
+    };
+    var again = {
+      type: plugins.button, choices: ["Read the instructions again"],
+      stimulus: '<div class="ps-text"><p class="ps-note" id="ps-wrong">Some answers were not right. Please read the ' +
+                'instructions again; you have ' + '<span id="ps-tries"></span> more tries.</p></div>',
+      on_load: function () {
+        document.getElementById("ps-tries").textContent = String(q.attempts - status.comprehension_failures);
+      },
+      data: {task: "comprehension_retry"}
+    };
+    var loop = {
+      timeline: [instructions, quiz, {timeline: [again], conditional_function: function () {
+        return wrong && status.comprehension_failures < q.attempts;
+      }}],
+      loop_function: function () { return wrong && status.comprehension_failures < q.attempts; }
+    };
+    var verdict = {
+      type: plugins.call, func: function () {
+        var passed = !wrong;
+        event("comprehension", {passed: passed, failures: status.comprehension_failures});
+        if (passed) { state.passed = true; save(); return; }
+        state.failed = true; save();
+        endWith(jsPsych, esc(q.failed));
+        return "ended";
+      }
+    };
+    return [loop, verdict];
+  }
+
+  function endWith(jsPsych, html) {
+    status.stage = "ended";
+    var done = function () { status.done = true; };
+    (flushing || Promise.resolve()).then(done, done);
+    jsPsych.abortExperiment('<div class="ps-text"><p id="ps-final">' + html + '</p></div>');
+  }
+
+  function questionsBlock(plugins) {
+    var qs = S.questions || [];
+    var texts = qs.filter(function (x) { return !x.options; });
+    var choices = qs.filter(function (x) { return !!x.options; });
+    var got = {};
+    var out = [];
+    if (texts.length) {
+      out.push({type: plugins.text, questions: texts.map(function (x) {
+        return {prompt: esc(x.prompt), name: x.name, required: !!x.required};
+      }), button_label: "Continue", data: {task: "questions"},
+      on_finish: function (d) { Object.keys(d.response).forEach(function (k) { got[k] = String(d.response[k]).slice(0, 2000); }); }});
+    }
+    if (choices.length) {
+      out.push({type: plugins.multi, questions: choices.map(function (x) {
+        return {prompt: esc(x.prompt), options: x.options.map(esc), name: x.name, required: !!x.required};
+      }), button_label: "Continue", data: {task: "questions"},
+      on_finish: function (d) { Object.keys(d.response).forEach(function (k) { got[k] = d.response[k]; }); }});
+    }
+    if (out.length) {
+      out.push({type: plugins.call, func: function () { event("questions", got); state.asked = true; save(); }});
+    }
+    return out;
+  }
+
   function finish(jsPsych) {
+    if (status.stage === "ended") return Promise.resolve();  // declined or failed: nothing more to do
     var el = jsPsych.getDisplayElement();
+    status.stage = "finishing";
+    event("complete", {answered: status.answered, blurred: blurred});
     el.innerHTML = '<div class="ps-text"><h2>Thank you</h2><p id="ps-final">Saving your answers&hellip;</p></div>';
-    return Promise.all(pending).then(function () {
+    var drained = status.mode === "server" ? flush() : Promise.resolve();
+    return drained.then(function () {
       var p = document.getElementById("ps-final");
-      var lost = status.refused.length + status.unsent;
       var name = "publicself_" + String(status.participant).replace(/[^A-Za-z0-9_.-]/g, "_") + "_" + status.seed + ".csv";
+      var code = S.completion && S.completion.code, url = S.completion && S.completion.url;
+      var lost = status.refused.filter(function (r) { return r.item.episode !== undefined; }).length;
       if (status.mode === "server" && lost === 0) {
-        p.textContent = "All " + status.sent + " of your answers were received. You may close this page.";
+        p.textContent = "All your answers were received. You may close this page.";
       } else {
         var a = saveCsv(name);
         status.saved_csv = name;
@@ -239,66 +443,154 @@
         p.appendChild(a);
         a.click();
       }
+      if (code) {
+        var c = document.createElement("p");
+        c.id = "ps-code";
+        c.innerHTML = "Your completion code: <b>" + esc(code) + "</b>";
+        p.parentNode.appendChild(c);
+      }
+      state.finished = true; save();
       if (window.jatos && window.jatos.submitResultData) {
         window.jatos.submitResultData(answersCsv()).then(function () { window.jatos.endStudyWithoutRedirect(); });
       }
       status.done = true;
+      if (url) {
+        status.redirect = url;
+        setTimeout(function () { window.location.assign(url); }, 1500);
+      }
     });
   }
 
-  function run() {
-    var params = urlParams();
-    status.seed = orderSeed(params);
-    var jsPsych = initJsPsych({
-      show_progress_bar: true,
-      auto_update_progress_bar: true,
-      on_finish: function () { finish(jsPsych); }
-    });
+  function run(params) {
+    var jsPsych = initJsPsych({show_progress_bar: true, auto_update_progress_bar: true,
+                               on_finish: function () { finish(jsPsych); }});
     jsPsych.data.addProperties({order_seed: status.seed});
-    var plugins = {slider: jsPsychHtmlSliderResponse, button: jsPsychHtmlButtonResponse};
+    var plugins = {slider: jsPsychHtmlSliderResponse, button: jsPsychHtmlButtonResponse, preload: jsPsychPreload,
+                   multi: jsPsychSurveyMultiChoice, text: jsPsychSurveyText, instructions: jsPsychInstructions,
+                   call: callFunction()};
     var names = M.episodes.map(function (e) { return e.name; });
     var byName = {};
     M.episodes.forEach(function (e) { byName[e.name] = e; });
     status.order = shuffled(names, status.seed);
     var timeline = [];
-    var idKey = ID_KEYS.filter(function (k) { return goodId(params[k]); })[0];
-    if (idKey) {
-      status.participant = params[idKey].trim();
-      status.id_source = idKey;
-    } else {
+    var over = state.failed ? S.comprehension.failed : state.declined ? S.consent.declined :
+      state.finished ? "You have finished the study. Thank you." : null;
+    if (over) {  // a reload after the end: the same end again
+      status.stage = "ended"; status.done = true;
+      document.body.innerHTML = '<div class="ps-text"><p id="ps-final">' + esc(over) + '</p></div>';
+      if (state.finished && S.completion && S.completion.code) {
+        document.body.innerHTML += '<p id="ps-code">Your completion code: <b>' + esc(S.completion.code) + '</b></p>';
+      }
+      return;
+    }
+    if (!state.consented) {
       timeline.push({
-        type: jsPsychSurveyText,
-        questions: [{prompt: "Please type your participant id (as the experimenter gave it to you).", name: "participant",
-                     required: true}],
-        button_label: "Continue",
-        on_finish: function (data) {
-          var v = String(data.response.participant || "").trim().slice(0, 128).replace(/[\u0000-\u001f\u007f]/g, "");
-          status.participant = v || ("anonymous-" + status.seed);
-          status.id_source = "typed";
+        type: plugins.button, stimulus: consentPage(), choices: [S.consent.agree, S.consent.decline],
+        data: {task: "consent"},
+        on_finish: function (d) {
+          if (d.response === 0) {
+            state.consented = true; save();
+            event("consent", {agreed: true, study_id: params.STUDY_ID || null, session_id: params.SESSION_ID || null,
+                              prolific_pid: params.PROLIFIC_PID || null, id_source: status.id_source,
+                              user_agent: navigator.userAgent.slice(0, 500),
+                              screen: [window.screen.width, window.screen.height]});
+          } else {
+            state.declined = true; save();
+            event("declined", {});
+            endWith(jsPsych, esc(S.consent.declined));
+          }
         }
       });
     }
-    timeline.push({
-      type: jsPsychInstructions,
-      pages: instructionPages(names.length, M.n_trials),
-      show_clickable_nav: true, allow_backward: false, allow_keys: false,
-      button_label_next: "Continue", data: {task: "instructions"}
-    });
-    timeline.push({type: plugins.button, choices: ["Start the practice"],
-                   stimulus: '<div class="ps-text"><p>First a practice episode: answer as you will in the study. ' +
-                             'Its answers are not used.</p></div>', data: {task: "practice_intro"}});
-    timeline = timeline.concat(episodeBlock(M.practice, 0, 0, true, jsPsych, plugins));
-    timeline.push({type: plugins.button, choices: ["Begin"],
-                   stimulus: '<div class="ps-text"><p>That was the practice. Now the ' + names.length +
-                             ' episodes of the study begin.</p></div>', data: {task: "study_intro"}});
+    if (!state.passed) timeline = timeline.concat(comprehensionBlock(jsPsych, plugins, names.length));
+    var practiceLeft = M.practice.frames.some(function (f) { return !state.done[frameKey(M.practice.name, f.step)]; });
+    if (practiceLeft) {
+      timeline.push({type: plugins.button, choices: ["Start the practice"],
+                     stimulus: '<div class="ps-text"><p>First a practice episode: answer as you will in the study. ' +
+                               'Its answers are not used.</p></div>', data: {task: "practice_intro"}});
+      timeline = timeline.concat(episodeBlock(M.practice, 0, 0, true, plugins));
+      timeline.push({type: plugins.button, choices: ["Begin"],
+                     stimulus: '<div class="ps-text"><p>That was the practice. Now the ' + names.length +
+                               ' episodes of the study begin.</p></div>', data: {task: "study_intro"}});
+    } else if (status.resumed) {
+      var left = M.n_trials - status.answered;
+      timeline.push({type: plugins.button, choices: ["Go on"], data: {task: "resume"},
+                     stimulus: '<div class="ps-text"><p id="ps-resume">Welcome back. You had answered ' + status.answered +
+                               ' of ' + M.n_trials + ' frames; the study goes on where you were (' + left +
+                               ' to go).</p></div>'});
+    }
     status.order.forEach(function (name, i) {
-      timeline = timeline.concat(episodeBlock(byName[name], i + 1, names.length, false, jsPsych, plugins));
+      timeline = timeline.concat(episodeBlock(byName[name], i + 1, names.length, false, plugins));
     });
+    if (!state.asked) timeline = timeline.concat(questionsBlock(plugins));
+    if ((S.debrief || []).length) {
+      timeline.push({type: plugins.button, choices: ["Finish"], data: {task: "debrief"},
+                     stimulus: '<div class="ps-text"><h2>About this study</h2>' + paras(S.debrief) + '</div>'});
+    }
+    status.stage = "running";
     // forward only: the browser's back button does not leave the experiment
     history.pushState(null, "", window.location.href);
     window.addEventListener("popstate", function () { history.pushState(null, "", window.location.href); });
     window.addEventListener("beforeunload", function (e) { if (!status.done) { e.preventDefault(); e.returnValue = ""; } });
+    window.addEventListener("blur", function () { if (status.stage === "running") blurred += 1; });
     jsPsych.run(timeline);
+  }
+
+  // a trial that runs a function and ends at once (unless the function ended the experiment)
+  function callFunction() {
+    function Call(jsPsych) { this.jsPsych = jsPsych; }
+    Call.info = {name: "publicself-call", version: "1", data: {},
+                 parameters: {func: {type: jsPsychModule.ParameterType.FUNCTION, default: undefined}}};
+    Call.prototype.trial = function (display, trial) {
+      display.innerHTML = "";
+      if (trial.func() !== "ended") this.jsPsych.finishTrial({});
+    };
+    return Call;
+  }
+
+  function askId(then) {
+    var el = document.body;
+    el.innerHTML = '<div class="ps-text ps-id"><p>Please type your participant id (as the experimenter gave it ' +
+      'to you).</p><input id="ps-id-input" maxlength="128" autocomplete="off"> ' +
+      '<button id="ps-id-ok" disabled>Continue</button></div>';
+    var input = document.getElementById("ps-id-input"), ok = document.getElementById("ps-id-ok");
+    input.addEventListener("input", function () { ok.disabled = !goodId(input.value); });
+    ok.addEventListener("click", function () {
+      var v = input.value.trim().replace(/[\u0000-\u001f\u007f]/g, "");
+      el.innerHTML = "";
+      then(v, "typed");
+    });
+  }
+
+  function begin(participant, source, params) {
+    status.participant = participant;
+    status.id_source = source;
+    storeKey = "publicself:" + M.episodes.map(function (e) { return e.name; }).join(",") + ":" + participant;
+    state = load(storeKey);
+    var known = !!state;
+    if (!state) state = {seed: null, consented: false, passed: false, done: {}, answers: [], queue: []};
+    var fromServer = status.mode === "server" ? serverProgress(participant) : Promise.resolve(null);
+    fromServer.then(function (prog) {
+      if (prog && prog.ok) {
+        prog.trials.forEach(function (t) { state.done[frameKey(t[0], t[1])] = 1; });
+        prog.practice.forEach(function (t) { state.done[frameKey(t[0], t[1])] = 1; });
+        if (prog.events.consent) state.consented = true;
+        if (prog.events.declined) state.declined = true;
+        if (prog.events.comprehension) { state.passed = !!prog.events.comprehension.passed; state.failed = !state.passed; }
+        if (prog.events.questions) state.asked = true;
+        if (prog.order_seed !== null && prog.order_seed !== undefined) state.seed = prog.order_seed;
+        known = known || prog.trials.length > 0 || !!prog.events.consent;
+      }
+      if (state.seed === null || state.seed === undefined) state.seed = seedFrom(params);
+      status.seed = state.seed;
+      status.resumed = known;
+      status.answered = M.episodes.reduce(function (n, e) {
+        return n + e.frames.filter(function (f) { return state.done[frameKey(e.name, f.step)]; }).length;
+      }, 0);
+      save();
+      if (state.queue.length) flush();
+      run(params);
+    });
   }
 
   function start() {
@@ -306,9 +598,12 @@
       document.body.textContent = "manifest.js is missing: rebuild the site with `publicself experiment build`.";
       return;
     }
+    var params = urlParams();
     detectServer().then(function (server) {
       status.mode = server ? "server" : "offline";
-      run();
+      var idKey = ID_KEYS.filter(function (k) { return goodId(params[k]); })[0];
+      if (idKey) begin(params[idKey].trim(), idKey, params);
+      else askId(function (v, src) { begin(v, src, params); });
     });
   }
 

@@ -26,9 +26,8 @@ def read_judgments(source, episodes: Mapping[str, Any]):
     with the four :data:`REQUIRED_COLUMNS` typed (``participant`` str, ``episode`` str, ``step``
     int, ``p_apple`` float), a column ``type`` (the episode's type), ``source`` (``""`` where the
     file has none) and ``line`` (the CSV line of the row: the header is line 1). Every episode must
-    be in ``episodes`` (by name, or by the opaque id the experiment site gave it,
-    :func:`~ppl_publicself.study.stimuli.stimulus_id`) and every step in ``0 .. T - 1``; a
-    participant answers one step once."""
+    be in ``episodes`` (by name, or the site's opaque :func:`~ppl_publicself.study.stimuli.stimulus_id`)
+    and every step in ``0 .. T - 1``; a participant answers one step once."""
     import pandas as pd
 
     if isinstance(source, pd.DataFrame):
