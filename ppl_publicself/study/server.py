@@ -80,7 +80,12 @@ class _Handler(SimpleHTTPRequestHandler):
 
     def end_headers(self):
         # a request line that did not parse (send_error before any path) has no ``path``
-        if not getattr(self, "path", "/api/").startswith("/api/"):
+        path = getattr(self, "path", "/api/")
+        if path.startswith("/frames/"):
+            # a frame's bytes are fixed by its episode (the folder is the episode's hash): kept, so that
+            # frames already loaded still show while the server is briefly away
+            self.send_header("Cache-Control", "max-age=3600")
+        elif not path.startswith("/api/"):
             self.send_header("Cache-Control", "no-cache")
         super().end_headers()
 

@@ -71,6 +71,7 @@ async ([answers, opts]) => {
   let screens = 0;
   while (!(window.publicselfStatus && window.publicselfStatus.done)) {
     if (late()) throw new Error("timed out after " + screens + " screens");
+    if (opts.stopScreens && screens >= opts.stopScreens) return {paused: "screens", screens: screens};
     if (screens > opts.maxScreens) throw new Error("more screens than the experiment has");
     if (opts.stopAfter !== undefined && window.publicselfStatus.answered >= opts.stopAfter) {
       return {paused: "answered", screens: screens, status: window.publicselfStatus};

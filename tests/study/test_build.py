@@ -7,7 +7,6 @@ import csv
 import json
 
 import numpy as np
-import pytest
 from PIL import Image
 
 from ppl_publicself import inference, models

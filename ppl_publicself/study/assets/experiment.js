@@ -142,6 +142,7 @@
     if (status.mode !== "server") return;
     state.queue.push({url: url, body: body, kind: kind});
     save();
+    showStatus();
     flush();
   }
   function flush() {
@@ -230,8 +231,9 @@
       '<p class="ps-legend">The whole field from above. The <b>framed blue area</b> is what you (the observer) can ' +
       'see. ' + sw("rgb(40,80,200)") + 'the robot (the white mark shows where it faces); the ' +
       '<span style="background:rgb(255,214,90);padding:0 0.2em">yellow fan</span> is what the robot can see. ' +
-      sw("rgb(214,40,48)") + 'apples, ' + sw("rgb(150,190,30)") + 'pears.</p>' +
-      '<h3>Four points to note</h3><ol type="i" id="ps-points">' +
+      sw("rgb(214,40,48)") + 'apples, ' + sw("rgb(150,190,30)") + 'pears.</p></div>',
+
+      '<div class="ps-text"><h3>Four points to note</h3><ol type="i" id="ps-points">' +
       '<li>There is always one robot, two apples and two pears on the field.</li>' +
       '<li>The robot wants either an apple or a pear: one of the two, nothing else.</li>' +
       '<li>At the beginning of each episode the robot does not know where the fruits are.</li>' +
@@ -265,10 +267,17 @@
       else if (touched) out.textContent = "Your answer: " + slider.value + " (out of 100)";
       else out.textContent = "Move the slider to answer.";
     };
-    var touch = function () { if (shown) { touched = true; } setTimeout(update, 0); };
+    // after the plugin's own listeners (which enable Continue on a touch): disabled again until ready
+    var touch = function () { if (shown) { touched = true; } update(); };
     ["mousedown", "touchstart", "input", "change", "keydown"].forEach(function (ev) {
       slider.addEventListener(ev, touch);
     });
+    // and a click that comes too early (a script's, in the same moment) does not count
+    next.parentNode.addEventListener("click", function (e) {
+      if (e.target === next && !(shown && touched && performance.now() - t0 >= minMs)) {
+        e.stopImmediatePropagation(); e.preventDefault(); update();
+      }
+    }, true);
     var loaded = function () { return img.complete && img.naturalWidth > 0; };
     var retry = function () {
       if (!document.body.contains(img)) return;
@@ -352,7 +361,7 @@
     var quiz = {
       type: plugins.multi, preamble: '<div class="ps-text"><h3>A few questions on the instructions</h3></div>',
       questions: q.questions.map(function (x, i) {
-        return {prompt: esc(x.prompt), options: x.options.map(esc), required: true, name: "Q" + i};
+        return {prompt: esc(x.prompt), options: x.options.map(esc), required: true, name: "Q" + i, horizontal: true};
       }),
       button_label: "Check my answers", data: {task: "comprehension"},
       on_finish: function (data) {

@@ -1,0 +1,107 @@
+"""The study configuration and the session events, without a browser: checked fields, one-line
+refusals, idempotent events, what a reloaded page is told, and the sessions export."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import pytest
+from _lab import ID, post, request, trial
+
+from ppl_publicself.cli import main
+from ppl_publicself.study.config import DEFAULT_CONFIG, check_config
+
+
+def event(participant="p1", name="consent", **data):
+    return {"participant": participant, "event": name, "data": data}
+
+
+def _post_event(port, body):
+    return request(port, "POST", "/api/session", json.dumps(body), {"Content-Type": "application/json"})
+
+
+BAD_CONFIGS = [
+    ({"title": ""}, "title"),
+    ({"duration_minutes": 0}, "duration_minutes = 0"),
+    ({"consent": {"paragraphs": []}}, "consent.paragraphs"),
+    ({"consent": {"agree": 5}}, "consent.agree = 5"),
+    ({"comprehension": {"attempts": 0}}, "comprehension.attempts = 0"),
+    ({"comprehension": {"questions": [{"prompt": "p", "options": ["a", "b"], "answer": 2}]}},
+     "comprehension.questions[0].answer = 2"),
+    ({"comprehension": {"questions": [{"prompt": "p", "options": ["a"], "answer": 0}]}},
+     "comprehension.questions[0].options"),
+    ({"min_ms_per_frame": -1}, "min_ms_per_frame = -1"),
+    ({"min_ms_per_frame": 1.5}, "min_ms_per_frame = 1.5"),
+    ({"questions": [{"name": "age", "prompt": "a"}, {"name": "age", "prompt": "b"}]}, "questions[1].name = 'age'"),
+    ({"completion": {"url": "http://example.org/done"}}, "completion.url"),
+    ({"completion": {"url": "javascript:alert(1)"}}, "completion.url"),
+    ({"completion": {"code": "has space"}}, "completion.code"),
+    ({"colour": "red"}, "config.colour"),
+]
+
+
+@pytest.mark.parametrize("cfg, words", BAD_CONFIGS, ids=[w for _, w in BAD_CONFIGS])
+def test_a_bad_configuration_is_one_line_naming_the_field(tmp_path, capsys, cfg, words):
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(cfg))
+    out = tmp_path / "site"
+    assert main(["experiment", "build", "--out", str(out), "--config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err and words in err, err
+    assert str(path) in err and not out.exists()
+
+
+def test_the_defaults_are_a_valid_configuration_and_missing_sections_take_them():
+    assert check_config({}) == check_config(DEFAULT_CONFIG)
+    cfg = check_config({"completion": {"code": "ABC-1"}, "min_ms_per_frame": 0})
+    assert cfg["completion"] == {"url": None, "code": "ABC-1"} and cfg["min_ms_per_frame"] == 0
+    assert cfg["consent"] == DEFAULT_CONFIG["consent"]
+
+
+def test_events_are_stored_once_and_a_reloaded_page_is_told_what_is_there(lab):
+    consent = event(agreed=True, study_id="st1", session_id="se1", prolific_pid="p1", screen=[1366, 768])
+    assert _post_event(lab.port, consent) == (200, {"ok": True, "stored": 1, "repeats": 0})
+    assert _post_event(lab.port, consent)[1]["repeats"] == 1  # a reload sends it again: idempotent
+    other = event(agreed=True, study_id="st2")
+    status, body = _post_event(lab.port, other)
+    assert status == 409 and "first is kept" in body["error"]
+    assert post(lab.port, trial(step=3, order_seed=42))[0] == 200
+    status, prog = request(lab.port, "GET", "/api/progress?participant=p1")
+    assert status == 200 and prog["trials"] == [[ID["simple_pi_a"], 3]] and prog["order_seed"] == 42
+    assert prog["events"]["consent"]["study_id"] == "st1"
+    assert request(lab.port, "GET", "/api/progress?participant=nobody")[1]["trials"] == []
+    assert request(lab.port, "GET", "/api/progress")[0] == 400
+
+
+BAD_EVENTS = [
+    ({"participant": "p1", "event": "consent"}, "exactly participant, event and data"),
+    (event(name="hacked"), "event"),
+    (event(participant=" p1"), "participant"),
+    ({"participant": "p1", "event": "consent", "data": [1]}, "data"),
+    (event(x="y" * 3000), "data.x"),
+    (event(x={"nested": 1}), "data.x"),
+    ({"participant": "p1", "event": "questions", "data": {str(i): i for i in range(60)}}, "data"),
+]
+
+
+@pytest.mark.parametrize("body, field", BAD_EVENTS, ids=[f for _, f in BAD_EVENTS])
+def test_a_bad_event_is_refused_and_stores_nothing(lab, body, field):
+    status, answer = _post_event(lab.port, body)
+    assert status == 400 and answer["field"].startswith(field.split()[0]) or field in answer["error"], answer
+    assert request(lab.port, "GET", "/api/progress?participant=p1")[1]["events"] == {}
+
+
+def test_export_sessions_writes_one_row_per_field(lab, tmp_path, capsys):
+    _post_event(lab.port, event(agreed=True, study_id="st1", session_id=None, screen=[375, 667]))
+    _post_event(lab.port, event(name="comprehension", passed=True, failures=1))
+    out = tmp_path / "sessions.csv"
+    assert main(["experiment", "export", "--db", str(lab.store.path), "--out", str(out), "--sessions"]) == 0
+    with out.open(newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    got = {(r["event"], r["field"]): r["value"] for r in rows}
+    assert got[("consent", "study_id")] == "st1" and got[("consent", "session_id")] == ""
+    assert got[("consent", "screen")] == "[375, 667]" and got[("comprehension", "passed")] == "true"
+    assert got[("comprehension", "failures")] == "1" and {r["participant"] for r in rows} == {"p1"}
+    assert main(["experiment", "export", "--db", str(lab.store.path), "--out", str(out), "--sessions",
+                 "--practice"]) == 2
