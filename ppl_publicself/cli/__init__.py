@@ -34,8 +34,8 @@ from ._args import (FPS_RANGE, MAX_ENVS, MAX_EPISODES, MAX_PARTICLES, MAX_PER_TY
                     MAX_THREADS, MAX_TRAIN_STEPS, PARTICLES, SEED, SEED_MAX, ArgumentRefused, add_model_flags,
                     finite_number, perspective_name, whole_number)
 from ._main import build_parser, main
-from .experiment import (_cmd_compare, _cmd_experiment_build, _cmd_experiment_export, _cmd_experiment_serve,
-                         _cmd_synthetic_judgments)
+from .experiment import (_cmd_compare, _cmd_experiment_build, _cmd_experiment_export, _cmd_experiment_import,
+                         _cmd_experiment_serve, _cmd_synthetic_judgments)
 from .inference import _cmd_fit, _cmd_infer, _cmd_plot
 from .paper import DEMO_FILES, REPRODUCTION_PARTICLES, _cmd_demo, _cmd_foodtrucks, _cmd_reproduce, _cmd_study
 from .policies import _cmd_evaluate, _cmd_import_policy, _cmd_train

@@ -18,7 +18,7 @@ def add_experiment(sub) -> None:
                                           "the judgments",
                        description="The paper's human study (section 5): participants watch episodes from the "
                                    "observer's view and answer at every frame how likely the robot wants an apple.")
-    esub = e.add_subparsers(dest="experiment_command", required=True, metavar="{build,serve,export}")
+    esub = e.add_subparsers(dest="experiment_command", required=True, metavar="{build,serve,export,import}")
     s = esub.add_parser("build", help="write the experiment site: frames, manifest, the jsPsych page")
     s.add_argument("--out", required=True, help="folder to write (replaced whole if it holds an earlier site)")
     s.add_argument("--episodes", nargs="+", metavar=EPISODE_FILE,
@@ -41,6 +41,12 @@ def add_experiment(sub) -> None:
     s.add_argument("--sessions", action="store_true", help="write the session events instead (consent, comprehension, "
                    "end questions, platform ids, completion), one row per field")
     s.set_defaults(func=_cmd_experiment_export)
+    s = esub.add_parser("import", help="merge a judgments CSV the page saved (offline or on a static host) into a "
+                                       "study database, idempotently")
+    s.add_argument("judgments", help="the CSV the experiment page saved (publicself_ID_SEED.csv)")
+    s.add_argument("--db", required=True, help="the study database (created if missing)")
+    s.add_argument("--site", required=True, help="the site the participant ran (its episodes and steps are checked)")
+    s.set_defaults(func=_cmd_experiment_import)
 
 
 def _cmd_experiment_build(args) -> int:
@@ -77,6 +83,14 @@ def _cmd_experiment_export(args) -> int:
     n = export_csv(args.db, args.out, practice=args.practice)
     what = "practice trials" if args.practice else "judgments"
     print(f"wrote {args.out}: {n} {what} (participant, episode, step, p_apple, rt_ms, order, ...)")
+    return 0
+
+
+def _cmd_experiment_import(args) -> int:
+    from ..study.importing import import_csv
+
+    res = import_csv(args.judgments, args.db, args.site)
+    print(f"imported {args.judgments} into {args.db}: {res['stored']} new judgments, {res['repeats']} already there")
     return 0
 
 

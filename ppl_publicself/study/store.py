@@ -385,9 +385,61 @@ def export_csv(db: str | Path, out: str | Path, *, practice: bool = False) -> in
     from .stimuli import shipped_key
 
     check_writable(out, "--out")
+    side = dictionary_path(out)
+    check_writable(side, "--out")
     with TrialStore(db, readonly=True) as store:
         rows = store.rows(practice=practice)
     key = shipped_key()  # the shipped episodes' opaque ids, back to their names (others stay ids)
     rows = [{**r, "episode": key.get(r["episode"], r["episode"])} for r in rows]
     write_text(out, rows_to_csv(rows), "--out")
+    from ..output import write_json
+
+    write_json(side, data_dictionary(practice), "--out")
     return len(rows)
+
+
+def dictionary_path(out: str | Path) -> Path:
+    """Where the data dictionary of an export at ``out`` goes: ``NAME_dictionary.json`` beside it."""
+    out = Path(out)
+    return out.with_name(out.stem + "_dictionary.json")
+
+
+#: what each exported column holds, beyond :data:`FIELDS`: (description, unit, min, max)
+_COLUMN_INFO = {
+    "participant": ("the participant's id (Prolific's PROLIFIC_PID, the URL's participant, or typed in)", None, None,
+                    None),
+    "episode": ("the episode's name (a shipped episode's), or the opaque id the site gave it (ep- and 12 hex "
+                "digits of the episode file's SHA-256)", None, None, None),
+    "step": ("t: the frame after the actor's action t, lined up with row t of the model's posterior", None, 0, None),
+    "p_apple": ("the answer to 'How likely is it that the robot wants an apple?': the slider's 0-100 divided by 100",
+                None, 0, 1),
+    "rt_ms": ("milliseconds from the frame's appearance to Continue", "ms", 0, MAX_RT_MS),
+    "order": ("the episode's position in the participant's order (1 = first)", None, 1, 10_000),
+    "order_seed": ("the seed the participant's episode order was drawn from (mulberry32)", None, 0, 2**32 - 1),
+    "started_at": ("when the frame appeared, the browser's clock (ISO 8601, UTC)", None, None, None),
+    "answered_at": ("when Continue was pressed, the browser's clock (ISO 8601, UTC)", None, None, None),
+    "received_at": ("when the server stored the answer, the server's clock (ISO 8601, UTC)", None, None, None),
+    "source": (f"where the row comes from: {SOURCE} (recorded by the experiment; compare reads it)", None, None, None),
+}
+
+
+def data_dictionary(practice: bool = False) -> dict:
+    """The export's data dictionary: a Psych-DS style description (schema.org ``Dataset`` with a
+    ``PropertyValue`` per column of :data:`CSV_COLUMNS`)."""
+    vars_ = []
+    for c in CSV_COLUMNS:
+        desc, unit, lo, hi = _COLUMN_INFO[c]
+        v = {"@type": "PropertyValue", "name": c, "description": desc}
+        if unit:
+            v["unitText"] = unit
+        if lo is not None:
+            v["minValue"] = lo
+        if hi is not None:
+            v["maxValue"] = hi
+        vars_.append(v)
+    what = "practice trials (not data)" if practice else "judgments"
+    return {"@context": "https://schema.org/", "@type": "Dataset",
+            "name": f"PublicSelf observer study: {what}",
+            "description": "One row per (participant, episode, step): a participant's answer at one frame of the "
+                           "observer's view, written by `publicself experiment export` (ppl-publicself).",
+            "variableMeasured": vars_}

@@ -290,7 +290,7 @@ def test_screenshots_were_taken(browser_study):
             assert im.size[0] >= VIEWPORT["width"] and im.size[1] >= 600
 
 
-def test_offline_from_the_disk_saves_a_csv(browser_study, tmp_path):
+def test_offline_from_the_disk_saves_a_csv(browser_study, tmp_path, capsys):
     """The same folder opened from file:// (no server): the page saves a tidy CSV at the end,
     one row per frame, that ``compare`` reads as it reads an export."""
     exe, sync_playwright = _browser_or_skip()
@@ -322,6 +322,19 @@ def test_offline_from_the_disk_saves_a_csv(browser_study, tmp_path):
     for r in rows:
         assert r["participant"] == "offline1" and float(r["p_apple"]) == answers[r["episode"]][int(r["step"])] / 100
         assert int(r["order"]) == order.index(r["episode"]) + 1
+        assert r["source"] == "experiment"
+    # the saved file merges into a study database, once: a second import stores nothing new
+    from ppl_publicself.cli import main
+
+    db = tmp_path / "merged.sqlite"
+    for new in (len(rows), 0):
+        assert main(["experiment", "import", str(path), "--db", str(db), "--site", str(s["site"])]) == 0
+        with TrialStore(db, readonly=True) as store:
+            assert store.count() == len(rows)
+        assert f"{new} new judgments" in capsys.readouterr().out
+    with TrialStore(db, readonly=True) as store:
+        got = {(r["episode"], r["step"]): r["p_apple"] for r in store.rows()}
+    assert got == {(r["episode"], int(r["step"])): float(r["p_apple"]) for r in rows}
 
 
 @pytest.mark.parametrize("ci, outcome", [("true", pytest.fail.Exception), ("1", pytest.fail.Exception),

@@ -138,6 +138,12 @@ def test_export_csv_columns_and_practice_apart(site, tmp_path, capsys):
     assert rows[0] == ["participant", "episode", "step", "p_apple", "rt_ms", "order", "order_seed", "started_at",
                        "answered_at", "received_at", "source"]
     assert rows[1][:7] == ["a,b", "blind_pi_p", "2", "0.25", "812.5", "2", "9"] and rows[1][9]  # the name back
+    # beside it, its data dictionary (Psych-DS style): every column once, strict JSON
+    side = tmp_path / "judgments_dictionary.json"
+    d = json.loads(side.read_text(), parse_constant=lambda c: (_ for _ in ()).throw(ValueError(c)))
+    assert d["@type"] == "Dataset" and [v["name"] for v in d["variableMeasured"]] == rows[0]
+    p_apple = next(v for v in d["variableMeasured"] if v["name"] == "p_apple")
+    assert (p_apple["minValue"], p_apple["maxValue"]) == (0, 1)
     assert main(["experiment", "export", "--db", str(db), "--out", str(out), "--practice"]) == 0
     assert list(csv.reader(out.read_text().splitlines()))[1][:4] == ["a,b", "practice", "0", "1"]
 

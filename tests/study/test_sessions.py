@@ -105,3 +105,40 @@ def test_export_sessions_writes_one_row_per_field(lab, tmp_path, capsys):
     assert got[("comprehension", "failures")] == "1" and {r["participant"] for r in rows} == {"p1"}
     assert main(["experiment", "export", "--db", str(lab.store.path), "--out", str(out), "--sessions",
                  "--practice"]) == 2
+
+
+def _page_csv(rows):
+    head = "participant,episode,step,p_apple,rt_ms,order,order_seed,started_at,answered_at,received_at,source\n"
+    return head + "".join(",".join(map(str, r)) + "\n" for r in rows)
+
+
+def test_import_checks_the_whole_file_before_storing_any_of_it(site, tmp_path, capsys):
+    ep = ID["simple_pi_a"]
+    good = [("p9", ep, t, 0.5, 900, 1, 4, "2026-01-01T10:00:00.000Z", "2026-01-01T10:00:01.000Z", "", "experiment")
+            for t in range(3)]
+    db = tmp_path / "db.sqlite"
+    cases = [
+        (good[:2] + [("p9", ep, 99, 0.5, 900, 1, 4, "", "", "", "experiment")], "line 4: step"),
+        (good[:2] + [("p9", ep, 2, 1.7, 900, 1, 4, "", "", "", "experiment")], "line 4: p_apple"),
+        (good[:2] + [("p9", "simple_pi_a", 2, 0.5, 900, 1, 4, "", "", "", "experiment")], "line 4: episode"),
+        (good[:2] + [("p9", ep, 2, 0.5, 900, 1, 4, "", "", "", "synthetic")], "source = 'synthetic'"),
+        (good[:2] + [("p9", ep, 2, "nan", 900, 1, 4, "", "", "", "experiment")], "a finite number"),
+        (good[:2] + [("p9", ep, 2, 0.5, 900, 1, 4, "hello", "", "", "experiment")], "line 4: started_at"),
+    ]
+    for rows, words in cases:
+        f = tmp_path / "page.csv"
+        f.write_text(_page_csv(rows))
+        assert main(["experiment", "import", str(f), "--db", str(db), "--site", str(site)]) == 2
+        err = capsys.readouterr().err
+        assert words in err and len(err.strip().splitlines()) == 1, (words, err)
+    f = tmp_path / "page.csv"
+    f.write_text(_page_csv(good))
+    assert main(["experiment", "import", str(f), "--db", str(db), "--site", str(site)]) == 0
+    clash = [good[0][:3] + (0.9,) + good[0][4:]]  # the same trial with another answer
+    f.write_text(_page_csv(clash + [("p9", ep, 5, 0.5, 900, 1, 4, "", "", "", "experiment")]))
+    assert main(["experiment", "import", str(f), "--db", str(db), "--site", str(site)]) == 2
+    assert "another answer" in capsys.readouterr().err
+    from ppl_publicself.study import TrialStore
+
+    with TrialStore(db, readonly=True) as store:
+        assert sorted(r["step"] for r in store.rows()) == [0, 1, 2]  # nothing of the bad files

@@ -32,7 +32,7 @@
   var S = (M && M.study) || {};
   var ID_KEYS = ["PROLIFIC_PID", "participant", "participant_id", "workerId", "PARTICIPANT_ID"];
   var CSV_COLUMNS = ["participant", "episode", "step", "p_apple", "rt_ms", "order", "order_seed",
-    "started_at", "answered_at", "received_at"];
+    "started_at", "answered_at", "received_at", "source"];
   var status = window.publicselfStatus = {
     mode: null, participant: null, id_source: null, seed: null, order: null, resumed: false,
     answered: 0, sent: 0, sent_practice: 0, sent_events: 0, refused: [], unsent: 0, waiting: false,
@@ -191,7 +191,7 @@
   function answersCsv() {
     var lines = [CSV_COLUMNS.join(",")];
     state.answers.forEach(function (a) {
-      lines.push(CSV_COLUMNS.map(function (c) { return csvCell(a[c]); }).join(","));
+      lines.push(CSV_COLUMNS.map(function (c) { return csvCell(c === "source" ? "experiment" : a[c]); }).join(","));
     });
     return lines.join("\n") + "\n";
   }
