@@ -24,6 +24,9 @@ def add_experiment(sub) -> None:
     s.add_argument("--episodes", nargs="+", metavar=EPISODE_FILE,
                    help="episode files to show besides the six shipped ones")
     s.add_argument("--no-shipped", action="store_true", help="show only the --episodes, not the six shipped episodes")
+    s.add_argument("--target", choices=["site", "jatos"], default="site",
+                   help="site (default): a folder to serve or host; jatos: a JATOS study archive (--out STUDY.jzip) "
+                        "whose page submits through jatos.js")
     s.add_argument("--config", metavar="STUDY.json", default=None,
                    help="the study configuration: consent text, comprehension questions, end questions, debrief, "
                         "completion URL or code, minimum time per frame (see docs/human-study.md; defaults without)")
@@ -53,6 +56,13 @@ def _cmd_experiment_build(args) -> int:
     from ..study import build_site
 
     key: dict = {}
+    if args.target == "jatos":
+        from ..study.jatos import build_jatos
+
+        jas = build_jatos(args.out, args.episodes or (), shipped=not args.no_shipped, config=args.config, key=key)
+        print(f"wrote {args.out}: a JATOS study archive ({jas['data']['dirName']}; "
+              f"{', '.join(f'{n} as {i}' for i, n in key.items())}); import it in JATOS (Studies > Import)")
+        return 0
     m = build_site(args.out, args.episodes or (), shipped=not args.no_shipped, key=key, config=args.config)
     names = ", ".join(f"{key[e['name']]} as {e['name']}" for e in m["episodes"])
     print(f"wrote {args.out}: {len(m['episodes'])} episodes ({names}), {m['n_trials']} trials per participant, "

@@ -20,6 +20,10 @@
  *    the frames answered (from localStorage, and from the server's GET api/progress);
  *  - anywhere else (a static host, file://): a tidy CSV is saved at the end.
  *
+ *  - inside JATOS (a URL with /publix/): jatos.js is loaded, and every trial and event is appended
+ *    to the result data as a JSON line (jatos.appendResultData), through the same queue; the end
+ *    is jatos.endStudyAndRedirect(completion URL) or jatos.endStudy.
+ *
  * URL parameters: PROLIFIC_PID, participant, participant_id, workerId (or JATOS's
  * jatos.urlQueryParameters) give the participant id; STUDY_ID and SESSION_ID (Prolific) are
  * recorded with the consent; seed=N fixes the order seed (else drawn, or the stored one).
@@ -127,7 +131,7 @@
       document.body.appendChild(el);
     }
     status.unsent = state ? state.queue.length : 0;
-    if (status.mode !== "server" || status.unsent === 0) {
+    if ((status.mode !== "server" && status.mode !== "jatos") || status.unsent === 0) {
       el.textContent = ""; el.className = "";
     } else if (status.waiting) {
       el.textContent = "The connection to the study server is down: " + status.unsent +
@@ -139,7 +143,7 @@
     }
   }
   function enqueue(url, body, kind) {
-    if (status.mode !== "server") return;
+    if (status.mode !== "server" && status.mode !== "jatos") return;
     state.queue.push({url: url, body: body, kind: kind});
     save();
     showStatus();
@@ -151,8 +155,12 @@
       showStatus();
       if (!state.queue.length) { flushing = null; status.waiting = false; showStatus(); return Promise.resolve(); }
       var item = state.queue[0];
-      return fetch(item.url, {method: "POST", headers: {"Content-Type": "application/json"},
-                              body: JSON.stringify(item.body), keepalive: true})
+      var sent = status.mode === "jatos"
+        ? window.jatos.appendResultData(JSON.stringify({kind: item.kind, url: item.url, data: item.body}) + "\n")
+            .then(function () { return {ok: true, status: 200}; })
+        : fetch(item.url, {method: "POST", headers: {"Content-Type": "application/json"},
+                           body: JSON.stringify(item.body), keepalive: true});
+      return sent
         .then(function (r) {
           if (r.ok) {
             if (item.kind === "practice") status.sent_practice += 1;
@@ -434,13 +442,13 @@
     status.stage = "finishing";
     event("complete", {answered: status.answered, blurred: blurred});
     el.innerHTML = '<div class="ps-text"><h2>Thank you</h2><p id="ps-final">Saving your answers&hellip;</p></div>';
-    var drained = status.mode === "server" ? flush() : Promise.resolve();
+    var drained = status.mode === "server" || status.mode === "jatos" ? flush() : Promise.resolve();
     return drained.then(function () {
       var p = document.getElementById("ps-final");
       var name = "publicself_" + String(status.participant).replace(/[^A-Za-z0-9_.-]/g, "_") + "_" + status.seed + ".csv";
       var code = S.completion && S.completion.code, url = S.completion && S.completion.url;
       var lost = status.refused.filter(function (r) { return r.item.episode !== undefined; }).length;
-      if (status.mode === "server" && lost === 0) {
+      if ((status.mode === "server" || status.mode === "jatos") && lost === 0) {
         p.textContent = "All your answers were received. You may close this page.";
       } else {
         var a = saveCsv(name);
@@ -459,10 +467,14 @@
         p.parentNode.appendChild(c);
       }
       state.finished = true; save();
-      if (window.jatos && window.jatos.submitResultData) {
-        window.jatos.submitResultData(answersCsv()).then(function () { window.jatos.endStudyWithoutRedirect(); });
-      }
       status.done = true;
+      if (status.mode === "jatos") {  // JATOS ends the study and sends the participant on
+        status.redirect = url || null;
+        setTimeout(function () {
+          if (url) window.jatos.endStudyAndRedirect(url, true, "finished"); else window.jatos.endStudy(true, "finished");
+        }, 1500);
+        return;
+      }
       if (url) {
         status.redirect = url;
         setTimeout(function () { window.location.assign(url); }, 1500);
@@ -608,8 +620,9 @@
       return;
     }
     var params = urlParams();
-    detectServer().then(function (server) {
-      status.mode = server ? "server" : "offline";
+    var inJatos = window.jatos && typeof window.jatos.appendResultData === "function";
+    (inJatos ? Promise.resolve(false) : detectServer()).then(function (server) {
+      status.mode = inJatos ? "jatos" : server ? "server" : "offline";
       var idKey = ID_KEYS.filter(function (k) { return goodId(params[k]); })[0];
       if (idKey) begin(params[idKey].trim(), idKey, params);
       else askId(function (v, src) { begin(v, src, params); });
