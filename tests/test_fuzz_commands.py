@@ -226,7 +226,10 @@ def test_corrupted_inputs_to_the_newer_commands_are_refused_in_one_line(tmp_path
         store.add(validate_trials([{"participant": "p1", "episode": "simple_pi_a", "step": t, "p_apple": 0.5,
                                     "rt_ms": 900.0} for t in range(11)], {"simple_pi_a": 11}))
     raw_db = db.read_bytes()
-    for i in range(30):
+    i = 0
+    while counts.get("experiment export", 0) < 30:  # damage that misses the structure is drawn again
+        i += 1
+        assert i < 500, "no damaging corruption drawn"
         bad = tmp_path / f"bad{i}.sqlite"
         how = i % 3
         if how == 0:  # bytes damaged past the header

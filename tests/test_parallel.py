@@ -223,7 +223,9 @@ def test_ctrl_c_on_a_local_cluster_cancels_and_leaves_the_earlier_result(tmp_pat
     first = _publicself(*STUDY, "--out", str(out))
     assert first.returncode == 0, first.stderr
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    run = subprocess.Popen([sys.executable, "-m", "ppl_publicself.cli", *STUDY, "--out", str(out), "--workers", "2"],
+    # a larger study than the first (minutes of work), so that the interrupt surely lands in its sweep
+    longer = ["study", "--per-type", "8", "--particles", "60"]
+    run = subprocess.Popen([sys.executable, "-m", "ppl_publicself.cli", *longer, "--out", str(out), "--workers", "2"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
@@ -232,7 +234,7 @@ def test_ctrl_c_on_a_local_cluster_cancels_and_leaves_the_earlier_result(tmp_pat
             assert time.monotonic() < deadline and run.poll() is None, "the local cluster never started"
             kids = [k for k in psutil.Process(run.pid).children(recursive=True)]
             time.sleep(0.2)
-        time.sleep(4)  # into the sweep
+        time.sleep(3)  # into the sweep
         assert run.poll() is None
         run.send_signal(signal.SIGINT)
         _, err = run.communicate(timeout=60)

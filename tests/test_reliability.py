@@ -1273,7 +1273,8 @@ def test_write_json_writes_null_for_a_missing_number(tmp_path, value):
 def test_every_json_file_the_package_writes_goes_through_the_strict_writer():
     """No module writes JSON with ``json.dump``/``json.dumps`` of its own (which allow bare NaN)."""
     allowed = {"output.py": "the writer itself", "arviz.py": "a sorted-key text attribute, not a file",
-               "stimuli.py": "a hash of an episode", "server.py": "a check that a value is JSON-able"}
+               "stimuli.py": "a hash of an episode", "server.py": "a check that a value is JSON-able",
+               "sessions.py": "a session event's data in the database (allow_nan=False) and a list in a CSV cell"}
     found = []
     for path in (REPO / "ppl_publicself").rglob("*.py"):
         for i, line in enumerate(path.read_text().splitlines(), 1):

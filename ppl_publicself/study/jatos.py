@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import io
-import json
 import tempfile
 import uuid
 import zipfile
@@ -67,7 +66,7 @@ def build_jatos(out, episodes=(), *, shipped: bool = True, config=None, key: dic
         }}
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr(f"{dir_name}.jas", json.dumps(jas, indent=1) + "\n")
+            z.writestr(f"{dir_name}.jas", json_text(jas, indent=1) + "\n")
             for p in sorted(site.rglob("*")):
                 if p.is_file():
                     z.write(p, f"{dir_name}/{p.relative_to(site).as_posix()}")
