@@ -11,6 +11,12 @@ data's quality:
   right ``answer``), all to be answered right to go on; after a wrong try the instructions come
   again, at most ``attempts`` tries, then the study ends with ``failed`` (recorded);
 * ``min_ms_per_frame``: "Continue" stays disabled this long on every frame (a speed guard);
+* ``counterbalance_slider``: participants with an odd order seed see the slider reversed (0 =
+  surely an apple); the stored ``p_apple`` is always P(apple), and the consent event records
+  ``slider_reversed``;
+* ``catch_trials``: that many attention checks ("move the slider all the way to 100") at the start
+  of episodes chosen from the order seed (never the first); the ``catch`` event records how many
+  were passed (answer at least 90);
 * ``questions``: questions at the end (``name``, ``prompt``, ``options`` or none for free text,
   ``required``), e.g. demographics and feedback;
 * ``debrief``: paragraphs shown at the end;
@@ -65,6 +71,8 @@ DEFAULT_CONFIG: dict[str, Any] = {
                   "here. You may close this page.",
     },
     "min_ms_per_frame": 800,
+    "counterbalance_slider": False,
+    "catch_trials": 0,
     "questions": [
         {"name": "age", "prompt": "Your age in years (optional)", "options": None, "required": False},
         {"name": "feedback", "prompt": "Anything you would like to tell us about the study? (optional)",
@@ -167,6 +175,9 @@ def _check(cfg: Any) -> dict:
             raise InputError(f"{where}.options", _short(opts), "options that differ from one another")
         _int(f"{where}.answer", item["answer"], 0, len(opts) - 1)
     _int("min_ms_per_frame", out["min_ms_per_frame"], 0, 60_000)
+    if not isinstance(out["counterbalance_slider"], bool):
+        raise InputError("counterbalance_slider", _short(out["counterbalance_slider"]), "true or false")
+    _int("catch_trials", out["catch_trials"], 0, 20)
     names = set()
     for i, item in enumerate(_list("questions", out["questions"], 0, 30)):
         where = f"questions[{i}]"

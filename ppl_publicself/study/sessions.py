@@ -9,6 +9,7 @@ repeat with the same data is idempotent (a reload may send it again). Events:
   "screen": [w, h]}`` (the ids are null off Prolific);
 * ``declined``: the participant did not consent (nothing else is recorded);
 * ``comprehension``: ``{"passed": bool, "failures": n}``;
+* ``catch``: ``{"passed": k, "of": n}``, the attention checks passed;
 * ``questions``: the answers to the configured end questions;
 * ``complete``: ``{"answered": n, "blurred": n}`` (times the page lost focus during trials).
 
@@ -30,7 +31,7 @@ from .store import FIELDS, TrialError, TrialStore, _now, _short
 
 __all__ = ["EVENTS", "validate_event", "add_event", "progress", "export_sessions", "session_rows"]
 
-EVENTS = ("consent", "declined", "comprehension", "questions", "complete")
+EVENTS = ("consent", "declined", "comprehension", "catch", "questions", "complete")
 MAX_KEYS = 50
 MAX_VALUE = 2000
 

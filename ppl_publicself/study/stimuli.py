@@ -241,6 +241,9 @@ def build_site(out: str | Path, episodes: Sequence[str | Path] = (), *, shipped:
     if len(set(ids)) != len(ids):
         twin = next(n for (ep, n), i in zip(chosen, ids) if ids.count(i) > 1)
         raise InputError("--episodes", twin, "the same episode is given twice (under two names); give it once")
+    if study["catch_trials"] > len(chosen) - 1:
+        raise InputError("catch_trials", study["catch_trials"], f"at most {len(chosen) - 1} with {len(chosen)} "
+                         "episodes (one at the start of an episode, never the first)")
     if key is not None:
         key.update(zip(ids, names))
     practice = practice_episode()

@@ -77,14 +77,24 @@ async ([answers, opts]) => {
       return {paused: "answered", screens: screens, status: window.publicselfStatus};
     }
     const slider = document.getElementById("jspsych-html-slider-response-response");
+    const check = document.querySelector(".ps-catch");
+    if (slider && check) {  // an attention check: what it asks (or, with opts.failCatch, not)
+      const next = document.getElementById("jspsych-html-slider-response-next");
+      slider.value = opts.failCatch ? "40" : check.dataset.target;
+      slider.dispatchEvent(new Event("input", {bubbles: true}));
+      slider.dispatchEvent(new Event("change", {bubbles: true}));
+      while (next.disabled) { if (late()) throw new Error("an attention check never let go"); await sleep(10); }
+      next.click(); screens++; await gone(next); continue;
+    }
     if (slider) {
       const f = document.querySelector(".ps-frame"), ep = f.dataset.episode, step = Number(f.dataset.step);
       if (opts.pauseAt && ep === opts.pauseAt[0] && step === opts.pauseAt[1] && !window.__psPaused) {
         window.__psPaused = true;
         return {paused: "frame", screens: screens};
       }
-      const v = (answers[ep] || {})[step];
-      if (v === undefined) throw new Error("no answer for " + ep + " step " + step);
+      const given = (answers[ep] || {})[step];
+      if (given === undefined) throw new Error("no answer for " + ep + " step " + step);
+      const v = f.dataset.reversed ? 100 - given : given;  // a reversed slider: the same belief
       const next = document.getElementById("jspsych-html-slider-response-next");
       if (!next.disabled) throw new Error("Continue was enabled before the slider was touched");
       while (slider.disabled) { if (late()) throw new Error("the frame never loaded"); await sleep(20); }

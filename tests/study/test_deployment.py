@@ -291,3 +291,42 @@ def test_a_participant_who_declines_ends_at_once_and_only_that_is_recorded(deplo
         assert store.count() == 0 and store.count(practice=True) == 0
         assert progress(store, "nope")["events"] == {"declined": {}}
     assert json.dumps(m["study"]).count("declined") >= 1
+
+
+def test_a_reversed_slider_stores_p_apple_and_attention_checks_are_counted(deployed):
+    """With ``counterbalance_slider`` an odd seed sees 0 = surely an apple; what is stored is
+    still P(apple). With ``catch_trials`` the checks come at episode starts and are counted."""
+    d = deployed
+    site = d["root"] / "site_cb"
+    m = build_site(site, config={"min_ms_per_frame": 0, "counterbalance_slider": True, "catch_trials": 2})
+    answers = _answers(m)
+    outside: list[str] = []
+    results = {}
+    pw, browser = _launch(d)
+    try:
+        with LabServer(site, d["root"] / "cb.sqlite", port=0).start() as lab:
+            for pid, seed, fail in (("odd", 7, False), ("even", 8, True)):
+                page = _page(browser, lab.url, WIDE, outside)
+                page.goto(f"{lab.url}?PROLIFIC_PID={pid}&seed={seed}")
+                results[pid] = page.evaluate(_DRIVER, [answers, driver_opts(m, failCatch=fail)])
+                page.close()
+            with TrialStore(lab.store.path, readonly=True) as store:
+                rows = store.rows()
+                ev = {pid: progress(store, pid)["events"] for pid in ("odd", "even")}
+    finally:
+        browser.close()
+        pw.stop()
+    for r in rows:  # the belief the participant meant, whichever way the slider ran
+        assert r["p_apple"] == pytest.approx(answers[r["episode"]][r["step"]] / 100, abs=1e-12), r
+    assert len(rows) == 2 * m["n_trials"]
+    assert ev["odd"]["consent"]["slider_reversed"] is True and ev["even"]["consent"]["slider_reversed"] is False
+    assert ev["odd"]["catch"] == {"passed": 2, "of": 2} and ev["even"]["catch"] == {"passed": 0, "of": 2}
+    assert not outside
+
+
+def test_more_attention_checks_than_episodes_allow_are_refused(tmp_path):
+    from ppl_publicself.errors import InputError
+
+    with pytest.raises(InputError, match="catch_trials = 6: at most 5"):
+        build_site(tmp_path / "s", config={"catch_trials": 6})
+    assert not (tmp_path / "s").exists()

@@ -214,10 +214,11 @@
   }
 
   // ------------------------------------------------------------------ screens
-  function frameHtml(src, caption, ep, step) {
+  function frameHtml(src, caption, ep, step, rev) {
     var s = M.scale_px_per_cell, a = M.observer_area;
     var w = Math.round((a.x_max - a.x_min) * s), h = Math.round((a.y_max - a.y_min) * s);
-    return '<div class="ps-frame" data-episode="' + esc(ep) + '" data-step="' + esc(step) + '">' +
+    return '<div class="ps-frame" data-episode="' + esc(ep) + '" data-step="' + esc(step) + '"' +
+      (rev ? ' data-reversed="1"' : '') + '>' +
       '<div class="ps-caption">' + caption + '</div>' +
       '<img id="ps-img" src="' + esc(src) + '" width="' + w + '" height="' + h + '" alt="the observer\'s view"></div>';
   }
@@ -251,8 +252,10 @@
       '<div class="ps-text"><h2>What you do</h2>' +
       '<p>You will watch ' + nEpisodes + ' short episodes, frame by frame, from the observer\'s side: you see only ' +
       'the blue area. When the robot first appears in it, a <b style="color:#c00">red arrow</b> shows where it faces.</p>' +
-      '<p>At every frame, answer: <b>' + esc(M.question) + '</b> Move the slider: 0 means it surely wants a pear, ' +
-      '100 that it surely wants an apple, 50 that you cannot tell. You must touch the slider before you can go on ' +
+      '<p>At every frame, answer: <b>' + esc(M.question) + '</b> Move the slider: ' +
+      (reversed() ? '0 means it surely wants an apple, 100 that it surely wants a pear'
+                  : '0 means it surely wants a pear, 100 that it surely wants an apple') +
+      ', 50 that you cannot tell. You must touch the slider before you can go on ' +
       '(if you want to keep 50, click it where it is). There is no going back.</p>' +
       '<p>That is ' + nTrials + ' frames in all. First a few questions on these instructions, then a short ' +
       'practice episode.</p></div>'
@@ -303,6 +306,22 @@
     update();
   }
 
+  function reversed() { return !!S.counterbalance_slider && status.seed % 2 === 1; }
+
+  // an attention check: the slider all the way to 100 (at least 90 passes)
+  function catchTrial(plugins, i) {
+    return {
+      type: plugins.slider,
+      stimulus: '<div class="ps-text ps-catch" data-target="100"><p><b>Attention check.</b> For this one, please move ' +
+                'the slider all the way to the right, to 100.</p></div>',
+      labels: ["0", "50", "100"], min: 0, max: 100, slider_start: 50, step: 1, require_movement: true,
+      button_label: "Continue", data: {task: "catch"},
+      on_finish: function (data) {
+        state.caught[i] = data.response >= 90 ? 1 : 0; save();
+      }
+    };
+  }
+
   function episodeBlock(ep, k, n, practice, plugins) {
     var trials = [];
     var title = practice ? "Practice episode" : "Episode " + k + " of " + n;
@@ -326,11 +345,14 @@
     }
     left.forEach(function (f) {
       var shownAt = null;
+      var rev = reversed();
       trials.push({
         type: plugins.slider,
-        stimulus: frameHtml(f.image, title + " &middot; frame " + (f.step + 1) + " of " + ep.n_steps, ep.name, f.step) +
+        stimulus: frameHtml(f.image, title + " &middot; frame " + (f.step + 1) + " of " + ep.n_steps, ep.name, f.step,
+                            rev) +
                   '<p class="ps-question">' + esc(M.question) + '</p>',
-        labels: ["0<br>surely a pear", "50<br>cannot tell", "100<br>surely an apple"],
+        labels: rev ? ["0<br>surely an apple", "50<br>cannot tell", "100<br>surely a pear"]
+                    : ["0<br>surely a pear", "50<br>cannot tell", "100<br>surely an apple"],
         min: M.slider.min, max: M.slider.max, slider_start: M.slider.start, step: 1,
         require_movement: true,
         button_label: "Continue",
@@ -342,7 +364,8 @@
         },
         on_finish: function (data) {
           var trial = {
-            participant: status.participant, episode: ep.name, step: f.step, p_apple: data.response / 100,
+            participant: status.participant, episode: ep.name, step: f.step,
+            p_apple: rev ? (100 - data.response) / 100 : data.response / 100,
             rt_ms: data.rt, order_seed: status.seed, started_at: shownAt, answered_at: new Date().toISOString()
           };
           if (practice) trial.practice = true; else trial.order = k;
@@ -440,6 +463,10 @@
     if (status.stage === "ended") return Promise.resolve();  // declined or failed: nothing more to do
     var el = jsPsych.getDisplayElement();
     status.stage = "finishing";
+    if (S.catch_trials) {
+      var got = Object.keys(state.caught).map(function (k) { return state.caught[k]; });
+      event("catch", {passed: got.reduce(function (a, b) { return a + b; }, 0), of: S.catch_trials});
+    }
     event("complete", {answered: status.answered, blurred: blurred});
     el.innerHTML = '<div class="ps-text"><h2>Thank you</h2><p id="ps-final">Saving your answers&hellip;</p></div>';
     var drained = status.mode === "server" || status.mode === "jatos" ? flush() : Promise.resolve();
@@ -513,7 +540,7 @@
             state.consented = true; save();
             event("consent", {agreed: true, study_id: params.STUDY_ID || null, session_id: params.SESSION_ID || null,
                               prolific_pid: params.PROLIFIC_PID || null, id_source: status.id_source,
-                              user_agent: navigator.userAgent.slice(0, 500),
+                              user_agent: navigator.userAgent.slice(0, 500), slider_reversed: reversed(),
                               screen: [window.screen.width, window.screen.height]});
           } else {
             state.declined = true; save();
@@ -540,9 +567,17 @@
                                ' of ' + M.n_trials + ' frames; the study goes on where you were (' + left +
                                ' to go).</p></div>'});
     }
+    // the attention checks: at the start of episodes drawn from the seed (never the first)
+    var nCatch = S.catch_trials || 0;
+    var catchAt = shuffled(names.map(function (_, i) { return i; }).slice(1), (status.seed ^ 0x5bd1e995) >>> 0)
+      .slice(0, nCatch);
     status.order.forEach(function (name, i) {
-      timeline = timeline.concat(episodeBlock(byName[name], i + 1, names.length, false, plugins));
+      var block = episodeBlock(byName[name], i + 1, names.length, false, plugins);
+      var c = catchAt.indexOf(i);
+      if (c >= 0 && block.length && state.caught[c] === undefined) block.splice(1, 0, catchTrial(plugins, c));
+      timeline = timeline.concat(block);
     });
+    status.catch_trials = nCatch;
     if (!state.asked) timeline = timeline.concat(questionsBlock(plugins));
     if ((S.debrief || []).length) {
       timeline.push({type: plugins.button, choices: ["Finish"], data: {task: "debrief"},
@@ -590,6 +625,7 @@
     state = load(storeKey);
     var known = !!state;
     if (!state) state = {seed: null, consented: false, passed: false, done: {}, answers: [], queue: []};
+    if (!state.caught) state.caught = {};
     var fromServer = status.mode === "server" ? serverProgress(participant) : Promise.resolve(null);
     fromServer.then(function (prog) {
       if (prog && prog.ok) {
