@@ -120,8 +120,15 @@ def add_compare(sub) -> None:
                    help="variants to compare (default all six: publicself, btom, privateself x deterministic, "
                         "probabilistic)")
     s.add_argument("--no-exclude", dest="exclude", action="store_false",
-                   help="turn the exclusion rule off (default on: drop participants whose mean |p - 0.5| before the "
-                        "observer sees any action exceeds --exclude-threshold)")
+                   help="turn the exclusion rules off (default on: drop participants whose mean |p - 0.5| before the "
+                        "observer sees any action exceeds --exclude-threshold, who answer faster than --min-rt-ms, "
+                        "or, with --sessions, who failed the comprehension or an attention check)")
+    s.add_argument("--sessions", default=None, metavar="SESSIONS.csv",
+                   help="the session events (`publicself experiment export --sessions`): exclude participants who "
+                        "failed the comprehension check or an attention check")
+    s.add_argument("--min-rt-ms", type=finite_number(0.0, 60_000.0, "a median reaction time in ms from 0 to 60,000"),
+                   default=None, help="the speeding rule: exclude participants whose median reaction time is below "
+                                      "this (default 300 ms; 0 turns the rule off)")
     s.add_argument("--exclude-threshold", type=finite_number(0.0, 0.5, "a number from 0 to 0.5"), default=0.2,
                    help="the exclusion rule's threshold (default 0.2)")
     s.add_argument("--fit", action="store_true",
@@ -187,7 +194,8 @@ def _cmd_compare(args) -> int:
                   likelihood=args.likelihood, particles=args.particles, seed=args.seed, exclude=args.exclude,
                   exclude_threshold=args.exclude_threshold, bootstrap=args.bootstrap, splits=args.splits,
                   fit=args.fit or bool(args.grid), grid=args.grid, fit_score=args.fit_score, workers=args.workers,
-                  scheduler=args.scheduler)
+                  scheduler=args.scheduler, sessions=args.sessions,
+                  **({} if args.min_rt_ms is None else {"min_rt_ms": args.min_rt_ms}))
     _print_comparison(res)
     print(f"wrote {args.out}/report.md, report.html, summary.json, ranking.csv and figures/ in {res['wall_time_s']:.0f} s")
     return 0

@@ -492,3 +492,37 @@ def test_too_few_participants_give_no_point_intervals_and_a_note(cache, tmp_path
     res = _run(enough, cache, exclude=False)
     assert all(r["ci_low"] is not None for r in res["summary"] if r["r"] is not None)
     assert not any("no bootstrap intervals" in n for n in res["notes"])
+
+
+def test_every_exclusion_rule_is_applied_and_reported_per_rule(cache, tmp_path, capsys):
+    """Speeding (median reaction time), a failed comprehension check and failed attention checks
+    (from the sessions export) each exclude, and the table and counts say which rule did."""
+    from ppl_publicself.cli import main
+
+    curves = _curves(cache, C.Variant("btom", "deterministic"))
+    tab = S.judgments_from_curves(curves, participants=8, noise=0.1, seed=9)
+    pids = sorted(set(tab["participant"]))
+    tab["rt_ms"] = 1500.0
+    tab.loc[tab["participant"] == pids[0], "rt_ms"] = 120.0  # too fast to have looked
+    sessions = tmp_path / "sessions.csv"
+    sessions.write_text("participant,event,field,value,received_at\n"
+                        f"{pids[1]},comprehension,passed,false,t\n{pids[1]},comprehension,failures,3,t\n"
+                        f"{pids[2]},catch,passed,1,t\n{pids[2]},catch,of,2,t\n"
+                        f"{pids[3]},comprehension,passed,true,t\n{pids[3]},catch,passed,2,t\n{pids[3]},catch,of,2,t\n")
+    res = _run(tab, cache, sessions=str(sessions))
+    ex = res["exclusions"].set_index("participant")
+    assert ex.loc[pids[0], "rules"] == "speeding" and "median reaction time 120 ms" in ex.loc[pids[0], "reason"]
+    assert ex.loc[pids[1], "rules"] == "comprehension" and ex.loc[pids[2], "rules"] == "catch"
+    assert ex.loc[pids[3], "rules"] == "" and not ex.loc[pids[3], "excluded"]
+    assert ex.loc[pids[3], "comprehension"].startswith("passed") and ex.loc[pids[3], "catch"] == "2 of 2"
+    assert res["excluded_by_rule"]["speeding"] == 1 and res["excluded_by_rule"]["comprehension"] == 1
+    assert res["excluded_by_rule"]["catch"] == 1
+    assert set(res["excluded"]) >= {pids[0], pids[1], pids[2]}
+    assert not set(res["aligned"]["participant"]) & {pids[0], pids[1], pids[2]}
+    off = _run(tab, cache, sessions=str(sessions), min_rt_ms=0.0)
+    assert "speeding" not in ";".join(off["exclusions"]["rules"])
+    csv_path = tmp_path / "j.csv"
+    tab.to_csv(csv_path, index=False)
+    assert main(["compare", str(csv_path), "--models", "btom/deterministic", "--bootstrap", "20", "--sessions",
+                 str(tmp_path / "missing.csv"), "--out", str(tmp_path / "c")]) == 2
+    assert "--sessions" in capsys.readouterr().err

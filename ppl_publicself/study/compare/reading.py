@@ -25,30 +25,13 @@ def read_judgments(source, episodes: Mapping[str, Any]):
     """Read and check a judgments table (a CSV path, or a pandas DataFrame); returns a DataFrame
     with the four :data:`REQUIRED_COLUMNS` typed (``participant`` str, ``episode`` str, ``step``
     int, ``p_apple`` float), a column ``type`` (the episode's type), ``source`` (``""`` where the
-    file has none) and ``line`` (the CSV line of the row: the header is line 1). Every episode must
+    file has none), ``rt_ms`` (NaN where the file has none) and ``line`` (the CSV line of the row: the
+    header is line 1). Every episode must
     be in ``episodes`` (by name, or the site's opaque :func:`~ppl_publicself.study.stimuli.stimulus_id`)
     and every step in ``0 .. T - 1``; a participant answers one step once."""
     import pandas as pd
 
-    if isinstance(source, pd.DataFrame):
-        df, where = source.astype(str).copy(), "judgments table"
-    else:
-        path = Path(source)
-        where = str(path)
-        if not path.is_file():
-            raise InputError("judgments", where, "no such file; give the path of a judgments CSV with the columns "
-                                                 "participant, episode, step, p_apple")
-        try:
-            df = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
-        except UnicodeDecodeError as e:
-            raise InputError("judgments", where, f"not UTF-8 text ({e.reason} at byte {e.start}); save the CSV as "
-                                                 "UTF-8") from None
-        except pd.errors.EmptyDataError:
-            raise InputError("judgments", where, "the file is empty; a judgments CSV has a header line "
-                                                 "participant,episode,step,p_apple and one line per answer") from None
-        except pd.errors.ParserError as e:
-            raise InputError("judgments", where, f"not a well-formed CSV ({' '.join(str(e).split())}); every line "
-                                                 "needs as many fields as the header") from None
+    df, where = _load(source)
     df.columns = [str(c).strip() for c in df.columns]
     missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
     if missing:
@@ -99,8 +82,35 @@ def read_judgments(source, episodes: Mapping[str, Any]):
                          f"participant {out['participant'].iloc[first]!r} answers episode {out['episode'].iloc[first]!r} "
                          f"step {int(out['step'].iloc[first])} more than once; keep one answer per step", source=where)
     out["source"] = df["source"].astype(str).str.strip().to_numpy() if "source" in df.columns else ""
+    # reaction times where the file has them (the speeding rule reads them; NaN where missing)
+    out["rt_ms"] = pd.to_numeric(df["rt_ms"].str.strip(), errors="coerce").to_numpy(dtype=float) \
+        if "rt_ms" in df.columns else np.nan
     out["type"] = out["episode"].map({n: episode_type(ep) for n, ep in episodes.items()}).to_numpy()
     return out
+
+
+def _load(source):
+    """The judgments as a table of text (a CSV read with every value a string), and where from."""
+    import pandas as pd
+
+    if isinstance(source, pd.DataFrame):
+        return source.astype(str).copy(), "judgments table"
+    path = Path(source)
+    where = str(path)
+    if not path.is_file():
+        raise InputError("judgments", where, "no such file; give the path of a judgments CSV with the columns "
+                                             "participant, episode, step, p_apple")
+    try:
+        return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True), where
+    except UnicodeDecodeError as e:
+        raise InputError("judgments", where, f"not UTF-8 text ({e.reason} at byte {e.start}); save the CSV as "
+                                             "UTF-8") from None
+    except pd.errors.EmptyDataError:
+        raise InputError("judgments", where, "the file is empty; a judgments CSV has a header line "
+                                             "participant,episode,step,p_apple and one line per answer") from None
+    except pd.errors.ParserError as e:
+        raise InputError("judgments", where, f"not a well-formed CSV ({' '.join(str(e).split())}); every line "
+                                             "needs as many fields as the header") from None
 
 
 def data_label(df) -> dict[str, Any]:

@@ -184,7 +184,13 @@ def _exclusions_md(res) -> list[str]:
           + "Pre-action steps per episode: " + ", ".join(f"{k} 0..{v - 1}" if v else f"{k} none"
                                                          for k, v in res["pre_action_steps"].items()) + ".",
           "", f"Excluded: {', '.join(res['excluded']) or 'nobody'}.", "",
-          "| participant | answers | pre-action answers | mean abs(p - 0.5) there | verdict |", "|---|---|---|---|---|"]
+          "Every rule: before any action (above), speeding (a median reaction time below "
+          f"{res.get('min_rt_ms', 0):g} ms; 0 is off), and from the session events (`--sessions`) a failed "
+          "comprehension check or attention check. Participants each rule fires for: "
+          + ", ".join(f"{k} {v}" for k, v in res.get("excluded_by_rule", {}).items()) + ".", "",
+          "| participant | answers | pre-action answers | mean abs(p - 0.5) there | median rt (ms) | comprehension | "
+          "attention checks | verdict |", "|---|---|---|---|---|---|---|---|"]
     for _, r in res["exclusions"].iterrows():
-        md.append(f"| {r['participant']} | {r['answers']} | {r['pre_action_answers']} | {fmt(r['mean_abs_dev'])} | {r['reason']} |")
+        md.append(f"| {r['participant']} | {r['answers']} | {r['pre_action_answers']} | {fmt(r['mean_abs_dev'])} | "
+                  f"{fmt(r['median_rt_ms'], 0)} | {r['comprehension']} | {r['catch']} | {r['reason']} |")
     return md

@@ -10,7 +10,8 @@ from typing import Any, Mapping, Sequence
 from ...errors import InputError
 from .cache import COMPARE_PARTICLES, PosteriorCache, predictions
 from .episodes import default_episodes, episode_type
-from .exclusion import EXCLUDE_THRESHOLD, apply_exclusions, exclusions, pre_action_steps
+from .exclusion import (EXCLUDE_THRESHOLD, RULES, SPEED_RT_MS, apply_exclusions, exclusions, pre_action_steps,
+                        read_sessions)
 from .fit import fit_loeo, parse_grid
 from .reading import data_label, read_judgments
 from .report import write_comparison
@@ -45,7 +46,8 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
                  exclude_threshold: float = EXCLUDE_THRESHOLD, bootstrap: int = 1000, splits: int = 200,
                  fit: bool = False, grid=None, fit_score: str = "mse", figures: bool = True,
                  progress: bool = True, cache: PosteriorCache | None = None, workers: int | None = None,
-                 scheduler: str | None = None, client=None) -> dict[str, Any]:
+                 scheduler: str | None = None, client=None, sessions=None,
+                 min_rt_ms: float = SPEED_RT_MS) -> dict[str, Any]:
     """The comparison (see :mod:`ppl_publicself.study.compare`), written file by file into the existing folder
     ``out`` (or nothing written with ``out=None``). Returns ``summary`` (the rows of
     ``summary.json``), ``ranking`` (and ``ranking_fitted`` with ``fit``), ``exclusions`` and
@@ -60,11 +62,12 @@ def compare_into(judgments, out: str | os.PathLike | None, *, episodes: Mapping[
                              likelihood=likelihood, particles=particles, seed=seed, exclude=exclude,
                              exclude_threshold=exclude_threshold, bootstrap=bootstrap, splits=splits, fit=fit,
                              grid=grid, fit_score=fit_score, figures=figures, progress=progress, cache=cache,
-                             client=client)
+                             client=client, sessions=sessions, min_rt_ms=min_rt_ms)
 
 
 def _compare_into(judgments, out, *, episodes, variants, settings, likelihood, particles, seed, exclude,
-                  exclude_threshold, bootstrap, splits, fit, grid, fit_score, figures, progress, cache, client):
+                  exclude_threshold, bootstrap, splits, fit, grid, fit_score, figures, progress, cache, client,
+                  sessions=None, min_rt_ms=SPEED_RT_MS):
     from ..._checks import real, whole
 
     t0 = time.perf_counter()
@@ -83,7 +86,11 @@ def _compare_into(judgments, out, *, episodes, variants, settings, likelihood, p
     label = data_label(raw)
     used = sorted(set(raw["episode"]))
     pre = {name: pre_action_steps(cache, name) for name in used}
-    df, excl = apply_exclusions(raw, exclusions(raw, pre, exclude_threshold), exclude, exclude_threshold,
+    min_rt_ms = real("min_rt_ms", min_rt_ms, "a reaction time in ms from 0 (the speeding rule off) to 60,000", lo=0.0,
+                     hi=60_000.0)
+    sess = read_sessions(sessions) if isinstance(sessions, (str, os.PathLike)) else sessions
+    excl = exclusions(raw, pre, exclude_threshold, sessions=sess, min_rt_ms=min_rt_ms)
+    df, excl = apply_exclusions(raw, excl, exclude, exclude_threshold,
                                 str(judgments) if not hasattr(judgments, "columns") else "table")
     participants = sorted(set(df["participant"]))
     pid = df["participant"].map({p: i for i, p in enumerate(participants)}).to_numpy()
@@ -114,7 +121,10 @@ def _compare_into(judgments, out, *, episodes, variants, settings, likelihood, p
            "data": label, "aligned": _aligned(df, variants, preds, ses), "notes": notes + list(cache.notes),
            "pre_action_steps": pre, "seed_checks": seed_checks,
            "settings": settings, "variants": [v.key for v in variants], "exclude": exclude,
-           "exclude_threshold": exclude_threshold, "bootstrap": bootstrap, "splits": splits, "seed": seed,
+           "exclude_threshold": exclude_threshold, "min_rt_ms": min_rt_ms,
+           "excluded_by_rule": {r: int(excl["rules"].str.split(";").apply(lambda x, r=r: r in x).sum())
+                                for r in RULES},
+           "bootstrap": bootstrap, "splits": splits, "seed": seed,
            "particles": cache.particles, "likelihood": repr(cache.likelihood)}
     res["wall_time_s"] = time.perf_counter() - t0
     if out is not None:
