@@ -167,6 +167,7 @@ ALLOWED = {
     ("inference.md", "3 times"): "the band a test requires the error estimates to lie in (0.4 to 3 times)",
     ("human-study.md", "1 MB"): "the lab server's request body limit: a setting",
     ("human-study.md", "30 s"): "the lab server's request timeout (REQUEST_TIMEOUT_S): a setting",
+    ("human-study.md", "300 ms"): "the speeding rule's default threshold (SPEED_RT_MS): a setting",
     ("human-study.md", "95%"): "the level of the bootstrap intervals compare reports: a setting",
     ("simulated-study.md", "4 times"): "how many more particles the study's fallback rerun uses: a rule",
 }
