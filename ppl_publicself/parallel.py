@@ -85,11 +85,19 @@ def cluster_client(workers: int | None = None, scheduler: str | None = None, *, 
             dash = ":0" if _has_dashboard() else None
             # Dask's default MALLOC_TRIM_THRESHOLD_=65536 makes glibc hand every freed block back at
             # once; the engines allocate and free many small tensors per step, which then run slower
-            with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address=dash, silence_logs=logging.ERROR,
-                                       worker_dashboard_address=None)
-            client = Client(cluster)
+            from .output import _interrupts_held
+
+            # a Ctrl-C while the cluster starts is held and raised once it is up (Dask's start-up
+            # could otherwise lose it, and the sweep would run on to the end)
+            with _interrupts_held() as caught:
+                with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                           dashboard_address=dash, silence_logs=logging.ERROR,
+                                           worker_dashboard_address=None)
+                client = Client(cluster)
+            if caught:
+                client.close()
+                raise KeyboardInterrupt
         if not quiet:
             link = getattr(client, "dashboard_link", None) if _has_dashboard() else None
             where = f"{len(client.scheduler_info(n_workers=-1).get('workers', {}))} workers at {client.scheduler.address}"

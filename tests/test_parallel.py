@@ -225,8 +225,11 @@ def test_ctrl_c_on_a_local_cluster_cancels_and_leaves_the_earlier_result(tmp_pat
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     # a larger study than the first (minutes of work), so that the interrupt surely lands in its sweep
     longer = ["study", "--per-type", "8", "--particles", "60"]
+    # SIGINT back to its default in the child: a test runner's worker may ignore it, and a Python
+    # started with SIGINT ignored never raises KeyboardInterrupt
     run = subprocess.Popen([sys.executable, "-m", "ppl_publicself.cli", *longer, "--out", str(out), "--workers", "2"],
-                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                           preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 120
         kids: list = []

@@ -7,7 +7,9 @@
 * ``GET /api/progress?participant=ID`` answers what is stored for a participant (its trials'
   episode and step, its session events: :mod:`ppl_publicself.study.sessions`), so that a
   reloaded page resumes where it was; ``POST /api/session`` stores a session event (consent,
-  comprehension, end questions, the platform's ids, completion).
+  comprehension, end questions, the platform's ids, completion). A first consent opens the
+  participant's session and answers its token; from then on that participant's writes need the
+  token (``X-Session-Token``), so no other page or script can add to a session it did not open.
 * ``GET /api/health`` answers ``{"ok": true, "episodes": [...], "n_trials": N}``; the page uses
   it to tell a lab server (post every trial) from a static host or ``file://`` (save a CSV).
 * ``POST /api/trials`` takes one trial object or a list of them (see
@@ -42,7 +44,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..output import json_text
 from .stimuli import load_manifest, steps_by_episode
-from .sessions import add_event, progress, validate_event
+from .sessions import add_event, check_token, progress, validate_event
 from .store import TrialError, TrialStore, validate_trials
 
 __all__ = ["LabServer", "MAX_BODY", "HOST", "REQUEST_TIMEOUT_S"]
@@ -198,10 +200,15 @@ class _Handler(SimpleHTTPRequestHandler):
             self._refuse(400, "body", text[:60], "nested too deeply; send one trial object or a list of them")
             return
         try:
+            token = self.headers.get("X-Session-Token")
             if route == "/api/session":
-                result = add_event(self.lab.store, validate_event(body))
+                ev = validate_event(body)
+                check_token(self.lab.store, [ev["participant"]], token)
+                result = add_event(self.lab.store, ev)
             else:
-                result = self.lab.store.add(validate_trials(body, self.lab.episodes, self.lab.practice))
+                trials = validate_trials(body, self.lab.episodes, self.lab.practice)
+                check_token(self.lab.store, [t["participant"] for t in trials], token)
+                result = self.lab.store.add(trials)
         except TrialError as e:
             self._refuse(e.status, e.field, _jsonable(e.value), str(e))
             return
@@ -231,6 +238,34 @@ class _Server(ThreadingHTTPServer):
     daemon_threads = True
     allow_reuse_address = True
     request_queue_size = 128  # the listen backlog (socketserver's 5 resets connections when many arrive at once)
+
+    def __init__(self, *args, **kw):
+        self._open: set = set()  # the connections being served (kept-alive ones included)
+        self._open_lock = threading.Lock()
+        super().__init__(*args, **kw)
+
+    def process_request(self, request, client_address):
+        with self._open_lock:
+            self._open.add(request)
+        super().process_request(request, client_address)
+
+    def shutdown_request(self, request):
+        with self._open_lock:
+            self._open.discard(request)
+        super().shutdown_request(request)
+
+    def close_connections(self) -> None:
+        """End every connection still open (a browser's kept-alive one would otherwise go on being
+        served by a handler of this stopped server, on its closed database)."""
+        import socket
+
+        with self._open_lock:
+            conns, self._open = list(self._open), set()
+        for c in conns:
+            try:
+                c.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
 
     def handle_error(self, request, client_address):
         """A browser that drops a kept-alive connection is no error; anything else is printed."""
@@ -283,11 +318,12 @@ class LabServer:
         return self
 
     def shutdown(self) -> None:
-        """Stop serving, close the socket and the database."""
+        """Stop serving, end the open connections, close the socket and the database."""
         if self._thread is not None:
             self.httpd.shutdown()
             self._thread.join(10)
         self.httpd.server_close()
+        self.httpd.close_connections()
         self.store.close()
 
     def __enter__(self):
@@ -308,4 +344,5 @@ def serve(site, db, port: int = 8000, *, out=sys.stdout) -> None:
         print("stopped; every acknowledged trial is in the database", file=out, flush=True)
     finally:
         lab.httpd.server_close()
+        lab.httpd.close_connections()
         lab.store.close()

@@ -24,6 +24,7 @@ import csv
 import io
 import json
 import math
+import secrets
 from pathlib import Path
 from typing import Any
 
@@ -74,8 +75,11 @@ def validate_event(body: Any) -> dict:
 
 def add_event(store: TrialStore, ev: dict) -> dict:
     """Store a validated event (one transaction). A repeat with the same data is idempotent; one
-    with other data is refused (409) and the first kept."""
+    with other data is refused (409) and the first kept. A first ``consent`` opens the
+    participant's session: the answer carries its ``token`` (once), which every later write for
+    that participant must send (:func:`check_token`)."""
     text = json.dumps(ev["data"], sort_keys=True, allow_nan=False)
+    token = None
     with store._lock:
         cur = store._db.cursor()
         cur.execute("BEGIN IMMEDIATE")
@@ -88,11 +92,36 @@ def add_event(store: TrialStore, ev: dict) -> dict:
             if row is None:
                 cur.execute("INSERT INTO sessions (participant, event, data, received_at) VALUES (?, ?, ?, ?)",
                             (ev["participant"], ev["event"], text, _now()))
+                if ev["event"] == "consent":
+                    token = secrets.token_urlsafe(18)
+                    cur.execute("INSERT OR IGNORE INTO sessions (participant, event, data, received_at) "
+                                "VALUES (?, ?, ?, ?)", (ev["participant"], TOKEN_EVENT, json.dumps({"token": token}),
+                                                        _now()))
             cur.execute("COMMIT")
         except BaseException:
             cur.execute("ROLLBACK")
             raise
-    return {"stored": int(row is None), "repeats": int(row is not None)}
+    out = {"stored": int(row is None), "repeats": int(row is not None)}
+    if token is not None:
+        out["token"] = token
+    return out
+
+
+#: the internal event that holds a participant's session token (never posted, exported or told)
+TOKEN_EVENT = "_token"
+
+
+def check_token(store: TrialStore, participants, token: str | None) -> None:
+    """Refuse (403) a write for a participant whose session holds a token, unless ``token`` is it.
+    Participants without a session token (no consent through the page) need none."""
+    for p in sorted(set(participants)):
+        with store._lock:
+            row = store._db.execute("SELECT data FROM sessions WHERE participant = ? AND event = ?",
+                                    (p, TOKEN_EVENT)).fetchone()
+        if row is not None and not secrets.compare_digest(json.loads(row[0])["token"], token or ""):
+            raise TrialError("X-Session-Token", "(missing)" if not token else "(another)",
+                             f"participant {_short(p)!r} has an open session; its writes come with its session token "
+                             "(the page that consented holds it); nothing was stored", status=403)
 
 
 def progress(store: TrialStore, participant: str) -> dict:
@@ -109,7 +138,8 @@ def progress(store: TrialStore, participant: str) -> dict:
         seed = db.execute("SELECT order_seed FROM trials WHERE participant = ? AND order_seed IS NOT NULL ORDER BY id "
                           "LIMIT 1", (participant,)).fetchone()
     return {"trials": [list(r) for r in trials], "practice": [list(r) for r in practice],
-            "events": {e: json.loads(d) for e, d in events}, "order_seed": seed[0] if seed else None}
+            "events": {e: json.loads(d) for e, d in events if e != TOKEN_EVENT},
+            "session_open": any(e == TOKEN_EVENT for e, _ in events), "order_seed": seed[0] if seed else None}
 
 
 SESSION_COLUMNS = ("participant", "event", "field", "value", "received_at")
@@ -123,8 +153,8 @@ def session_rows(store: TrialStore) -> list[dict]:
 
     with store._lock:
         try:
-            found = store._db.execute("SELECT participant, event, data, received_at FROM sessions "
-                                      "ORDER BY participant, id").fetchall()
+            found = store._db.execute("SELECT participant, event, data, received_at FROM sessions WHERE event != ? "
+                                      "ORDER BY participant, id", (TOKEN_EVENT,)).fetchall()
         except sqlite3.DatabaseError as e:
             raise InputError("--db", str(store.path), f"it has no sessions table ({e}); a database written by an "
                              "earlier version holds trials only") from None

@@ -330,3 +330,33 @@ def test_more_attention_checks_than_episodes_allow_are_refused(tmp_path):
     with pytest.raises(InputError, match="catch_trials = 6: at most 5"):
         build_site(tmp_path / "s", config={"catch_trials": 6})
     assert not (tmp_path / "s").exists()
+
+
+def test_a_session_opened_in_one_browser_takes_no_writes_from_another(deployed):
+    """The session token: a second browser (no storage of the first) with the same participant id
+    is told to go on in the first and adds nothing; the first goes on."""
+    d, m = deployed, deployed["manifest"]
+    answers = _answers(m)
+    db = d["root"] / "token.sqlite"
+    outside: list[str] = []
+    pw, browser = _launch(d)
+    try:
+        with LabServer(d["site"], db, port=0).start() as lab:
+            first = _page(browser, lab.url, WIDE, outside)
+            first.goto(f"{lab.url}?PROLIFIC_PID=twice&seed=4")
+            first.evaluate(_DRIVER, [answers, driver_opts(m, stopAfter=3)])
+            first.wait_for_function("window.publicselfStatus.unsent === 0", timeout=20_000)
+            other = browser.new_context().new_page()  # another browser: its own storage
+            other.goto(f"{lab.url}?PROLIFIC_PID=twice&seed=4")
+            other.wait_for_selector("#ps-final", timeout=20_000)
+            assert "started in another browser" in other.locator("#ps-final").inner_text()
+            assert other.evaluate("window.publicselfStatus.mode") == "elsewhere"
+            with TrialStore(db, readonly=True) as store:
+                before = store.count()
+            res = first.evaluate(_DRIVER, [answers, driver_opts(m, quiz=[])])
+            assert not res["status"]["refused"]
+            with TrialStore(db, readonly=True) as store:
+                assert before == 3 and store.count() == m["n_trials"]
+    finally:
+        browser.close()
+        pw.stop()

@@ -430,3 +430,26 @@ def test_fuzz_tampered_databases_export_checked_rows_or_one_line(tmp_path, capsy
         else:
             assert rc == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
             assert not out.exists()
+
+
+def test_shutdown_ends_kept_alive_connections(site, tmp_path):
+    """A browser's kept-alive connection must not outlive the server: its handler would go on
+    answering on the closed database (500s) while a restarted server waits on the same port."""
+    import socket
+
+    from ppl_publicself.study import LabServer
+
+    lab = LabServer(site, tmp_path / "db.sqlite", port=0).start()
+    s = socket.create_connection(("127.0.0.1", lab.port), timeout=10)
+    s.sendall(b"GET /api/health HTTP/1.1\r\nHost: x\r\n\r\n")
+    first = s.recv(65536)
+    assert first.startswith(b"HTTP/1.1 200")
+    lab.shutdown()
+    t0 = time.monotonic()
+    s.settimeout(5)
+    try:
+        rest = s.recv(65536)
+    except ConnectionResetError:
+        rest = b""
+    assert rest == b"" and time.monotonic() - t0 < 2.0  # closed by the server, not left open
+    s.close()

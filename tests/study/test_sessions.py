@@ -17,8 +17,14 @@ def event(participant="p1", name="consent", **data):
     return {"participant": participant, "event": name, "data": data}
 
 
-def _post_event(port, body):
-    return request(port, "POST", "/api/session", json.dumps(body), {"Content-Type": "application/json"})
+def _post_event(port, body, token=None):
+    headers = {"Content-Type": "application/json", **({"X-Session-Token": token} if token else {})}
+    return request(port, "POST", "/api/session", json.dumps(body), headers)
+
+
+def _post_trial(port, t, token=None):
+    headers = {"Content-Type": "application/json", **({"X-Session-Token": token} if token else {})}
+    return request(port, "POST", "/api/trials", json.dumps(t), headers)
 
 
 BAD_CONFIGS = [
@@ -61,15 +67,17 @@ def test_the_defaults_are_a_valid_configuration_and_missing_sections_take_them()
 
 def test_events_are_stored_once_and_a_reloaded_page_is_told_what_is_there(lab):
     consent = event(agreed=True, study_id="st1", session_id="se1", prolific_pid="p1", screen=[1366, 768])
-    assert _post_event(lab.port, consent) == (200, {"ok": True, "stored": 1, "repeats": 0})
-    assert _post_event(lab.port, consent)[1]["repeats"] == 1  # a reload sends it again: idempotent
+    status, first = _post_event(lab.port, consent)
+    assert status == 200 and first["stored"] == 1 and len(first["token"]) >= 20  # the session's token, once
+    token = first["token"]
+    assert _post_event(lab.port, consent, token)[1] == {"ok": True, "stored": 0, "repeats": 1}  # idempotent, no token
     other = event(agreed=True, study_id="st2")
-    status, body = _post_event(lab.port, other)
+    status, body = _post_event(lab.port, other, token)
     assert status == 409 and "first is kept" in body["error"]
-    assert post(lab.port, trial(step=3, order_seed=42))[0] == 200
+    assert _post_trial(lab.port, trial(step=3, order_seed=42), token)[0] == 200
     status, prog = request(lab.port, "GET", "/api/progress?participant=p1")
     assert status == 200 and prog["trials"] == [[ID["simple_pi_a"], 3]] and prog["order_seed"] == 42
-    assert prog["events"]["consent"]["study_id"] == "st1"
+    assert prog["events"]["consent"]["study_id"] == "st1" and prog["session_open"] and token not in json.dumps(prog)
     assert request(lab.port, "GET", "/api/progress?participant=nobody")[1]["trials"] == []
     assert request(lab.port, "GET", "/api/progress")[0] == 400
 
@@ -93,8 +101,8 @@ def test_a_bad_event_is_refused_and_stores_nothing(lab, body, field):
 
 
 def test_export_sessions_writes_one_row_per_field(lab, tmp_path, capsys):
-    _post_event(lab.port, event(agreed=True, study_id="st1", session_id=None, screen=[375, 667]))
-    _post_event(lab.port, event(name="comprehension", passed=True, failures=1))
+    token = _post_event(lab.port, event(agreed=True, study_id="st1", session_id=None, screen=[375, 667]))[1]["token"]
+    assert _post_event(lab.port, event(name="comprehension", passed=True, failures=1), token)[0] == 200
     out = tmp_path / "sessions.csv"
     assert main(["experiment", "export", "--db", str(lab.store.path), "--out", str(out), "--sessions"]) == 0
     with out.open(newline="") as fh:
@@ -103,6 +111,7 @@ def test_export_sessions_writes_one_row_per_field(lab, tmp_path, capsys):
     assert got[("consent", "study_id")] == "st1" and got[("consent", "session_id")] == ""
     assert got[("consent", "screen")] == "[375, 667]" and got[("comprehension", "passed")] == "true"
     assert got[("comprehension", "failures")] == "1" and {r["participant"] for r in rows} == {"p1"}
+    assert token not in out.read_text() and "_token" not in out.read_text()  # the token is never exported
     assert main(["experiment", "export", "--db", str(lab.store.path), "--out", str(out), "--sessions",
                  "--practice"]) == 2
 
@@ -142,3 +151,17 @@ def test_import_checks_the_whole_file_before_storing_any_of_it(site, tmp_path, c
 
     with TrialStore(db, readonly=True) as store:
         assert sorted(r["step"] for r in store.rows()) == [0, 1, 2]  # nothing of the bad files
+
+
+def test_an_open_session_takes_writes_only_with_its_token(lab):
+    """After the page's consent, no other page or script can add trials or events for that
+    participant: without the token, or with another, a write gets 403 and stores nothing."""
+    token = _post_event(lab.port, event(participant="alice", agreed=True))[1]["token"]
+    for bad in (None, "x" * 24, token[:-1] + ("A" if token[-1] != "A" else "B")):
+        status, body = _post_trial(lab.port, trial(participant="alice", step=1), bad)
+        assert status == 403 and body["field"] == "X-Session-Token" and "nothing was stored" in body["error"]
+        assert _post_event(lab.port, event(participant="alice", name="complete", answered=1), bad)[0] == 403
+    assert lab.store.count() == 0
+    assert _post_trial(lab.port, trial(participant="alice", step=1), token)[0] == 200
+    assert post(lab.port, trial(participant="bob", step=1))[0] == 200  # no session opened: no token needed
+    assert lab.store.count() == 2

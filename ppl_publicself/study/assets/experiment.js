@@ -158,11 +158,20 @@
       var sent = status.mode === "jatos"
         ? window.jatos.appendResultData(JSON.stringify({kind: item.kind, url: item.url, data: item.body}) + "\n")
             .then(function () { return {ok: true, status: 200}; })
-        : fetch(item.url, {method: "POST", headers: {"Content-Type": "application/json"},
-                           body: JSON.stringify(item.body), keepalive: true});
+        : fetch(item.url, {method: "POST", body: JSON.stringify(item.body), keepalive: true,
+                           headers: state.token ? {"Content-Type": "application/json", "X-Session-Token": state.token}
+                                                : {"Content-Type": "application/json"}});
       return sent
         .then(function (r) {
           if (r.ok) {
+            if (item.kind === "event" && item.body.event === "consent" && r.json) {
+              // the session's token comes once, with the first consent: every later write carries it
+              return r.json().catch(function () { return {}; }).then(function (j) {
+                if (j.token) { state.token = j.token; save(); }
+                status.sent_events += 1;
+                return true;
+              });
+            }
             if (item.kind === "practice") status.sent_practice += 1;
             else if (item.kind === "event") status.sent_events += 1;
             else status.sent += 1;
@@ -628,6 +637,12 @@
     if (!state.caught) state.caught = {};
     var fromServer = status.mode === "server" ? serverProgress(participant) : Promise.resolve(null);
     fromServer.then(function (prog) {
+      if (prog && prog.ok && prog.session_open && !state.token) {  // opened in another browser: its token is there
+        status.mode = "elsewhere"; status.done = true;
+        document.body.innerHTML = '<div class="ps-text"><p id="ps-final">This study was started in another browser ' +
+          'or window. Please go on there (this page cannot add to it).</p></div>';
+        return;
+      }
       if (prog && prog.ok) {
         prog.trials.forEach(function (t) { state.done[frameKey(t[0], t[1])] = 1; });
         prog.practice.forEach(function (t) { state.done[frameKey(t[0], t[1])] = 1; });
