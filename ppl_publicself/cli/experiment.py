@@ -36,6 +36,9 @@ def add_experiment(sub) -> None:
     s.add_argument("--db", required=True, help="SQLite file to store the trials in (created if missing)")
     s.add_argument("--port", type=whole_number(0, 65535, "a port number (0: any free port)"), default=8000,
                    help="port on 127.0.0.1 (default 8000; 0 picks a free one and prints it)")
+    s.add_argument("--base-path", default="", metavar="/PREFIX",
+                   help="behind a reverse proxy that keeps a path prefix (e.g. /robot-study): the prefix the study is "
+                        "served under (the server binds 127.0.0.1 only; the proxy is what participants reach)")
     s.set_defaults(func=_cmd_experiment_serve)
     s = esub.add_parser("export", help="write the stored judgments as a tidy CSV")
     s.add_argument("--db", required=True, help="the SQLite file `serve` wrote")
@@ -74,7 +77,7 @@ def _cmd_experiment_build(args) -> int:
 def _cmd_experiment_serve(args) -> int:
     from ..study.server import serve
 
-    serve(args.site, args.db, args.port)
+    serve(args.site, args.db, args.port, base_path=args.base_path)
     return 0
 
 

@@ -98,6 +98,25 @@ class _Handler(SimpleHTTPRequestHandler):
     def log_error(self, format, *args):
         super().log_message(format, *args)
 
+    def parse_request(self) -> bool:
+        """The request line and headers; behind a reverse proxy that keeps the path prefix
+        (``--base-path``), the prefix is taken off (a request outside it is not found)."""
+        if not super().parse_request():
+            return False
+        base = self.lab.base_path
+        if base:
+            if self.path == base:
+                self.path = "/"
+            elif self.path.startswith(base + "/") or self.path.startswith(base + "?"):
+                self.path = self.path[len(base):]
+                if self.path.startswith("?"):
+                    self.path = "/" + self.path
+            else:
+                self.close_connection = True
+                self.send_error(HTTPStatus.NOT_FOUND, f"the study is served under {base}/")
+                return False
+        return True
+
     # ------------------------------------------------------------ files
     def send_head(self):
         """The site's own files only: a path that resolves outside the site (a symlink) is not found."""
@@ -277,10 +296,18 @@ class _Server(ThreadingHTTPServer):
 class LabServer:
     """Serve ``site`` (a folder written by ``publicself experiment build``) on 127.0.0.1 and store
     trials in SQLite file ``db``. ``port=0`` picks a free port (see :attr:`port`, :attr:`url`);
-    ``request_timeout`` is how long a connection may stay silent before it is closed."""
+    ``request_timeout`` is how long a connection may stay silent before it is closed;
+    ``base_path`` is the path prefix a reverse proxy keeps (e.g. ``/robot-study``)."""
 
     def __init__(self, site: str | Path, db: str | Path, port: int = 8000, *, verbose: bool = False,
-                 request_timeout: float = REQUEST_TIMEOUT_S):
+                 request_timeout: float = REQUEST_TIMEOUT_S, base_path: str = ""):
+        import re
+
+        if base_path and (not re.match(r"^(/[A-Za-z0-9._~-]+)+$", base_path)
+                          or any(part in (".", "..") for part in base_path.split("/"))):
+            raise InputError("--base-path", base_path, "the path the proxy serves the study under, e.g. /robot-study "
+                             "(a leading /, no trailing /; letters, digits, '.', '_', '~', '-')")
+        self.base_path = base_path
         self.site = Path(site).resolve()
         self.request_timeout = float(request_timeout)
         self.manifest = load_manifest(site, "site")
@@ -305,7 +332,7 @@ class LabServer:
 
     @property
     def url(self) -> str:
-        return f"http://{HOST}:{self.port}/"
+        return f"http://{HOST}:{self.port}{self.base_path}/"
 
     def serve_forever(self) -> None:
         """Serve until :meth:`shutdown` (or Ctrl-C in the caller)."""
@@ -333,9 +360,9 @@ class LabServer:
         self.shutdown()
 
 
-def serve(site, db, port: int = 8000, *, out=sys.stdout) -> None:
+def serve(site, db, port: int = 8000, *, out=sys.stdout, base_path: str = "") -> None:
     """Run a :class:`LabServer` in the foreground, printing its URL first; Ctrl-C stops it cleanly."""
-    lab = LabServer(site, db, port)
+    lab = LabServer(site, db, port, base_path=base_path)
     try:
         print(f"serving {site} at {lab.url} (trials into {db}; {len(lab.episodes)} episodes, "
               f"{sum(lab.episodes.values())} trials per participant); Ctrl-C stops", file=out, flush=True)

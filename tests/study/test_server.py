@@ -453,3 +453,23 @@ def test_shutdown_ends_kept_alive_connections(site, tmp_path):
         rest = b""
     assert rest == b"" and time.monotonic() - t0 < 2.0  # closed by the server, not left open
     s.close()
+
+
+def test_behind_a_proxy_that_keeps_the_prefix_the_study_is_served_under_it(site, tmp_path, capsys):
+    from ppl_publicself.cli import main
+    from ppl_publicself.study import LabServer
+
+    with LabServer(site, tmp_path / "db.sqlite", port=0, base_path="/robot-study").start() as lab:
+        assert lab.url.endswith("/robot-study/")
+        assert request(lab.port, "GET", "/robot-study/api/health")[1]["ok"] is True
+        assert request(lab.port, "GET", "/robot-study/index.html")[0] == 200
+        assert request(lab.port, "GET", "/robot-study/manifest.json")[0] == 200
+        status, body = request(lab.port, "POST", "/robot-study/api/trials", json.dumps(trial()),
+                               {"Content-Type": "application/json"})
+        assert status == 200 and body["stored"] == 1
+        assert request(lab.port, "GET", "/index.html")[0] == 404  # outside the prefix: nothing
+        assert request(lab.port, "GET", "/api/health")[0] == 404
+    for bad in ("robot", "/robot/", "/a b", "/../x"):
+        assert main(["experiment", "serve", str(site), "--db", str(tmp_path / "d.sqlite"), "--port", "0",
+                     "--base-path", bad]) == 2
+        assert "--base-path" in capsys.readouterr().err
