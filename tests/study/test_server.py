@@ -440,19 +440,24 @@ def test_shutdown_ends_kept_alive_connections(site, tmp_path):
     from ppl_publicself.study import LabServer
 
     lab = LabServer(site, tmp_path / "db.sqlite", port=0).start()
-    s = socket.create_connection(("127.0.0.1", lab.port), timeout=10)
-    s.sendall(b"GET /api/health HTTP/1.1\r\nHost: x\r\n\r\n")
-    first = s.recv(65536)
-    assert first.startswith(b"HTTP/1.1 200")
-    lab.shutdown()
-    t0 = time.monotonic()
-    s.settimeout(5)
-    try:
-        rest = s.recv(65536)
-    except ConnectionResetError:
-        rest = b""
-    assert rest == b"" and time.monotonic() - t0 < 2.0  # closed by the server, not left open
-    s.close()
+    with socket.create_connection(("127.0.0.1", lab.port), timeout=10) as s:
+        s.sendall(b"GET /api/health HTTP/1.1\r\nHost: x\r\n\r\n")
+        answer = b""
+        while b"\r\n\r\n" not in answer:
+            answer += s.recv(65536)
+        head, body = answer.split(b"\r\n\r\n", 1)
+        length = int(re.search(rb"Content-Length: (\d+)", head).group(1))
+        while len(body) < length:
+            body += s.recv(65536)
+        assert head.startswith(b"HTTP/1.1 200") and b'"ok": true' in body  # the whole answer; kept alive
+        lab.shutdown()
+        t0 = time.monotonic()
+        s.settimeout(5)
+        try:
+            rest = s.recv(65536)
+        except ConnectionResetError:
+            rest = b""
+        assert rest == b"" and time.monotonic() - t0 < 2.0  # closed by the server, not left open
 
 
 def test_behind_a_proxy_that_keeps_the_prefix_the_study_is_served_under_it(site, tmp_path, capsys):
