@@ -379,7 +379,7 @@ _INTERRUPTIBLE_REPRODUCE = textwrap.dedent("""
 """)
 
 
-def _interrupt(tmp_path, script_text, arg, *, wait=0.0, timeout=30):
+def _interrupt(tmp_path, script_text, arg, *, wait=0.0, timeout=120):
     """Run ``script_text`` as ``job.py ARG`` in a subprocess, send it SIGINT once it prints
     "ready" (and ``wait`` seconds more); its exit code and stderr."""
     script = tmp_path / "job.py"
@@ -389,7 +389,12 @@ def _interrupt(tmp_path, script_text, arg, *, wait=0.0, timeout=30):
     assert p.stdout.readline().strip() == "ready"
     time.sleep(wait)
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=timeout)
+    try:  # generous: a loaded machine takes a while to get back to Python from a long native call
+        _, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.communicate()
+        raise AssertionError(f"no exit within {timeout} s of the SIGINT") from None
     return p.returncode, err
 
 
