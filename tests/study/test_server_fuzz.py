@@ -40,13 +40,18 @@ def _send(port: int, raw: bytes, *, close_write: bool = True, wait: float = 10.0
                 s.shutdown(socket.SHUT_WR)
         except (BrokenPipeError, ConnectionResetError):
             pass  # the server answered and closed before taking it all
-        out = b""
-        try:
-            while chunk := s.recv(65536):
-                out += chunk
-        except ConnectionResetError:
-            pass
-        return out
+        return _read_to_close(s)
+
+
+def _read_to_close(s: socket.socket) -> bytes:
+    """Everything the server sends on ``s`` until it closes the connection (or resets it)."""
+    out = b""
+    try:
+        while chunk := s.recv(65536):
+            out += chunk
+    except ConnectionResetError:
+        pass
+    return out
 
 
 def _status(answer: bytes) -> int | None:
@@ -176,12 +181,7 @@ def test_two_hundred_hostile_raw_requests_leave_no_traceback_and_no_stored_trial
     closed = []
     for s in socks:
         with s:
-            data = b""
-            try:
-                while chunk := s.recv(65536):
-                    data += chunk
-            except ConnectionResetError:
-                pass
+            data = _read_to_close(s)
             closed.append((time.monotonic() - t0, _status(data)))
     assert all(dt < TIMEOUT + 5.0 for dt, _ in closed), closed
     deadline = time.monotonic() + 5.0
