@@ -35,7 +35,11 @@ def add_simulate(sub) -> None:
     s.add_argument("--policy", default="random",
                    help="pi_a, pi_p, pi_meta, heuristic, random (default), a .pt checkpoint, or a stable-baselines3 "
                         ".zip model trained on this package's environment (trusted files only: loading a .zip "
-                        "unpickles code)")
+                        "unpickles code), or legible: pi_a/pi_p acting to be understood (PublicSelf in the loop, "
+                        "see --legibility)")
+    s.add_argument("--legibility", type=finite_number(0.0, 1e6, "a weight >= 0"), default=None,
+                   help="with --policy legible: the task log-probability traded per unit of the observer-attributed "
+                        "P(true intention) (default 4; 0 acts as pi_a/pi_p)")
     s.add_argument("--intention", "--target", dest="target", choices=["apple", "pear"],
                    help="the actor's intention, the fruit kind it goes for (default: the policy's, else apple); "
                         "--target is the same option under its earlier name")
@@ -67,7 +71,12 @@ def _simulate(args):
     from ..policies.actors import default_target, load_actor
 
     target = args.target or default_target(args.policy)
+    if args.legibility is not None and args.policy != "legible":
+        raise InputError("--legibility", args.legibility, "it sets the weight of --policy legible; drop it or use "
+                         "--policy legible")
     policy = load_actor(args.policy, target=target, config=config)
+    if args.legibility is not None:
+        policy.weight = args.legibility
     return rollout(policy, scenario, config, target=target, seed=seed, progress=True)
 
 

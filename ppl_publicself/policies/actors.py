@@ -42,9 +42,12 @@ class ImageActor:
         self._rng = np.random.default_rng(seed)
         self._frames.reset()
 
+    def action_log_probs(self, observation, info) -> torch.Tensor:
+        """(5,) log-probabilities of the actions at this step (the frame joins the stack: call once per step)."""
+        return self.net.log_probs(torch.from_numpy(self._frames.push(observation, info)))
+
     def act(self, observation, info) -> int:
-        logp = self.net.log_probs(torch.from_numpy(self._frames.push(observation, info)))
-        return sample_action(logp, self._rng, self.greedy)
+        return sample_action(self.action_log_probs(observation, info), self._rng, self.greedy)
 
 
 class BeliefActor:
@@ -76,7 +79,9 @@ class BeliefActor:
         self._rng = np.random.default_rng(seed)
         self._known = None
 
-    def act(self, observation, info) -> int:
+    def action_log_probs(self, observation, info) -> torch.Tensor:
+        """(5,) log-probabilities of the actions at this step (with ``p_detect < 1`` the noticing is
+        drawn here: call once per step)."""
         if self.p_detect < 1.0:
             sees = np.asarray(info["actor_sees"], bool)
             if self._known is None or int(info.get("t", 1)) == 0:
@@ -84,8 +89,10 @@ class BeliefActor:
             self._known |= sees & (self._rng.random(len(sees)) < self.p_detect)
             info = {**info, "memory": self._known.copy()}
         f = meta_features_from_info(info, FRUIT_KINDS.index(self.intention), self.config)
-        logp = self.likelihood(torch.from_numpy(f), self.rationality)
-        return sample_action(logp, self._rng, self.greedy)
+        return self.likelihood(torch.from_numpy(f), self.rationality)
+
+    def act(self, observation, info) -> int:
+        return sample_action(self.action_log_probs(observation, info), self._rng, self.greedy)
 
 
 def is_sb3_path(spec) -> bool:
@@ -128,3 +135,14 @@ register_actor_policy("pi_meta", lambda target=None, config=None: BeliefActor(Me
                                                                               name="pi_meta"))
 register_actor_policy("heuristic", lambda target=None, config=None: BeliefActor(HeuristicLikelihood(), target or "apple",
                                                                                 config, name="heuristic"))
+
+
+def _legible(target=None, config=None):
+    from .legible import LegibleActor
+
+    target = target or "apple"
+    base = "pi_a" if target == "apple" else "pi_p"
+    return LegibleActor(ImageActor(shipped_checkpoint(base), name=base), target, name=f"legible_{base}")
+
+
+register_actor_policy("legible", _legible)

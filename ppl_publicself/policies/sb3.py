@@ -353,6 +353,12 @@ class SB3Actor:
         obs, _ = self.policy.obs_to_tensor(np.asarray(x, dtype=np.float32))
         return get(obs).distribution.logits
 
+    def action_log_probs(self, observation, info) -> torch.Tensor | None:
+        """(5,) log-probabilities of the actions at this step, or ``None`` for a model without a
+        distribution (the frame joins the stack: call once per step)."""
+        logp = self.log_probs(self.observe(observation, info))
+        return None if logp is None else logp.reshape(-1)
+
     def act(self, observation, info) -> int:
         x = self.observe(observation, info)
         logp = self.log_probs(x)

@@ -260,9 +260,13 @@ def _run(env: FruitFieldEnv, scenario: Scenario, choose, policy_name: str, seed:
 def rollout(policy, scenario: Scenario, config: WorldConfig | None = None, *, target: str = "apple",
             seed: int | None = None, max_steps: int | None = None, progress: bool = False) -> Episode:
     """Run ``policy`` (``reset(seed)`` / ``act(obs, info)``) in ``scenario`` until a fruit is
-    touched or the step limit; ``seed`` seeds the policy and is recorded."""
+    touched or the step limit; ``seed`` seeds the policy and is recorded. A policy with a
+    ``start(scenario, config, target)`` method is told where it acts before the first step."""
     env = FruitFieldEnv(target=target, config=config, max_steps=max_steps)
     policy.reset(seed)
+    start = getattr(policy, "start", None)
+    if callable(start):  # a policy that looks ahead in the world (e.g. the legible actor) learns where it acts
+        start(scenario, env.config, target)
     return _run(env, scenario, lambda i, obs, info: policy.act(obs, info), getattr(policy, "name", type(policy).__name__),
                 seed, progress=progress)
 
