@@ -46,10 +46,15 @@ def main() -> None:
             rows.append([f"{w:g}", s["scenarios"], str(s["n"]), s["measure"], _fmt(s["base"]), _fmt(s["legible"]),
                          _fmt(s["difference"])])
     wall = time.perf_counter() - t0
+    se = max(r["se_probabilistic"] for rs in runs.values() for r in rs)
+    n_sis = sum(r["se_probabilistic"] > 0 for rs in runs.values() for r in rs)
     if args.save:
         Path(args.save).write_text(json.dumps({str(k): v for k, v in runs.items()}))
     report(__file__, f"{args.scenarios} seeded random scenarios (seeds 0..{args.scenarios - 1}), legible weights "
-           f"{', '.join(f'{w:g}' for w in args.weights)}; {machine()}; {wall:.0f} s",
+           f"{', '.join(f'{w:g}' for w in args.weights)}; {machine()}; {wall:.0f} s. Judges: deterministic BToM "
+           f"(exact; with equal cones the very number the actor optimises, an identity) and probabilistic BToM "
+           f"(`*_probabilistic`, not optimised by the actor; exact, or SIS on {n_sis} episodes, largest error "
+           f"{se:.3f})",
            table(rows, ["weight", "scenarios", "n", "measure", "pi_a/pi_p", "legible", "legible - pi_a/pi_p"]))
 
 

@@ -13,7 +13,7 @@ from ._expand import _flatten, _PartialExpand, _site_logs, _trace
 from ._hypotheses import _by_group, _hyp_group, _n_groups, _n_hyp
 from ._lineage import _Lineage
 from ._particles import _Particles
-from ._resampling import _draw, _prepare, _selection_measure
+from ._resampling import _prepare, _selection_measure
 from .interface import RECORD_KEYS
 
 
@@ -139,12 +139,20 @@ def _split(pts, model, K: int, R: int, per_island: int, gen: torch.Generator, st
                          W, zero)
         prep = _prepare(_selection_measure(sub, 1, False, strata_share), zero, torch.tensor([n]), per_island,
                         torch.zeros(n, dtype=pts.W.dtype))
+        # the R replicates share everything but their uniform: the states kept for sure, and the
+        # light states' strata bounds and reweighting (the same values _draw computes, once)
+        order, sure, light, rest_cum, k_g, ps, _, _ = prep
+        sure_pos = torch.nonzero(sure).flatten()
+        light_pos = torch.nonzero(light).flatten()
+        hi, lo = (rest_cum / k_g)[light_pos], ((rest_cum - ps) / k_g)[light_pos]
+        lshift = (torch.log(k_g) - torch.log(ps))[light_pos]
         for r in range(R):
-            order, keep, chosen, k_g, ps, _ = _draw(prep, u[h * R + r:h * R + r + 1])
-            sel = order[keep]
+            ur = u[h * R + r]
+            chosen = torch.floor(hi - ur) > torch.floor(lo - ur)
+            sel = order[torch.cat([sure_pos, light_pos[chosen]])]
             srt = torch.argsort(sel)
             rows.append(idx[sel[srt]])
-            shifts.append(torch.where(chosen, torch.log(k_g) - torch.log(ps), torch.zeros_like(ps))[keep][srt])
+            shifts.append(torch.cat([torch.zeros(len(sure_pos), dtype=ps.dtype), lshift[chosen]])[srt])
             isl.append(torch.full((len(sel),), h * R + r, dtype=torch.long))
             cols.append(h)
     n_per = torch.tensor([len(x) for x in rows])

@@ -9,10 +9,11 @@ end, return).
 
 With the observer's assumed cone equal to the true one, deterministic BToM equals deterministic
 PublicSelf (an identity of the models), so the actor then optimises the judge's own number one
-action ahead; ``observer="probabilistic"`` judges with the probabilistic BToM instead, which the
-actor did not optimise.
+action ahead. The same episodes are therefore also judged by the probabilistic BToM (columns
+``*_probabilistic``; exact enumeration up to 200,000 states, else SIS at its defaults, the
+largest error in ``se_probabilistic``), which the actor did not optimise.
 
-    python -m ppl_publicself.paper.legible [--scenarios 100] [--weight 4] [--observer deterministic]
+    python -m ppl_publicself.paper.legible [--scenarios 100] [--weight 4]
 """
 
 from __future__ import annotations
@@ -36,20 +37,30 @@ def _at(p: np.ndarray, q: float) -> float:
     return float(p[max(0, math.ceil(q * len(p)) - 1)])
 
 
-def legibility_study(seeds=range(100), *, weight: float = 4.0, observer: str = "deterministic", engine=None,
+def _judge_probabilistic(ep, spec):
+    try:
+        return inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=200_000))
+    except inference.InferenceError:
+        return inference.infer(ep, spec, inference.SIS(draws=0, seed=0))
+
+
+def legibility_study(seeds=range(100), *, weight: float = 4.0, probabilistic: bool = True,
                      progress: bool = True) -> list[dict]:
     """One row per (scenario seed, actor): ``seed``, ``target``, ``actor`` (``base`` or
     ``legible``), ``policy``, ``length``, ``return``, ``touched_kind``, ``seen`` (steps the
-    observer sees the actor), and ``p_true_25``, ``p_true_50``, ``p_true_100``: the observer's
-    P(true intention) at those shares of the episode (see :data:`QUANTILES`)."""
+    observer sees the actor), and ``p_true_25``, ``p_true_50``, ``p_true_100``: the deterministic
+    observer's P(true intention) at those shares of the episode (see :data:`QUANTILES`); with
+    ``probabilistic``, the same of the probabilistic observer (``p_true_25_probabilistic``, ...)
+    and its largest error ``se_probabilistic`` (0 where exact)."""
     from tqdm.auto import tqdm
 
     from ..policies import load_actor
     from ..policies.legible import LegibleActor
 
     cfg = WorldConfig()
-    judge = models.make("btom", belief=observer)
-    engine = engine if engine is not None else inference.Enumeration(draws=0)
+    judge = models.make("btom")
+    judge_p = models.make("btom", belief="probabilistic")
+    engine = inference.Enumeration(draws=0)
     rows = []
     for seed in tqdm(list(seeds), desc="legibility", unit="scenario", disable=not progress):
         target = "apple" if seed % 2 == 0 else "pear"
@@ -66,6 +77,12 @@ def legibility_study(seeds=range(100), *, weight: float = 4.0, observer: str = "
                    "seen": int(ep.flags("observer_sees_actor")[1:].sum())}
             for q in QUANTILES:
                 row[f"p_true_{round(100 * q)}"] = _at(p, q)
+            if probabilistic:
+                post = _judge_probabilistic(ep, judge_p)
+                pp = post.p_apple if target == "apple" else 1.0 - post.p_apple
+                for q in QUANTILES:
+                    row[f"p_true_{round(100 * q)}_probabilistic"] = _at(pp, q)
+                row["se_probabilistic"] = float(np.nan_to_num(post.mc_se, nan=0.0).max())
             rows.append(row)
     return rows
 
@@ -89,7 +106,8 @@ def summarise(rows: list[dict], seed: int = 0) -> list[dict]:
     out = []
     for subset, keep in (("all", lambda v: True), ("seen", lambda v: v["base"]["seen"] + v["legible"]["seen"] > 0)):
         ps = [v for v in pairs if keep(v)]
-        for m in [f"p_true_{round(100 * q)}" for q in QUANTILES] + ["length", "return"]:
+        judged = [f"p_true_{round(100 * q)}{sfx}" for sfx in ("", "_probabilistic") for q in QUANTILES]
+        for m in [m for m in judged if ps and m in ps[0]["base"]] + ["length", "return"]:
             rng = np.random.default_rng(seed)
             b = np.array([v["base"][m] for v in ps], float)
             lg = np.array([v["legible"][m] for v in ps], float)
@@ -102,9 +120,8 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenarios", type=int, default=100)
     ap.add_argument("--weight", type=float, default=4.0)
-    ap.add_argument("--observer", choices=["deterministic", "probabilistic"], default="deterministic")
     args = ap.parse_args(argv)
-    rows = legibility_study(range(args.scenarios), weight=args.weight, observer=args.observer)
+    rows = legibility_study(range(args.scenarios), weight=args.weight)
     for s in summarise(rows):
         f = " ".join(f"{k} {v[0]:.3f} [{v[1]:.3f}, {v[2]:.3f}]" for k, v in s.items() if isinstance(v, tuple))
         print(s["scenarios"], s["n"], s["measure"], f)

@@ -62,6 +62,10 @@ def test_the_command_writes_every_file_with_its_columns_and_rows(run):
     assert s["n_demonstrations"] == n_demos and s["n_participants"] == 2 * N_TEACHERS
     assert set(s["observers"]["accuracy"]) == {"doing/doing", "doing/showing", "showing/doing", "showing/showing"}
     assert 0 <= s["demonstrators"]["auc_llr_show_vs_do"] <= 1
+    ctl = s["demonstrators"]["discount_control"]
+    assert ctl["discount"] == 0.9 and set(ctl["nll_per_demonstration"]) == {"do", "show"}
+    assert 0 <= ctl["auc_llr_show_vs_do"] <= 1
+    assert "Control: the doing model planning with the showing actor's discount" in (out / "report.md").read_text()
     assert "sophisticated observer" in (out / "report.md").read_text()
     assert (out / "showing.png").read_bytes()[:4] == b"\x89PNG"
 
@@ -94,6 +98,33 @@ def test_each_held_out_beta_is_fitted_without_its_participant():
         want = grid_fit(ll[parts != p])
         assert {r["beta"] for r in rows if r["participant"] == p and r["model"] == "doing"} == {want}
     assert all(r["beta"] in BETAS for r in rows)
+
+
+@needs_data
+def test_the_discount_control_is_the_showing_actor_without_its_belief_term():
+    """The control (doing at the showing actor's discount) against the showing actor's own search at
+    lam = 0 on the same demonstrations: the same action values (the horizon search with the task
+    value at its leaves is value iteration), so the held-out log-likelihoods agree."""
+    from dataclasses import replace
+
+    from ppl_publicself.worlds.showing.fit import discount_control
+    from ppl_publicself.worlds.showing.planning import DoingActor
+
+    data = load(DATA)
+    settings = ShowingSettings(horizon=2)
+    scores = score_demos(data.grid, select_demos(data, 1), settings, lams=(0.0,), progress=False)
+    g = replace(data.grid, rewards=replace(data.grid.rewards, discount=settings.discount))
+    Q = DoingActor(g).Q
+    for sc in scores:
+        s = list(sc.demo.state_indices(data.grid))
+        q = sc.showing_q[0.0][:, sc.r, :]
+        finite = np.isfinite(q)
+        assert np.array_equal(finite, np.isfinite(Q[sc.r][s, :]))
+        np.testing.assert_allclose(q[finite], Q[sc.r][s, :][finite], rtol=1e-9, atol=1e-9)
+    ctl = held_out(scores, models=discount_control(data.grid, scores, settings.discount))
+    lam0 = [r for r in held_out(scores) if r["model"] == "showing"]
+    assert [r["participant"] for r in ctl] == [r["participant"] for r in lam0]
+    np.testing.assert_allclose([r["loglik"] for r in ctl], [r["loglik"] for r in lam0], rtol=1e-9)
 
 
 def test_the_auc_counts_ties_half():

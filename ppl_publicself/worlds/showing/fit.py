@@ -33,7 +33,7 @@ from .planning import DoingActor, boltzmann
 from .showing import ShowingActor, ShowingSettings, naive_beliefs
 
 __all__ = ["BETAS", "LAMS", "MODELS", "OBSERVERS", "DemoScores", "PolicyCache", "score_demos", "loglik",
-           "candidates", "grid_fit", "held_out", "full_fits", "observer_p_safe"]
+           "candidates", "grid_fit", "held_out", "discount_control", "full_fits", "observer_p_safe"]
 
 #: the inverse temperatures the fits choose from (both models): 2**(-5 .. 5) in half powers (21 values)
 BETAS = tuple(float(2.0 ** k) for k in np.arange(-5.0, 5.01, 0.5))
@@ -128,13 +128,14 @@ def grid_fit(ll: np.ndarray, betas=BETAS) -> float:
     return float(betas[int(np.argmax(ll.sum(0)))])
 
 
-def held_out(scores: list[DemoScores], betas=BETAS) -> list[dict]:
+def held_out(scores: list[DemoScores], betas=BETAS, models: dict | None = None) -> list[dict]:
     """Per demonstration and model, the held-out log-likelihood: the model's setting (``beta``;
     for showing ``lam`` too) fitted on every other participant's demonstrations. One dict per
-    row of ``demonstrations.csv`` (plus the fitted ``beta`` and ``lam``)."""
+    row of ``demonstrations.csv`` (plus the fitted ``beta`` and ``lam``). ``models``: other
+    ``{name: (ll, labels)}`` to score the same way (default the two of :func:`candidates`)."""
     parts = np.array([sc.demo.participant for sc in scores])
     rows = []
-    for model, (ll, labels) in candidates(scores, betas).items():
+    for model, (ll, labels) in (candidates(scores, betas) if models is None else models).items():
         for p in dict.fromkeys(parts):
             train, test = parts != p, np.flatnonzero(parts == p)
             k = int(np.argmax(ll[train].sum(0))) if train.any() else 0
@@ -143,6 +144,17 @@ def held_out(scores: list[DemoScores], betas=BETAS) -> list[dict]:
                 rows.append({"participant": d.participant, "cond": d.cond, "rf": d.rf, "model": model,
                              "loglik": float(ll[i, k]), "n_actions": len(d), **labels[k]})
     return rows
+
+
+def discount_control(grid: Grid, scores: list[DemoScores], discount: float, betas=BETAS) -> dict:
+    """``{"doing_discount": (ll, labels)}``: the doing actor planning with the showing actor's
+    ``discount`` instead of the task's (the showing actor with no belief term, exactly), for
+    :func:`held_out`. The showing model differs from it by the belief term alone."""
+    g = replace(grid, rewards=replace(grid.rewards, discount=float(discount)))
+    Q = DoingActor(g).Q
+    ll = np.array([[loglik(Q[sc.r][list(sc.demo.state_indices(grid)), :], sc.actions, b) for b in betas]
+                   for sc in scores])
+    return {"doing_discount": (ll, [{"lam": None, "beta": float(b)} for b in betas])}
 
 
 def full_fits(scores: list[DemoScores], betas=BETAS) -> dict:

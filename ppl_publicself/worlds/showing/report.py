@@ -61,6 +61,15 @@ def _demonstrator_md(dm: dict) -> list[str]:
               f"{', '.join(f'{x:g}' for x in dm['lam_grid'])}): doing beta "
               f"{', '.join(_f(b, 3) for _, b in dm['held_out_lam_beta']['doing'])}; showing (lambda, beta) "
               f"{', '.join(f'({lam:g}, {_f(b, 3)})' for lam, b in dm['held_out_lam_beta']['showing'])}."]
+    ctl = dm.get("discount_control")
+    if ctl is not None:
+        n, r = ctl["nll_per_demonstration"], ctl["mean_llr_showing_minus_control"]
+        lines += ["", f"Control: the doing model planning with the showing actor's discount ({ctl['discount']:g}; the "
+                  f"showing actor without its belief term), held out the same way: NLL {_f(n['do']['mean'], 2)} ± "
+                  f"{_f(n['do']['se'], 2)} on do-demos and {_f(n['show']['mean'], 2)} ± {_f(n['show']['se'], 2)} on "
+                  f"show-demos. The belief term alone (showing - control) changes the log-likelihood per demonstration "
+                  f"by {_f(r['do'], 2)} on do-demos and {_f(r['show'], 2)} on show-demos; the AUC of that ratio for "
+                  f"telling show- from do-demonstrations is {_f(ctl['auc_llr_show_vs_do'])}."]
     return lines
 
 

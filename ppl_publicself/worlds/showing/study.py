@@ -26,7 +26,7 @@ import numpy as np
 
 from ...output import output_folder, write_json, write_text
 from ...stats import pearson
-from .fit import BETAS, LAMS, MODELS, OBSERVERS, full_fits, held_out, observer_p_safe, score_demos
+from .fit import BETAS, LAMS, MODELS, OBSERVERS, discount_control, full_fits, held_out, observer_p_safe, score_demos
 from .grid import COLOURS, rf_safe
 from .report import FILE_COLOUR, report_md, save_figure
 from .showing import ShowingSettings
@@ -102,6 +102,25 @@ def demonstrator_summary(rows: list[dict], fits: dict) -> dict:
             "held_out_lam_beta": betas, "fitted_on_all": fits}
 
 
+def control_summary(rows: list[dict], control: list[dict], discount: float) -> dict:
+    """The doing model at the showing actor's discount (held out the same way): its NLL per
+    demonstration by condition, and the showing model against it (mean log-likelihood ratio by
+    condition, the AUC of that ratio for telling show- from do-demonstrations), so that what the
+    belief term adds is apart from what the shorter horizon of a 0.9 discount adds."""
+    show = {(r["participant"], r["rf"]): r for r in rows if r["model"] == "showing"}
+    out = {"discount": discount, "nll_per_demonstration": {}, "mean_llr_showing_minus_control": {}}
+    llr = {}
+    for c in ("do", "show"):
+        sel = [r for r in control if r["cond"] == c]
+        v = np.array([-r["loglik"] for r in sel])
+        out["nll_per_demonstration"][c] = {"mean": float(v.mean()) if len(v) else None, "n": int(len(v)),
+                                           "se": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None}
+        llr[c] = np.array([show[(r["participant"], r["rf"])]["loglik"] - r["loglik"] for r in sel])
+        out["mean_llr_showing_minus_control"][c] = float(llr[c].mean()) if len(sel) else None
+    out["auc_llr_show_vs_do"] = _auc(llr["show"], llr["do"])
+    return out
+
+
 def _judgment_rows(scores, p_safe: dict) -> tuple[list[dict], dict]:
     """The rows of ``judgments.csv`` and ``{(teacher, rf, colour): {observer: p}}``."""
     rows, lookup = [], {}
@@ -173,6 +192,7 @@ def run_showing(data, out, *, participants: int | None = None, horizon: int = 6,
     scores = score_demos(data.grid, select_demos(data, participants), settings, lams=lams, progress=progress)
     t_actor = time.time() - t0
     rows = held_out(scores)
+    control = held_out(scores, models=discount_control(data.grid, scores, settings.discount))
     fits = full_fits(scores)
     naive = fits["doing"].get("do", fits["doing"]["all"])
     soph = fits["showing"].get("show", fits["showing"]["all"])
@@ -182,7 +202,8 @@ def run_showing(data, out, *, participants: int | None = None, horizon: int = 6,
                "n_participants": len({sc.demo.participant for sc in scores}),
                "showing_settings": {**settings.__dict__, "lam": list(lams)},
                "search_error_bound": [lam * settings.discount ** horizon for lam in lams],
-               "demonstrators": demonstrator_summary(rows, fits),
+               "demonstrators": {**demonstrator_summary(rows, fits),
+                                 "discount_control": control_summary(rows, control, settings.discount)},
                "observers": {"naive": naive, "sophisticated": soph,
                              **observer_summary(data.judgments, lookup)},
                "timing_s": {"showing_actor": t_actor, "total": time.time() - t0}}
