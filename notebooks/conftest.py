@@ -1,8 +1,8 @@
 """Notebooks that need outside data run where it is, and say where to get it where it is not.
 
-``06_food_trucks.ipynb`` reads Baker et al.'s (2017) files, which have no licence and are not
-shipped: from ``$BAKER2017_DATA``, else ``../shared/data/baker2017`` beside the repository (as the
-notebook itself looks). Outside CI a clone without them skips the notebook with that message;
+``06_food_trucks.ipynb`` reads Baker et al.'s (2017) files and ``07_showing.ipynb`` Ho et al.'s
+(2016, 2018), which have no licence and are not shipped: from ``$BAKER2017_DATA`` (``$HO2016_DATA``),
+else ``../shared/data/baker2017`` (``ho2016``) beside the repository (as the notebooks themselves look). Outside CI a clone without them skips the notebook with that message;
 under CI (``CI`` set to anything but ``local``) it never skips."""
 
 from __future__ import annotations
@@ -15,7 +15,11 @@ import pytest
 NEEDS = {"06_food_trucks.ipynb": ("BAKER2017_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"
                                   / "baker2017", "stimuli.mat",
                                   "Baker et al.'s data: git clone https://github.com/clbaker/BToM and set "
-                                  "BAKER2017_DATA to its folder of .mat files (or put it at ../shared/data/baker2017)")}
+                                  "BAKER2017_DATA to its folder of .mat files (or put it at ../shared/data/baker2017)"),
+         "07_showing.ipynb": ("HO2016_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ho2016",
+                              "grids.json",
+                              "Ho et al.'s (2016, 2018) data, not shipped (no licence): set HO2016_DATA to a copy "
+                              "(see docs/showing.md), or put it at ../shared/data/ho2016")}
 
 
 def pytest_collection_modifyitems(config, items):

@@ -18,6 +18,9 @@ def add_showing(sub) -> None:
                    help="moves the showing actor searches exactly (default 6; beyond it the task value alone)")
     s.add_argument("--participants", type=whole_number(1, 29, "a number of teachers per condition"), default=None,
                    help="use only the first N teachers of each condition (default all 29; for quick checks)")
+    s.add_argument("--simulated", type=whole_number(0, 100, "a number of simulated teachers per model"), default=10,
+                   help="simulated teachers per model, each demonstrating every rf once, summarised beside people's "
+                        "table (a) (default 10; 0: none)")
     s.set_defaults(func=_cmd_showing)
 
 
@@ -28,7 +31,8 @@ def _cmd_showing(args) -> int:
 
     data = load(args.data)  # a missing or malformed data file fails before anything is written
     check_folder_writable(args.out, "--out", known=FILES)
-    res = run_showing(data, args.out, participants=args.participants, horizon=args.horizon)
+    res = run_showing(data, args.out, participants=args.participants, horizon=args.horizon,
+                      simulated=args.simulated)
     nll = res["demonstrators"]["nll_per_demonstration"]
     print("held-out NLL per demonstration (original in brackets):")
     for m, e in nll.items():

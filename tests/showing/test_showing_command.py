@@ -37,7 +37,7 @@ def _rows(path):
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("showing") / "out"
     code = cli.main(["showing", "--data", str(DATA), "--out", str(out), "--participants", str(N_TEACHERS),
-                     "--horizon", "3"])
+                     "--horizon", "3", "--simulated", "2"])
     return code, out
 
 
@@ -66,6 +66,10 @@ def test_the_command_writes_every_file_with_its_columns_and_rows(run):
     assert ctl["discount"] == 0.9 and set(ctl["nll_per_demonstration"]) == {"do", "show"}
     assert 0 <= ctl["auc_llr_show_vs_do"] <= 1
     assert "Control: the doing model planning with the showing actor's discount" in (out / "report.md").read_text()
+    sim = s["simulated"]
+    assert sim["n_simulated_per_model"] == 2 and set(sim["models"]) == {"doing", "showing"}
+    assert set(sim["directions"]) == {"steps", "prop_safe", "revisits", "safe_touched"}
+    assert "## Simulated demonstrations" in (out / "report.md").read_text()
     assert "sophisticated observer" in (out / "report.md").read_text()
     assert (out / "showing.png").read_bytes()[:4] == b"\x89PNG"
 

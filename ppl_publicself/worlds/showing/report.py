@@ -73,6 +73,33 @@ def _demonstrator_md(dm: dict) -> list[str]:
     return lines
 
 
+_STAT_NAMES = {"steps": "steps", "prop_safe": "prop. on safe tiles", "dangerous_entries": "dangerous entries",
+               "revisits": "revisits", "any_revisit": "P(any revisit)", "safe_touched": "safe colours touched / n_safe"}
+
+
+def _simulated_md(sim: dict) -> list[str]:
+    stats = sim["stats"]
+    lines = ["| teachers | " + " | ".join(_STAT_NAMES[k] for k in stats) + " |", "|---" * (len(stats) + 1) + "|"]
+    cells = lambda t: " | ".join(f"{_f(t[k][0], 2)} [{_f(t[k][1], 2)}, {_f(t[k][2], 2)}]" for k in stats)  # noqa: E731
+    st = sim["settings"]
+    for label, t in (("people, do", sim["people"]["do"]), ("people, show", sim["people"]["show"]),
+                     (f"doing actor (beta {_f(st['doing']['beta'])})", sim["models"]["doing"]),
+                     (f"showing actor (lambda {st['showing']['lam']:g}, beta {_f(st['showing']['beta'])})",
+                      sim["models"]["showing"])):
+        lines.append(f"| {label} | {cells(t)} |")
+    d = sim["directions"]
+    same = [k for k in d if d[k]["same"]]
+    lines += ["", f"{sim['n_simulated_per_model']} simulated teachers per model, each demonstrating every rf once, at the "
+              f"settings fitted on people; means within teacher, then across teachers, 95% bootstrap intervals "
+              f"over teachers (people: the demonstrations used). Demonstrations stopped before the goal: "
+              f"{', '.join(f'{m} {n}' for m, n in sim['not_reached'].items())}.",
+              "Show minus do, people against models: " + "; ".join(
+                  f"{_STAT_NAMES[k]} {d[k]['people']:+.2f} vs {d[k]['models']:+.2f}"
+                  f" ({'same direction' if d[k]['same'] else 'not the same direction'})" for k in d)
+              + f". The models reproduce {len(same)} of the {len(d)} directions."]
+    return lines
+
+
 def _observer_md(ob: dict) -> list[str]:
     lines = [f"Naive observer: a doing teacher at beta {_f(ob['naive']['beta'])} (the doing model's fit on the "
              f"do-demonstrations); sophisticated: a showing teacher at lambda {ob['sophisticated']['lam']:g}, beta "
@@ -104,7 +131,10 @@ def report_md(summary: dict) -> str:
              f"(|Q_H - Q| <= {', '.join(_f(b, 2) for b in summary['search_error_bound'])} by lambda; beyond the "
              "horizon the task value alone); its lambda and beta and the doing model's beta fitted by "
              "leave-one-participant-out cross-validation.", "", "## Demonstrators (held-out NLL per demonstration)",
-             "", *_demonstrator_md(summary["demonstrators"]), "", "## Observers", "",
+             "", *_demonstrator_md(summary["demonstrators"]), "",
+             *(["## Simulated demonstrations (the data README's table a)", "", *_simulated_md(summary["simulated"]), ""]
+               if summary.get("simulated") else []),
+             "## Observers", "",
              *_observer_md(summary["observers"]), "", "## Sophisticated vs naive observer", "",
              *[f"- {v}" for v in verdicts(summary)], "",
              f"Run time {summary['timing_s']['total']:.0f} s (showing actor "

@@ -183,13 +183,43 @@ def observer_summary(judgments, lookup: dict) -> dict:
     return out
 
 
-def run_showing(data, out, *, participants: int | None = None, horizon: int = 6, lams=LAMS,
+def simulated_summary(data, demos, settings: ShowingSettings, naive: dict, soph: dict, n: int, seed: int = 0,
+                      progress: bool = True) -> dict:
+    """People's table (a) (the demonstrations used), and that of ``n`` simulated teachers per
+    model at the settings fitted on people (doing: its beta on the do-demonstrations; showing: its
+    lambda and beta on the show-demonstrations), with the direction of every show-vs-do difference."""
+    from dataclasses import replace
+
+    from .fit import PolicyCache
+    from .showing import ShowingActor
+    from .simulate import STATS, demo_stats, simulate, table_a
+
+    g = data.grid
+    people = {c: table_a([{"participant": d.participant, **demo_stats(g, d.rf, d.state_indices(g), d.action_indices())}
+                          for d in demos if d.cond == c], seed=seed) for c in ("do", "show")}
+    sims = {"doing": simulate(g, "doing", beta=naive["beta"], n_participants=n, seed=seed, progress=progress),
+            "showing": simulate(g, "showing", beta=soph["beta"], n_participants=n, seed=seed, progress=progress,
+                                showing_actor=PolicyCache(ShowingActor(g, replace(settings, lam=soph["lam"]))))}
+    models = {m: table_a(r, seed=seed) for m, r in sims.items()}
+    directions = {}
+    for k in ("steps", "prop_safe", "revisits", "safe_touched"):
+        dp = people["show"][k][0] - people["do"][k][0]
+        dm = models["showing"][k][0] - models["doing"][k][0]
+        directions[k] = {"people": dp, "models": dm, "same": bool(np.sign(dp) == np.sign(dm) and dp != 0)}
+    return {"n_simulated_per_model": n, "stats": list(STATS), "people": people, "models": models,
+            "settings": {"doing": {"beta": naive["beta"]}, "showing": {"lam": soph["lam"], "beta": soph["beta"]}},
+            "not_reached": {m: int(sum(not r["reached"] for r in rs)) for m, rs in sims.items()},
+            "directions": directions}
+
+
+def run_showing(data, out, *, participants: int | None = None, horizon: int = 6, lams=LAMS, simulated: int = 10,
                 progress: bool = True, command: str = "publicself showing") -> dict:
     """Everything above for the loaded ``data``, written into the folder ``out`` (swapped in
-    whole); returns the summary."""
+    whole); returns the summary. ``simulated``: simulated teachers per model for table (a)."""
     t0 = time.time()
     settings = ShowingSettings(horizon=horizon)
-    scores = score_demos(data.grid, select_demos(data, participants), settings, lams=lams, progress=progress)
+    demos = select_demos(data, participants)
+    scores = score_demos(data.grid, demos, settings, lams=lams, progress=progress)
     t_actor = time.time() - t0
     rows = held_out(scores)
     control = held_out(scores, models=discount_control(data.grid, scores, settings.discount))
@@ -206,6 +236,8 @@ def run_showing(data, out, *, participants: int | None = None, horizon: int = 6,
                                  "discount_control": control_summary(rows, control, settings.discount)},
                "observers": {"naive": naive, "sophisticated": soph,
                              **observer_summary(data.judgments, lookup)},
+               "simulated": simulated_summary(data, demos, settings, naive, soph, simulated, progress=progress)
+               if simulated else None,
                "timing_s": {"showing_actor": t_actor, "total": time.time() - t0}}
     with output_folder(out, "--out", known=FILES) as stage:
         write_text(stage / "demonstrations.csv",
