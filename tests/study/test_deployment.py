@@ -6,6 +6,7 @@ participant who declines. Screenshots go to ``$PUBLICSELF_SCREENSHOTS`` when set
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import socket
@@ -75,10 +76,18 @@ def _answers(manifest) -> dict:
     return out
 
 
-def _launch(d):
+@contextlib.contextmanager
+def _browser(d):
+    """Headless Chromium for one test, closed (and its driver stopped) however the test ends."""
     pw = d["pw"]().start()
-    browser = pw.chromium.launch(executable_path=d["exe"], args=["--no-sandbox"])
-    return pw, browser
+    try:
+        browser = pw.chromium.launch(executable_path=d["exe"], args=["--no-sandbox"])
+        try:
+            yield browser
+        finally:
+            browser.close()
+    finally:
+        pw.stop()
 
 
 def _page(browser, lab_url, viewport, outside):
@@ -97,9 +106,8 @@ def test_a_prolific_participant_from_consent_to_the_completion_redirect(deployed
     answers = _answers(m)
     db = d["root"] / "prolific.sqlite"
     outside: list[str] = []
-    pw, browser = _launch(d)
-    seen: dict[str, dict] = {}
-    try:
+    with _browser(d) as browser:
+        seen: dict[str, dict] = {}
         with LabServer(d["site"], db, port=d["port"]).start() as lab:
             for viewport, tag in ((WIDE, "wide"), (NARROW, "narrow")):
                 pid = f"pp_{tag}"
@@ -138,9 +146,6 @@ def test_a_prolific_participant_from_consent_to_the_completion_redirect(deployed
         kinds = {k.split(":")[1] for k in seen}
         assert {"consent", "instructions", "instructions_task", "comprehension", "retry", "episode_start", "trial",
                 "questions", "debrief", "final"} <= kinds, kinds
-    finally:
-        browser.close()
-        pw.stop()
     assert not outside, outside
     with TrialStore(db, readonly=True) as store:
         rows = store.rows()
@@ -162,8 +167,7 @@ def test_a_reload_after_ten_trials_resumes_at_the_eleventh_with_the_same_order(d
     answers = _answers(m)
     db = d["root"] / "reload.sqlite"
     outside: list[str] = []
-    pw, browser = _launch(d)
-    try:
+    with _browser(d) as browser:
         with LabServer(d["site"], db, port=d["port"]).start() as lab:
             page = _page(browser, lab.url, WIDE, outside)
             page.goto(f"{lab.url}?PROLIFIC_PID=reloader&seed=77")
@@ -178,9 +182,6 @@ def test_a_reload_after_ten_trials_resumes_at_the_eleventh_with_the_same_order(d
             after = res["status"]
             assert after["order"] == before["order"] and after["seed"] == before["seed"] == 77
             assert after["resumed"] and not after["refused"], after["refused"]  # no 409: nothing sent twice
-    finally:
-        browser.close()
-        pw.stop()
     with TrialStore(db, readonly=True) as store:
         rows = store.rows()
     assert len(rows) == m["n_trials"] == len({(r["episode"], r["step"]) for r in rows})
@@ -196,8 +197,7 @@ def test_a_frame_that_fails_to_load_blocks_its_slider_until_it_loads(deployed):
     outside: list[str] = []
     failed = []
     target = m["episodes"][0]["frames"][2]["image"]  # one frame of the first episode in the manifest
-    pw, browser = _launch(d)
-    try:
+    with _browser(d) as browser:
         with LabServer(d["site"], db, port=d["port"]).start() as lab:
             page = _page(browser, lab.url, WIDE, outside)
 
@@ -211,9 +211,6 @@ def test_a_frame_that_fails_to_load_blocks_its_slider_until_it_loads(deployed):
             page.route(f"**/{target}*", flaky)
             page.goto(f"{lab.url}?PROLIFIC_PID=flaky&seed=3")
             page.evaluate(_DRIVER, [answers, driver_opts(m)])
-    finally:
-        browser.close()
-        pw.stop()
     assert len(failed) == 3  # the preload and two retries failed; the third retry showed it
     ep, step = m["episodes"][0]["name"], 2
     with TrialStore(db, readonly=True) as store:
@@ -227,8 +224,7 @@ def test_the_server_down_for_thirty_seconds_loses_nothing_and_says_so(deployed):
     answers = _answers(m)
     db = d["root"] / "outage.sqlite"
     outside: list[str] = []
-    pw, browser = _launch(d)
-    try:
+    with _browser(d) as browser:
         lab = LabServer(d["site"], db, port=d["port"]).start()
         page = _page(browser, lab.url, WIDE, outside)
         page.goto(f"{lab.url}?PROLIFIC_PID=outage&seed=9")
@@ -259,9 +255,6 @@ def test_the_server_down_for_thirty_seconds_loses_nothing_and_says_so(deployed):
             assert not res["status"]["refused"]
         finally:
             lab.shutdown()
-    finally:
-        browser.close()
-        pw.stop()
     with TrialStore(db, readonly=True) as store:
         rows = store.rows()
         ev = progress(store, "outage")["events"]
@@ -273,8 +266,7 @@ def test_a_participant_who_declines_ends_at_once_and_only_that_is_recorded(deplo
     d, m = deployed, deployed["manifest"]
     db = d["root"] / "decline.sqlite"
     outside: list[str] = []
-    pw, browser = _launch(d)
-    try:
+    with _browser(d) as browser:
         with LabServer(d["site"], db, port=d["port"]).start() as lab:
             page = _page(browser, lab.url, WIDE, outside)
             page.goto(f"{lab.url}?PROLIFIC_PID=nope")
@@ -284,9 +276,6 @@ def test_a_participant_who_declines_ends_at_once_and_only_that_is_recorded(deplo
             page.reload()  # and a reload shows the same end
             page.wait_for_selector("#ps-final", timeout=20_000)
             assert m["study"]["consent"]["declined"] in page.locator("#ps-final").inner_text()
-    finally:
-        browser.close()
-        pw.stop()
     with TrialStore(db, readonly=True) as store:
         assert store.count() == 0 and store.count(practice=True) == 0
         assert progress(store, "nope")["events"] == {"declined": {}}
@@ -302,8 +291,7 @@ def test_a_reversed_slider_stores_p_apple_and_attention_checks_are_counted(deplo
     answers = _answers(m)
     outside: list[str] = []
     results = {}
-    pw, browser = _launch(d)
-    try:
+    with _browser(d) as browser:
         with LabServer(site, d["root"] / "cb.sqlite", port=0).start() as lab:
             for pid, seed, fail in (("odd", 7, False), ("even", 8, True)):
                 page = _page(browser, lab.url, WIDE, outside)
@@ -313,9 +301,6 @@ def test_a_reversed_slider_stores_p_apple_and_attention_checks_are_counted(deplo
             with TrialStore(lab.store.path, readonly=True) as store:
                 rows = store.rows()
                 ev = {pid: progress(store, pid)["events"] for pid in ("odd", "even")}
-    finally:
-        browser.close()
-        pw.stop()
     for r in rows:  # the belief the participant meant, whichever way the slider ran
         assert r["p_apple"] == pytest.approx(answers[r["episode"]][r["step"]] / 100, abs=1e-12), r
     assert len(rows) == 2 * m["n_trials"]
@@ -339,8 +324,7 @@ def test_a_session_opened_in_one_browser_takes_no_writes_from_another(deployed):
     answers = _answers(m)
     db = d["root"] / "token.sqlite"
     outside: list[str] = []
-    pw, browser = _launch(d)
-    try:
+    with _browser(d) as browser:
         with LabServer(d["site"], db, port=0).start() as lab:
             first = _page(browser, lab.url, WIDE, outside)
             first.goto(f"{lab.url}?PROLIFIC_PID=twice&seed=4")
@@ -357,6 +341,3 @@ def test_a_session_opened_in_one_browser_takes_no_writes_from_another(deployed):
             assert not res["status"]["refused"]
             with TrialStore(db, readonly=True) as store:
                 assert before == 3 and store.count() == m["n_trials"]
-    finally:
-        browser.close()
-        pw.stop()
