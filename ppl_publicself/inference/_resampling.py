@@ -69,10 +69,7 @@ def _selection_measure(pts, n_islands: int, defensive: bool, strata_share: float
     zmax = torch.full((n_islands,), -math.inf, dtype=wp.dtype).scatter_reduce(0, isl, wp, "amax")
     e = torch.exp(wp - zmax[isl])
     tot = torch.zeros(n_islands, dtype=wp.dtype).index_add(0, isl, e)
-    if not defensive or (pts.W.shape[1] > 1 and bool((torch.isfinite(pts.W).sum(1) <= 1).all())
-                         and _one_column_per_island(pts.W, isl, n_islands)):
-        # (with one live hypothesis per island, as in per-hypothesis populations, the defensive
-        # mixture is that hypothesis's normalised weight: the same numbers, computed once)
+    if not defensive:
         p = e / tot[isl]
     else:
         K = pts.W.shape[1]
@@ -86,15 +83,6 @@ def _selection_measure(pts, n_islands: int, defensive: bool, strata_share: float
     if strata_share > 0.0:
         p = (1.0 - strata_share) * p + strata_share * _by_stratum(pts.model, pts.state, p, isl, n_islands)
     return p
-
-
-def _one_column_per_island(W: torch.Tensor, isl: torch.Tensor, n_islands: int) -> bool:
-    """Whether every island's states have their finite log-weights in one and the same column."""
-    col = torch.argmax(torch.isfinite(W).to(torch.int8), 1)
-    lo = torch.full((n_islands,), W.shape[1], dtype=torch.long).scatter_reduce(0, isl, col, "amin")
-    hi = torch.full((n_islands,), -1, dtype=torch.long).scatter_reduce(0, isl, col, "amax")
-    present = torch.bincount(isl, minlength=n_islands) > 0
-    return bool(((lo == hi) | ~present).all())
 
 
 def _select(p: torch.Tensor, isl: torch.Tensor, counts: torch.Tensor, M: int, u_isl: torch.Tensor,

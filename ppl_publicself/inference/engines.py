@@ -234,7 +234,9 @@ class SIS:
                         # unchanged); every larger level has a stream of its own
                         gen=torch.Generator().manual_seed(eng.seed) if level == 0 else _stream(eng.seed, 0, level),
                         site_values=eng.site_values,
-                        expand_budget=eng.expand_factor * cap, defensive=eng.resample == "defensive",
+                        # per-hypothesis populations resample only once split, one hypothesis per
+                        # island, where the defensive mixture is the weights themselves: not computed
+                        expand_budget=eng.expand_factor * cap, defensive=eng.resample == "defensive" and not split,
                         replicates=eng.replicates if split else None, draw_gen=_stream(eng.seed, 1, level),
                         desc=f", {n:,} particles" if level else "", strata_share=eng.strata_share,
                         exact_states=eng.exact_states if split else 0, checkpoint=checkpoint if split else None)

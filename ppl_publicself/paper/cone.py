@@ -37,6 +37,7 @@ import numpy as np
 
 from .. import inference, models
 from ..errors import InputError
+from ..inference._forward import _t_factor  # the replicates' factor, for the seeds
 
 __all__ = ["FOVS", "with_assumed_fov", "cone_latent", "figure7"]
 
@@ -52,12 +53,6 @@ def with_assumed_fov(episode, fov_deg: float):
     cfg = dataclasses.replace(episode.config, assumed_fov_deg=float(fov_deg))
     return replay(episode.scenario, episode.actions, cfg, target=episode.target, policy=episode.policy,
                   seed=episode.seed)
-
-
-def _t_factor(n: int) -> float:
-    from scipy.special import stdtrit
-
-    return float(stdtrit(n - 1, 0.99865)) / 3.0
 
 
 def cone_latent(episode, perspective: str, *, fovs=FOVS, prior=None, belief: str = "probabilistic", engine=None,

@@ -89,6 +89,11 @@ class LegibleActor:
             raise InputError("target", target, f"this legible actor wants to be read as wanting {self.intention!r}; "
                              "roll it out with that target")
         self._scenario, self._config = scenario, config
+        if self._spec is None or self._engine is None:
+            from .. import inference, models
+
+            self._spec = self._spec if self._spec is not None else models.make("publicself")
+            self._engine = self._engine if self._engine is not None else inference.Enumeration(draws=0)
 
     def act(self, observation, info) -> int:
         logp = self.base.action_log_probs(observation, info)
@@ -115,11 +120,10 @@ class LegibleActor:
         if self._scenario is None:
             raise InputError("start", None, "a legible actor runs inside a rollout (ppl_publicself.world.rollout), "
                              "which tells it the scenario")
-        from .. import inference, models
+        from .. import inference
         from ..world import replay
 
-        spec = self._spec if self._spec is not None else models.make("publicself")
-        engine = self._engine if self._engine is not None else inference.Enumeration(draws=0)
+        spec, engine = self._spec, self._engine
         eps = [replay(self._scenario, self._actions + [a], self._config, target=self.intention, policy=self.name,
                       check_actions=False) for a in range(5)]
         if not any(e.steps[t]["observer_sees_actor"] or e.steps[-1]["observer_sees_actor"] for e in eps):

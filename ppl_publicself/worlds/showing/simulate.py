@@ -84,6 +84,7 @@ def simulate(grid: Grid, model: str, *, beta: float, n_participants: int = 10, s
         raise InputError("model", model, "'doing', or 'showing' with its showing_actor")
     else:
         actor = getattr(showing_actor, "actor", showing_actor)  # the belief update (a PolicyCache holds one)
+    nxt = grid.next_state  # (a property that builds the table: once, not at every move)
     rows = []
     for i in tqdm(range(n_participants), desc=f"simulated {model} teachers", unit="teacher", disable=not progress):
         for r, rf in enumerate(grid.rfs):
@@ -97,7 +98,7 @@ def simulate(grid: Grid, model: str, *, beta: float, n_participants: int = 10, s
                     logb = actor.update(logb, s, a)
                 states.append(s)
                 actions.append(a)
-                s = int(grid.next_state[s, a])
+                s = int(nxt[s, a])
             rows.append({"participant": f"{model}{i}", "rf": rf, "reached": s == grid.goal_state,
                          **demo_stats(grid, rf, states, actions)})
     return rows

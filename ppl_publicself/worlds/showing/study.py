@@ -71,6 +71,13 @@ def _auc(pos: np.ndarray, neg: np.ndarray) -> float:
     return float((d > 0).mean() + 0.5 * (d == 0).mean())
 
 
+def _nll(rows: list[dict]) -> dict:
+    """Mean negative log-likelihood of ``rows`` (held-out demonstrations), their count and standard error."""
+    v = np.array([-r["loglik"] for r in rows])
+    return {"mean": float(v.mean()) if len(v) else None, "n": int(len(v)),
+            "se": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None}
+
+
 def demonstrator_summary(rows: list[dict], fits: dict) -> dict:
     """Mean held-out NLL per demonstration (model x condition) beside the original's, the share of
     each condition's participants better fit by its own model, and the AUC of the per-demo
@@ -79,10 +86,7 @@ def demonstrator_summary(rows: list[dict], fits: dict) -> dict:
     for m in MODELS:
         nll[m] = {}
         for c in ("do", "show"):
-            v = np.array([-r["loglik"] for r in rows if r["model"] == m and r["cond"] == c])
-            nll[m][c] = {"mean": float(v.mean()) if len(v) else None, "n": int(len(v)),
-                         "se": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None,
-                         "original": ANCHORS[m][c]}
+            nll[m][c] = {**_nll([r for r in rows if r["model"] == m and r["cond"] == c]), "original": ANCHORS[m][c]}
     ll = {(r["participant"], r["rf"], r["model"]): r for r in rows}
     demos = sorted({(r["participant"], r["rf"], r["cond"]) for r in rows})
     llr = {c: np.array([ll[(p, rf, "showing")]["loglik"] - ll[(p, rf, "doing")]["loglik"]
@@ -112,9 +116,7 @@ def control_summary(rows: list[dict], control: list[dict], discount: float) -> d
     llr = {}
     for c in ("do", "show"):
         sel = [r for r in control if r["cond"] == c]
-        v = np.array([-r["loglik"] for r in sel])
-        out["nll_per_demonstration"][c] = {"mean": float(v.mean()) if len(v) else None, "n": int(len(v)),
-                                           "se": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None}
+        out["nll_per_demonstration"][c] = _nll(sel)
         llr[c] = np.array([show[(r["participant"], r["rf"])]["loglik"] - r["loglik"] for r in sel])
         out["mean_llr_showing_minus_control"][c] = float(llr[c].mean()) if len(sel) else None
     out["auc_llr_show_vs_do"] = _auc(llr["show"], llr["do"])
