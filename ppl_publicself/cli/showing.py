@@ -4,7 +4,7 @@ showing actors and the naive and sophisticated observers (data read from ``--dat
 from __future__ import annotations
 
 from ..output import check_folder_writable
-from ._args import whole_number
+from ._args import add_cluster_flags, whole_number
 
 
 def add_showing(sub) -> None:
@@ -21,6 +21,7 @@ def add_showing(sub) -> None:
     s.add_argument("--simulated", type=whole_number(0, 100, "a number of simulated teachers per model"), default=10,
                    help="simulated teachers per model, each demonstrating every rf once, summarised beside people's "
                         "table (a) (default 10; 0: none)")
+    add_cluster_flags(s)  # the showing actor's search, one task per (belief weight, rf)
     s.set_defaults(func=_cmd_showing)
 
 
@@ -32,7 +33,7 @@ def _cmd_showing(args) -> int:
     data = load(args.data)  # a missing or malformed data file fails before anything is written
     check_folder_writable(args.out, "--out", known=FILES)
     res = run_showing(data, args.out, participants=args.participants, horizon=args.horizon,
-                      simulated=args.simulated)
+                      simulated=args.simulated, workers=args.workers, scheduler=args.scheduler)
     nll = res["demonstrators"]["nll_per_demonstration"]
     print("held-out NLL per demonstration (original in brackets):")
     for m, e in nll.items():

@@ -163,3 +163,20 @@ def test_a_bad_column_is_refused_in_one_line(tmp_path, capsys):
     code = cli.main(["showing", "--data", str(path), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "action" in err
+
+
+@needs_data
+def test_the_showing_actor_on_two_local_workers_writes_the_same_files(run, tmp_path):
+    """``--workers 2`` spreads the showing actor's search (one task per belief weight and rf) over
+    a local cluster: the CSVs are the same bytes as the run in one process, and the summary is the
+    same but for its timings."""
+    _, here = run
+    out = tmp_path / "two"
+    code = cli.main(["showing", "--data", str(DATA), "--out", str(out), "--participants", str(N_TEACHERS),
+                     "--horizon", "3", "--simulated", "2", "--workers", "2"])
+    assert code == 0
+    for name in ("demonstrations.csv", "judgments.csv"):
+        assert (out / name).read_bytes() == (here / name).read_bytes(), name
+    a, b = (_strict((d / "summary.json").read_text()) for d in (here, out))
+    a.pop("timing_s"), b.pop("timing_s")
+    assert a == b

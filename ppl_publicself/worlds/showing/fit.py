@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .grid import Grid
+from .grid import ACTIONS, Grid
 from .observer import ObserverModel
 from .planning import DoingActor, boltzmann
 from .showing import ShowingActor, ShowingSettings, naive_beliefs
@@ -78,24 +78,49 @@ class DemoScores:
 
 
 def score_demos(grid: Grid, demos, settings: ShowingSettings | None = None, *, lams=None, progress: bool = True,
-                doing: DoingActor | None = None) -> list[DemoScores]:
-    """The two actors' value tables for every demonstration of ``demos`` (a progress bar over
-    them): the showing actor with ``settings``, once for each belief weight of ``lams`` (default
-    the settings' own)."""
-    from tqdm.auto import tqdm
+                doing: DoingActor | None = None, workers: int | None = None, scheduler: str | None = None,
+                client=None) -> list[DemoScores]:
+    """The two actors' value tables for every demonstration of ``demos``: the showing actor with
+    ``settings``, once for each belief weight of ``lams`` (default the settings' own).
+
+    The showing actor's search is one task per (belief weight, rf): that rf's values at every
+    demonstration's states and naive-observer beliefs, in order, with a search memo of its own.
+    The tasks run here, on a local Dask cluster of ``workers`` processes, on the cluster at
+    ``scheduler`` or on ``client`` (:func:`ppl_publicself.parallel.map_tasks`); the tasks do not
+    depend on where they run, so the tables are the same bits in every case. A progress bar
+    counts finished tasks."""
+    from ...parallel import map_tasks
 
     settings = settings or ShowingSettings()
     lams = (settings.lam,) if lams is None else tuple(float(x) for x in lams)
     doing = DoingActor(grid) if doing is None else doing
-    caches = {lam: PolicyCache(ShowingActor(grid, replace(settings, lam=lam))) for lam in lams}
-    out = []
-    for d in tqdm(demos, desc="showing actor", unit="demo", disable=not progress, smoothing=0.05):
-        s, a = d.state_indices(grid), d.action_indices()
-        beliefs = naive_beliefs(caches[lams[0]].actor, s, a)  # the naive observer's: the same for every lam
-        sq = {lam: np.stack([np.stack([c.q(rf, si, b) for rf in grid.rfs]) for si, b in zip(s, beliefs)])
-              for lam, c in caches.items()}
+    demos = list(demos)
+    paths = [(d.state_indices(grid), d.action_indices()) for d in demos]
+    update = ShowingActor(grid, settings)  # the naive observer's belief update, the same for every lam
+    beliefs = [naive_beliefs(update, s, a) for s, a in paths]
+    states = np.array([si for s, _ in paths for si in s], dtype=np.int64)
+    logbs = np.stack([b for bs in beliefs for b in bs]) if len(states) else np.zeros((0, len(grid.rfs)))
+    tasks = [(grid, replace(settings, lam=lam), rf, states, logbs) for lam in lams for rf in grid.rfs]
+    # a task's cost is its search: larger for larger belief weights (more of the tree is worth searching)
+    values = map_tasks(_rf_values, tasks, star=True, workers=workers, scheduler=scheduler, client=client,
+                       desc="showing actor", progress=progress, cost=[lam for lam in lams for _ in grid.rfs])
+    R = len(grid.rfs)
+    out, at = [], 0
+    for d, (s, a) in zip(demos, paths):
+        T = len(s)
+        sq = {lam: np.stack([values[i * R + r][at:at + T] for r in range(R)], 1) for i, lam in enumerate(lams)}
         out.append(DemoScores(d, grid.rfs.index(d.rf), np.array(a), doing.Q[:, list(s), :].transpose(1, 0, 2), sq))
+        at += T
     return out
+
+
+def _rf_values(grid: Grid, settings: ShowingSettings, rf: str, states: np.ndarray, logbs: np.ndarray) -> np.ndarray:
+    """(P, A) the showing actor's root values under ``rf`` at every ``(states[i], logbs[i])``, in
+    order, with one :class:`PolicyCache` (one task of :func:`score_demos`)."""
+    cache = PolicyCache(ShowingActor(grid, settings))
+    if len(states) == 0:
+        return np.zeros((0, len(ACTIONS)))
+    return np.stack([cache.q(rf, int(s), b) for s, b in zip(states, logbs)])
 
 
 def loglik(q: np.ndarray, actions: np.ndarray, beta: float) -> float:

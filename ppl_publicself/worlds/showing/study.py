@@ -215,13 +215,17 @@ def simulated_summary(data, demos, settings: ShowingSettings, naive: dict, soph:
 
 
 def run_showing(data, out, *, participants: int | None = None, horizon: int = 6, lams=LAMS, simulated: int = 10,
-                progress: bool = True, command: str = "publicself showing") -> dict:
+                progress: bool = True, command: str = "publicself showing", workers: int | None = None,
+                scheduler: str | None = None) -> dict:
     """Everything above for the loaded ``data``, written into the folder ``out`` (swapped in
-    whole); returns the summary. ``simulated``: simulated teachers per model for table (a)."""
+    whole); returns the summary. ``simulated``: simulated teachers per model for table (a).
+    ``workers`` / ``scheduler``: the showing actor's search (:func:`~.fit.score_demos`) on a
+    local Dask cluster or an existing one; the files are the same bytes (but the timings)."""
     t0 = time.time()
     settings = ShowingSettings(horizon=horizon)
     demos = select_demos(data, participants)
-    scores = score_demos(data.grid, demos, settings, lams=lams, progress=progress)
+    scores = score_demos(data.grid, demos, settings, lams=lams, progress=progress, workers=workers,
+                         scheduler=scheduler)
     t_actor = time.time() - t0
     rows = held_out(scores)
     control = held_out(scores, models=discount_control(data.grid, scores, settings.discount))
