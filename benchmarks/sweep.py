@@ -3,7 +3,7 @@ across SIS seeds, flags, gaps to exact enumeration, and cost per step.
 
     python benchmarks/sweep.py [--per-cell 5] [--seeds 10] [--perspectives privateself btom publicself]
         [--rationality 1] [--first N (episodes)] [--max-states 300000 (0: no exact runs)]
-        [--procs 2] [--save sweep.json] [--engine KEY=VALUE ...]
+        [--workers 2 | --scheduler ADDRESS] [--save sweep.json] [--engine KEY=VALUE ...]
 
 The episodes come from :func:`ppl_publicself.paper.episodes.sweep_episodes` (a seed rule, not a
 choice: per type and shipped policy, the first ``--per-cell`` scenario seeds from 100,000 whose
@@ -53,8 +53,7 @@ def _task(args):
     from ppl_publicself import inference, models
 
     torch.set_num_threads(1)
-    kind, i, persp, beta, seed, per_cell, engine_kw, max_states = args
-    ep = _episodes(per_cell)[i]
+    kind, i, ep, persp, beta, seed, engine_kw, max_states = args  # the episode travels with its task
     spec = models.make(persp, belief="probabilistic", rationality=beta)
     t0 = time.perf_counter()
     try:
@@ -169,16 +168,15 @@ def main() -> None:
     ap.add_argument("--perspectives", nargs="*", default=["privateself", "btom", "publicself"])
     ap.add_argument("--rationality", type=float, default=1.0)
     ap.add_argument("--max-states", type=int, default=300_000)
-    ap.add_argument("--procs", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2, help="a local Dask cluster of this many processes (default 2; 0: this process)")
+    ap.add_argument("--scheduler", default=None, help="an existing Dask cluster's scheduler address or file")
     ap.add_argument("--engine", nargs="*", default=[], help="SIS settings, KEY=VALUE (Python literals)")
     ap.add_argument("--save", default=None, help="write every run to this JSON file")
     ap.add_argument("--analyse", default=None, help="only print the tables of a saved JSON file")
     args = ap.parse_args()
     import ast
-    from multiprocessing import get_context
 
-    import torch
-    from tqdm.auto import tqdm
+    from ppl_publicself.parallel import map_tasks
 
     if args.analyse:
         saved = json.loads(Path(args.analyse).read_text())
@@ -191,23 +189,26 @@ def main() -> None:
     engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
     eps = _episodes(args.per_cell)
     idx = list(range(len(eps)))[:: args.every][: args.first]
-    tasks = [("exact", i, p, args.rationality, 0, args.per_cell, engine_kw, args.max_states)
+    tasks = [("exact", i, eps[i], p, args.rationality, 0, engine_kw, args.max_states)
              for i in idx for p in args.perspectives if args.max_states > 0]
-    tasks += [("sis", i, p, args.rationality, s, args.per_cell, engine_kw, args.max_states)
+    tasks += [("sis", i, eps[i], p, args.rationality, s, engine_kw, args.max_states)
               for i in idx for p in args.perspectives for s in range(args.seeds)]
     t0 = time.perf_counter()
-    results = []
-    with get_context("fork").Pool(args.procs) as pool:
-        for r in tqdm(pool.imap_unordered(_task, tasks), total=len(tasks), desc="sweep", unit="run"):
-            results.append(r)
-            if args.save and len(results) % 20 == 0:  # what is done so far, should the sweep be stopped
-                Path(args.save).write_text(json.dumps({"args": vars(args), "results": results}))
+    done = []
+
+    def save_so_far(i, r):  # what is done so far, should the sweep be stopped
+        done.append(r)
+        if args.save and len(done) % 20 == 0:
+            Path(args.save).write_text(json.dumps({"args": vars(args), "results": done}))
+
+    workers = None if args.scheduler or args.workers == 0 else args.workers  # 0: this process
+    results = map_tasks(_task, tasks, workers=workers, scheduler=args.scheduler, desc="sweep", on_done=save_so_far)
     wall = time.perf_counter() - t0
     if args.save:
         Path(args.save).write_text(json.dumps({"args": vars(args), "results": results}))
     a = analyse(results)
     report(__file__, f"{len(idx)} episodes x {len(args.perspectives)} perspectives, rationality {args.rationality:g}, SIS seeds "
-           f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; {args.procs} processes, {wall:.0f} s",
+           f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; {args.workers if not args.scheduler else 'cluster'} workers, {wall:.0f} s",
            table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()], ["measure", "value"]),
            table(cost_table(results, _bare_ms), _COST_HEADER),
            suffix="" if args.per_cell else "_shipped")

@@ -177,14 +177,17 @@ def _call(fn, args, star):
 
 def map_tasks(fn: Callable, tasks: Iterable, *, workers: int | None = None, scheduler: str | None = None,
               client=None, star: bool = False, desc: str = "tasks", progress: bool = True,
-              retries: int = 2, cost: Sequence[float] | None = None) -> list[Any]:
+              retries: int = 2, cost: Sequence[float] | None = None,
+              on_done: Callable[[int, Any], None] | None = None) -> list[Any]:
     """``[fn(t) for t in tasks]`` (``fn(*t)`` with ``star=True``), in input order, here or on a
     Dask cluster (see the module's docstring). ``client``: an existing ``distributed.Client`` to
     use instead of ``workers``/``scheduler``. ``fn`` and the tasks must be picklable (a function
     defined at a module's top level, plain arguments); an exception raised by a task is raised
     here, after ``retries`` further attempts on a cluster. ``cost`` (one number per task, e.g. its
     steps) starts the costliest first on a cluster, so that a long task does not run alone at the
-    end; it changes the order tasks run in, never the results or their order."""
+    end; it changes the order tasks run in, never the results or their order. ``on_done(i, result)``
+    is called here as each task finishes (in the order they finish), e.g. to save what is done so
+    far during a long sweep."""
     from tqdm.auto import tqdm
 
     tasks: Sequence = list(tasks)
@@ -192,11 +195,16 @@ def map_tasks(fn: Callable, tasks: Iterable, *, workers: int | None = None, sche
         raise InputError("cost", f"{len(cost)} numbers", f"one number per task ({len(tasks)})")
     with client_for(workers, scheduler, client, quiet=not progress) as client:
         if client is None:
-            return [_call(fn, t, star) for t in tqdm(tasks, desc=desc, unit="task", disable=not progress, leave=False)]
-        return _on_cluster(client, fn, tasks, star, desc, progress, retries, cost) if tasks else []
+            out = []
+            for i, t in enumerate(tqdm(tasks, desc=desc, unit="task", disable=not progress, leave=False)):
+                out.append(_call(fn, t, star))
+                if on_done is not None:
+                    on_done(i, out[-1])
+            return out
+        return _on_cluster(client, fn, tasks, star, desc, progress, retries, cost, on_done) if tasks else []
 
 
-def _on_cluster(client, fn, tasks, star, desc, progress, retries, cost=None):
+def _on_cluster(client, fn, tasks, star, desc, progress, retries, cost=None, on_done=None):
     import uuid
 
     from distributed import as_completed
@@ -207,11 +215,14 @@ def _on_cluster(client, fn, tasks, star, desc, progress, retries, cost=None):
     futures = [client.submit(_call, fn, t, star, key=f"{desc}-{run}-{i}", pure=False, retries=retries,
                              priority=0 if cost is None else cost[i])
                for i, t in enumerate(tasks)]
+    index = {f.key: i for i, f in enumerate(futures)}
     try:
         with tqdm(total=len(futures), desc=desc, unit="task", disable=not progress, leave=False) as bar:
             for f in as_completed(futures):
                 if f.status == "error":
                     f.result()  # raises the task's own exception here
+                if on_done is not None:
+                    on_done(index[f.key], f.result())
                 bar.update(1)
         return client.gather(futures)
     except BaseException:

@@ -27,6 +27,14 @@ def test_map_tasks_keeps_the_input_order_here_and_on_a_local_cluster():
     assert map_tasks(pow, tasks, star=True, workers=2, progress=False) == here
 
 
+def test_on_done_sees_every_task_once_with_its_index_here_and_on_a_cluster():
+    tasks = [(3, k) for k in range(9)]
+    for kw in ({}, {"workers": 2}):
+        seen = []
+        out = map_tasks(pow, tasks, star=True, progress=False, on_done=lambda i, r: seen.append((i, r)), **kw)
+        assert sorted(seen) == list(enumerate(out)) and out == [3 ** k for k in range(9)], kw
+
+
 def test_a_task_that_raises_raises_its_own_error_here_and_on_a_cluster():
     with pytest.raises(ValueError, match="invalid literal"):
         map_tasks(int, ["1", "x", "3"], progress=False)

@@ -31,7 +31,7 @@ def _plain_q(actor: ShowingActor, r: int, s: int, logb: np.ndarray, depth: int) 
         s2 = g.step(s, a)
         lb2 = logb + actor.obs_logpol[:, s, ai]
         lb2 = lb2 - np.logaddexp.reduce(lb2)
-        gain = math.exp(lb2[r]) - math.exp(logb[r])
+        gain = math.exp(lb2[r]) - math.exp(logb[r]) if st.change == "linear" else lb2[r] - logb[r]
         if s2 == g.goal_state:
             cont = 0.0
         elif depth == 1:
@@ -149,3 +149,22 @@ def test_the_sophisticated_observer_runs_on_a_human_demonstration():
     actor = ShowingActor(data.grid, ShowingSettings(horizon=4))
     post = observe(sophisticated_observer(actor, data.demonstration("S0", "xoo")))
     assert post.p_safe.shape == (7, 3) and np.all((post.p_safe >= 0) & (post.p_safe <= 1 + 1e-12))
+
+
+@needs_data
+def test_the_search_equals_plain_recursion_on_the_task_grid_at_a_demonstrations_beliefs():
+    """The search on the task's grid, at the naive observer's beliefs along a human demonstration
+    (not the prior), for every rf, with both belief-change utilities."""
+    from ppl_publicself.worlds.showing import load
+    from ppl_publicself.worlds.showing.study import select_demos
+
+    data = load(DATA)
+    g, demo = data.grid, select_demos(data, 1)[3]
+    for change in ("linear", "log"):
+        actor = ShowingActor(g, ShowingSettings(horizon=3, lam=8.0, change=change))
+        states, actions = demo.state_indices(g), demo.action_indices()
+        for s, b in list(zip(states, naive_beliefs(actor, states, actions)))[::3]:
+            for r, rf in enumerate(g.rfs):
+                got, want = actor.q(rf, s, b), _plain_q(actor, r, s, b, 3)
+                assert np.array_equal(np.isfinite(got), np.isfinite(want)) and np.isfinite(got).any()
+                assert np.allclose(got[np.isfinite(got)], want[np.isfinite(want)], atol=1e-9, rtol=0), (change, s, rf)

@@ -94,6 +94,16 @@ class ShowingActor:
         self.next = g.next_state
         self.prior = np.full(len(g.rfs), -math.log(len(g.rfs)))
         self._memo: dict = {}
+        # the search's constants, looked up once: per state, the offered actions, their next
+        # states, and the observer's log policy of each as (actions, R) rows
+        self._goal = int(g.goal_state)
+        obs_t = np.ascontiguousarray(self.obs_logpol.transpose(1, 2, 0))  # (S, A, R)
+        self._moves = []
+        for s in range(self.next.shape[0]):
+            acts = np.flatnonzero(self.next[s] >= 0)
+            self._moves.append((acts.tolist(), [int(x) for x in self.next[s, acts]], np.ascontiguousarray(obs_t[s, acts])))
+        self._Vl, self._Rl = self.V.tolist(), self.R.tolist()  # as Python floats: the same doubles, faster to index
+        self._none = np.full(len(ACTIONS), -np.inf)
 
     def error_bound(self) -> float:
         """The bound on ``|Q_H - Q|`` of the horizon (``change="linear"`` only; ``inf`` otherwise)."""
@@ -104,31 +114,36 @@ class ShowingActor:
         """The naive observer's log belief after seeing action ``a`` at ``s``."""
         return _normalise(logb + self.obs_logpol[:, s, a])
 
-    def _gain(self, r: int, logb: np.ndarray, logb2: np.ndarray) -> float:
-        if self.settings.change == "linear":
-            return math.exp(logb2[r]) - math.exp(logb[r])
-        return float(logb2[r] - logb[r])
-
-    def _value(self, r: int, s: int, logb: np.ndarray, depth: int) -> float:
-        """The best value of ``depth`` more searched moves from ``(s, b)``, then the task value."""
-        if s == self.grid.goal_state:
-            return 0.0
-        if depth == 0:
-            return float(self.V[r, s])
-        return float(np.max(self._q(r, s, logb, depth)))
-
     def _q(self, r: int, s: int, logb: np.ndarray, depth: int) -> np.ndarray:
-        key = (r, s, depth, np.round(logb, 9).tobytes())
+        """(A,) the values of ``depth`` searched moves from ``(s, b)`` under rf ``r``, then the task
+        value (0 at the goal), memoised per ``(r, s, depth, b rounded to 1e-9)``."""
+        key = (r, s, depth, logb.round(9).tobytes())
         hit = self._memo.get(key)
         if hit is not None:
             return hit
         st = self.settings
-        q = np.full(len(ACTIONS), -np.inf)
-        for a in np.flatnonzero(self.next[s] >= 0):
-            s2 = int(self.next[s, a])
-            logb2 = self.update(logb, s, a)
-            q[a] = self.R[r, s2] + st.lam * self._gain(r, logb, logb2) + \
-                st.discount * self._value(r, s2, logb2, depth - 1)
+        q = self._none.copy()
+        acts, nexts, cols = self._moves[s]
+        if acts:
+            # every offered action's belief update at once: the same arithmetic as update() row by
+            # row; then, per action, the next move's value (the same doubles, in the same order)
+            v = logb + cols  # (k, R)
+            m = v.max(1)
+            sums = np.exp(v - m[:, None]).sum(1)
+            logb2 = v - np.array([mi + math.log(x) for mi, x in zip(m, sums)])[:, None]
+            col = logb2[:, r].tolist()
+            linear = st.change == "linear"
+            here = math.exp(logb[r]) if linear else float(logb[r])
+            lam, disc, goal, Rr, Vr = st.lam, st.discount, self._goal, self._Rl[r], self._Vl[r]
+            for i, (a, s2) in enumerate(zip(acts, nexts)):
+                gain = math.exp(col[i]) - here if linear else col[i] - here
+                if s2 == goal:
+                    val = 0.0
+                elif depth == 1:
+                    val = Vr[s2]
+                else:
+                    val = float(self._q(r, s2, logb2[i], depth - 1).max())
+                q[a] = Rr[s2] + lam * gain + disc * val
         self._memo[key] = q
         return q
 
