@@ -159,6 +159,12 @@ def _bare_ms(n: int) -> float:
     return _BARE[n]
 
 
+def _suffix(per_cell: int, rationality: float) -> str:
+    """The results file's suffix: ``_shipped`` for the six shipped episodes, ``_rationality2`` etc.
+    away from rationality 1 (so that one mode's table never overwrites another's)."""
+    return ("" if per_cell else "_shipped") + ("" if float(rationality) == 1.0 else f"_rationality{rationality:g}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--per-cell", type=int, default=5, help="episodes per (type, policy); 0: the six shipped episodes")
@@ -184,7 +190,7 @@ def main() -> None:
                table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in analyse(saved["results"]).items()],
                      ["measure", "value"]),
                table(cost_table(saved["results"], _bare_ms), _COST_HEADER),
-               suffix="" if saved["args"].get("per_cell", 5) else "_shipped")
+               suffix=_suffix(saved["args"].get("per_cell", 5), saved["args"].get("rationality", 1.0)))
         return
     engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
     eps = _episodes(args.per_cell)
@@ -211,7 +217,7 @@ def main() -> None:
            f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; {args.workers if not args.scheduler else 'cluster'} workers, {wall:.0f} s",
            table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()], ["measure", "value"]),
            table(cost_table(results, _bare_ms), _COST_HEADER),
-           suffix="" if args.per_cell else "_shipped")
+           suffix=_suffix(args.per_cell, args.rationality))
 
 
 if __name__ == "__main__":
