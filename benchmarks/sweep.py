@@ -2,7 +2,7 @@
 across SIS seeds, flags, gaps to exact enumeration, and cost per step.
 
     python benchmarks/sweep.py [--per-cell 5] [--seeds 10] [--perspectives privateself btom publicself]
-        [--rationality 1] [--first N (episodes)] [--max-states 300000 (0: no exact runs)]
+        [--rationality 1] [--first N (episodes)] [--episodes NAME ...] [--max-states 300000 (0: no exact runs)]
         [--workers 2 | --scheduler ADDRESS] [--save sweep.json] [--engine KEY=VALUE ...]
 
 The episodes come from :func:`ppl_publicself.paper.episodes.sweep_episodes` (a seed rule, not a
@@ -86,6 +86,7 @@ def analyse(results: list[dict], *, seeds_needed: int = 2) -> dict:
     out = {"cells": 0, "confident_contradictions": 0, "unexplained": 0, "flagged_cells": 0, "pairs_outside": 0,
            "exact_runs": 0, "exact_reached": 0, "exact_outside": 0, "exact_max_gap": 0.0, "exact_steps": 0,
            "exact_steps_outside": 0, "final_side_split": 0, "final_side_split_unflagged": 0}
+    per_p: dict = {}  # perspective -> [cells, flagged cells]
     for key, rs in runs.items():
         if len(rs) < seeds_needed:
             continue
@@ -95,6 +96,9 @@ def analyse(results: list[dict], *, seeds_needed: int = 2) -> dict:
         S, T = p.shape
         out["cells"] += T
         out["flagged_cells"] += int(f.any(0).sum())
+        per_p.setdefault(key[1], [0, 0])
+        per_p[key[1]][0] += T
+        per_p[key[1]][1] += int(f.any(0).sum())
         conf = np.zeros(T, bool)
         unexp = np.zeros(T, bool)
         for a in range(S):
@@ -121,6 +125,8 @@ def analyse(results: list[dict], *, seeds_needed: int = 2) -> dict:
                 out["exact_steps"] += gap.size
                 out["exact_steps_outside"] += int(bad.sum())
                 out["exact_outside"] += int(bad.any())
+    for persp, (cells, flagged) in sorted(per_p.items()):
+        out[f"flagged_share_{persp}"] = flagged / cells if cells else float("nan")
     return out
 
 
@@ -170,6 +176,7 @@ def main() -> None:
     ap.add_argument("--per-cell", type=int, default=5, help="episodes per (type, policy); 0: the six shipped episodes")
     ap.add_argument("--first", type=int, default=None, help="only the first N episodes of the sweep")
     ap.add_argument("--every", type=int, default=1, help="every k-th episode of the sweep (10 of 30: --every 3)")
+    ap.add_argument("--episodes", nargs="*", default=None, help="only the episodes of these names (e.g. misleading_pi_p)")
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--perspectives", nargs="*", default=["privateself", "btom", "publicself"])
     ap.add_argument("--rationality", type=float, default=1.0)
@@ -185,8 +192,16 @@ def main() -> None:
     from ppl_publicself.parallel import map_tasks
 
     if args.analyse:
+        import torch
+
+        torch.set_num_threads(1)  # as the tasks ran (the machine line reports this process's setting)
         saved = json.loads(Path(args.analyse).read_text())
-        report(__file__, f"Analysis of {args.analyse}; {machine()}",
+        a = saved["args"]
+        wall = f", {saved['wall_s']:.0f} s" if "wall_s" in saved else ""
+        report(__file__, f"{a.get('per_cell', 5) and 'sweep' or 'shipped'} episodes (every {a.get('every', 1)}, first "
+               f"{a.get('first')}) x {', '.join(a.get('perspectives', []))}, rationality {a.get('rationality', 1):g}, SIS "
+               f"seeds 0..{a.get('seeds', 10) - 1}, settings {a.get('engine') or 'default'}; analysed from {args.analyse}; "
+               f"{machine()}{wall}",
                table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in analyse(saved["results"]).items()],
                      ["measure", "value"]),
                table(cost_table(saved["results"], _bare_ms), _COST_HEADER),
@@ -195,6 +210,12 @@ def main() -> None:
     engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
     eps = _episodes(args.per_cell)
     idx = list(range(len(eps)))[:: args.every][: args.first]
+    if args.episodes:
+        names = [e.meta.get("name") for e in eps]
+        unknown = sorted(set(args.episodes) - set(names))
+        if unknown:
+            ap.error(f"--episodes: no episode named {', '.join(unknown)} here (these are: {', '.join(names)})")
+        idx = [i for i in idx if names[i] in args.episodes]
     tasks = [("exact", i, eps[i], p, args.rationality, 0, engine_kw, args.max_states)
              for i in idx for p in args.perspectives if args.max_states > 0]
     tasks += [("sis", i, eps[i], p, args.rationality, s, engine_kw, args.max_states)
@@ -211,8 +232,11 @@ def main() -> None:
     results = map_tasks(_task, tasks, workers=workers, scheduler=args.scheduler, desc="sweep", on_done=save_so_far)
     wall = time.perf_counter() - t0
     if args.save:
-        Path(args.save).write_text(json.dumps({"args": vars(args), "results": results}))
+        Path(args.save).write_text(json.dumps({"args": vars(args), "results": results, "wall_s": wall}))
     a = analyse(results)
+    import torch
+
+    torch.set_num_threads(1)  # as every task ran (the machine line reports this process's setting)
     report(__file__, f"{len(idx)} episodes x {len(args.perspectives)} perspectives, rationality {args.rationality:g}, SIS seeds "
            f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; {args.workers if not args.scheduler else 'cluster'} workers, {wall:.0f} s",
            table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()], ["measure", "value"]),
