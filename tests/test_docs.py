@@ -161,9 +161,6 @@ CLEAN_PAGES = [README, *sorted((ROOT / "docs").glob("*.md"))]
 #: (page, the exact match) -> why it is a definition, not a measurement
 ALLOWED = {
     ("inference.md", "99.73%"): "the coverage three jackknife errors are scaled to: a definition",
-    ("inference.md", "5%"): "the aim for the share of flagged cells: a target, not a result",
-    ("inference.md", "30 ms"): "the aim for the median cost per step: a target, not a result",
-    ("inference.md", "300 ms"): "the aim for the 90th percentile of the cost per step: a target",
     ("inference.md", "3 times"): "the band a test requires the error estimates to lie in (0.4 to 3 times)",
     ("human-study.md", "1 MB"): "the lab server's request body limit: a setting",
     ("human-study.md", "30 s"): "the lab server's request timeout (REQUEST_TIMEOUT_S): a setting",
