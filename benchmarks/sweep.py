@@ -237,11 +237,14 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)  # as every task ran (the machine line reports this process's setting)
-    report(__file__, f"{len(idx)} episodes x {len(args.perspectives)} perspectives, rationality {args.rationality:g}, SIS seeds "
-           f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; {args.workers if not args.scheduler else 'cluster'} workers, {wall:.0f} s",
-           table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()], ["measure", "value"]),
-           table(cost_table(results, _bare_ms), _COST_HEADER),
-           suffix=_suffix(args.per_cell, args.rationality))
+    title = (f"{len(idx)} episodes x {len(args.perspectives)} perspectives, rationality {args.rationality:g}, SIS seeds "
+             f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; "
+             f"{args.workers if not args.scheduler else 'cluster'} workers, {wall:.0f} s")
+    cost = table(cost_table(results, _bare_ms), _COST_HEADER)
+    report(__file__, title, table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()],
+                                  ["measure", "value"]), cost, suffix=_suffix(args.per_cell, args.rationality))
+    # the cost table alone, for the README
+    report(__file__, title, cost, suffix=_suffix(args.per_cell, args.rationality) + "_cost")
 
 
 if __name__ == "__main__":
