@@ -393,8 +393,9 @@ def _interrupt(tmp_path, script_text, arg, *, wait=0.0, timeout=120):
         _, err = p.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
         p.kill()
-        p.communicate()
-        raise AssertionError(f"no exit within {timeout} s of the SIGINT") from None
+        _, err = p.communicate()
+        # what the job said before it was killed (a swallowed KeyboardInterrupt prints its traceback)
+        raise AssertionError(f"no exit within {timeout} s of the SIGINT; its stderr ended with: {err[-3000:]!r}") from None
     return p.returncode, err
 
 
