@@ -171,6 +171,15 @@ def _suffix(per_cell: int, rationality: float) -> str:
     return ("" if per_cell else "_shipped") + ("" if float(rationality) == 1.0 else f"_rationality{rationality:g}")
 
 
+def _title(a: dict, results: list[dict], wall: float | None, source: str = "") -> str:
+    """The table's first line from the run's arguments ``a`` (``vars(args)``, as saved)."""
+    n_eps = len({r["i"] for r in results})
+    where = "cluster" if a.get("scheduler") else f"{a.get('workers', a.get('procs'))}"
+    return (f"{n_eps} episodes x {len(a.get('perspectives', []))} perspectives, rationality {a.get('rationality', 1.0):g}, "
+            f"SIS seeds 0..{a.get('seeds', 10) - 1}, settings {a.get('engine') or 'default'}; {machine()}; {where} workers"
+            + ("" if wall is None else f", {wall:.0f} s") + source)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--per-cell", type=int, default=5, help="episodes per (type, policy); 0: the six shipped episodes")
@@ -189,23 +198,19 @@ def main() -> None:
     args = ap.parse_args()
     import ast
 
+    import torch
+
     from ppl_publicself.parallel import map_tasks
 
+    torch.set_num_threads(1)  # as every task runs (the machine line reports this process's setting)
     if args.analyse:
-        import torch
-
-        torch.set_num_threads(1)  # as the tasks ran (the machine line reports this process's setting)
         saved = json.loads(Path(args.analyse).read_text())
         a = saved["args"]
-        wall = f", {saved['wall_s']:.0f} s" if "wall_s" in saved else ""
-        report(__file__, f"{a.get('per_cell', 5) and 'sweep' or 'shipped'} episodes (every {a.get('every', 1)}, first "
-               f"{a.get('first')}) x {', '.join(a.get('perspectives', []))}, rationality {a.get('rationality', 1):g}, SIS "
-               f"seeds 0..{a.get('seeds', 10) - 1}, settings {a.get('engine') or 'default'}; analysed from {args.analyse}; "
-               f"{machine()}{wall}",
+        report(__file__, _title(a, saved["results"], saved.get("wall_s"), f"; analysed from {args.analyse}"),
                table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in analyse(saved["results"]).items()],
                      ["measure", "value"]),
                table(cost_table(saved["results"], _bare_ms), _COST_HEADER),
-               suffix=_suffix(saved["args"].get("per_cell", 5), saved["args"].get("rationality", 1.0)))
+               suffix=_suffix(a.get("per_cell", 5), a.get("rationality", 1.0)))
         return
     engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
     eps = _episodes(args.per_cell)
@@ -234,12 +239,7 @@ def main() -> None:
     if args.save:
         Path(args.save).write_text(json.dumps({"args": vars(args), "results": results, "wall_s": wall}))
     a = analyse(results)
-    import torch
-
-    torch.set_num_threads(1)  # as every task ran (the machine line reports this process's setting)
-    title = (f"{len(idx)} episodes x {len(args.perspectives)} perspectives, rationality {args.rationality:g}, SIS seeds "
-             f"0..{args.seeds - 1}, settings {engine_kw or 'default'}; {machine()}; "
-             f"{args.workers if not args.scheduler else 'cluster'} workers, {wall:.0f} s")
+    title = _title(vars(args), results, wall)
     cost = table(cost_table(results, _bare_ms), _COST_HEADER)
     report(__file__, title, table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()],
                                   ["measure", "value"]), cost, suffix=_suffix(args.per_cell, args.rationality))

@@ -216,15 +216,18 @@ def _on_cluster(client, fn, tasks, star, desc, progress, retries, cost=None, on_
                              priority=0 if cost is None else cost[i])
                for i, t in enumerate(tasks)]
     index = {f.key: i for i, f in enumerate(futures)}
+    got: dict = {}  # with on_done, each result is fetched once, as it finishes
     try:
         with tqdm(total=len(futures), desc=desc, unit="task", disable=not progress, leave=False) as bar:
             for f in as_completed(futures):
                 if f.status == "error":
                     f.result()  # raises the task's own exception here
                 if on_done is not None:
-                    on_done(index[f.key], f.result())
+                    i = index[f.key]
+                    got[i] = f.result()
+                    on_done(i, got[i])
                 bar.update(1)
-        return client.gather(futures)
+        return [got[i] for i in range(len(futures))] if on_done is not None else client.gather(futures)
     except BaseException:
         client.cancel(futures, force=True)
         raise

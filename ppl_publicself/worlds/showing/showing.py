@@ -104,6 +104,7 @@ class ShowingActor:
             self._moves.append((acts.tolist(), [int(x) for x in self.next[s, acts]], np.ascontiguousarray(obs_t[s, acts])))
         self._Vl, self._Rl = self.V.tolist(), self.R.tolist()  # as Python floats: the same doubles, faster to index
         self._none = np.full(len(ACTIONS), -np.inf)
+        self._linear = self.settings.change == "linear"
 
     def error_bound(self) -> float:
         """The bound on ``|Q_H - Q|`` of the horizon (``change="linear"`` only; ``inf`` otherwise)."""
@@ -132,7 +133,7 @@ class ShowingActor:
             sums = np.exp(v - m[:, None]).sum(1)
             logb2 = v - np.array([mi + math.log(x) for mi, x in zip(m, sums)])[:, None]
             col = logb2[:, r].tolist()
-            linear = st.change == "linear"
+            linear = self._linear
             here = math.exp(logb[r]) if linear else float(logb[r])
             lam, disc, goal, Rr, Vr = st.lam, st.discount, self._goal, self._Rl[r], self._Vl[r]
             for i, (a, s2) in enumerate(zip(acts, nexts)):
