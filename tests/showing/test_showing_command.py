@@ -180,3 +180,33 @@ def test_the_showing_actor_on_two_local_workers_writes_the_same_files(run, tmp_p
     a, b = (_strict((d / "summary.json").read_text()) for d in (here, out))
     a.pop("timing_s"), b.pop("timing_s")
     assert a == b
+
+
+@needs_data
+def test_the_original_settings_are_scored_and_simulated_beside_the_fitted_ones(run):
+    """The original's fixed settings (nothing fitted) give the demonstrator table the authors' code
+    gives for the doing model (its NLL at beta 12.5 is recomputed here from the value tables), and a
+    second simulated comparison with its own directions."""
+    _, out = run
+    s = _strict((out / "summary.json").read_text())
+    orig = s["demonstrators"]["at_original_settings"]
+    assert orig["settings"] == {"doing": {"lam": None, "beta": 12.5}, "showing": {"lam": 50.0, "beta": 1.0}}
+    data = load(DATA)
+    from ppl_publicself.worlds.showing.fit import loglik
+    from ppl_publicself.worlds.showing.planning import DoingActor
+
+    Q = DoingActor(data.grid).Q
+    demos = select_demos(data, N_TEACHERS)
+    do = [d for d in demos if d.cond == "do"]
+    want = np.mean([-loglik(Q[data.grid.rfs.index(d.rf)][list(d.state_indices(data.grid))], np.array(d.action_indices()),
+                            12.5) for d in do])
+    assert math.isclose(orig["nll_per_demonstration"]["doing"]["do"]["mean"], want, rel_tol=1e-12)
+    for m in ("doing", "showing"):
+        for c in ("do", "show"):
+            assert orig["nll_per_demonstration"][m][c]["mean"] > 0
+    assert 0 <= orig["auc_llr_show_vs_do"] <= 1
+    sim = s["simulated"]["at_original_settings"]
+    assert sim["settings"] == {"doing": {"beta": 12.5}, "showing": {"lam": 50.0, "beta": 1.0}}
+    assert set(sim["directions"]) == {"steps", "prop_safe", "revisits", "safe_touched"}
+    report = (out / "report.md").read_text()
+    assert "At the original's fixed settings" in report and "At the original's fixed simulation settings" in report

@@ -70,6 +70,21 @@ def _demonstrator_md(dm: dict) -> list[str]:
                   f"show-demos. The belief term alone (showing - control) changes the log-likelihood per demonstration "
                   f"by {_f(r['do'], 2)} on do-demos and {_f(r['show'], 2)} on show-demos; the AUC of that ratio for "
                   f"telling show- from do-demonstrations is {_f(ctl['auc_llr_show_vs_do'])}."]
+    orig = dm.get("at_original_settings")
+    if orig is not None:
+        st, n = orig["settings"], orig["nll_per_demonstration"]
+        sh = orig["better_fit_by_own_model"]
+        lines += ["", f"At the original's fixed settings (nothing fitted: doing beta {st['doing']['beta']:g}; showing "
+                  f"lambda {st['showing']['lam']:g}, beta {st['showing']['beta']:g}):", "",
+                  "| model | do-demos: NLL ± s.e. | original | show-demos: NLL ± s.e. | original |", "|---|---|---|---|---|"]
+        for m in MODELS:
+            e = n[m]
+            lines.append(f"| {m} | {_f(e['do']['mean'], 2)} ± {_f(e['do']['se'], 2)} | {e['do']['original']:.2f} | "
+                         f"{_f(e['show']['mean'], 2)} ± {_f(e['show']['se'], 2)} | {e['show']['original']:.2f} |")
+        lines += ["", f"There, show-condition participants better fit by showing: {_f(sh['show']['share'])} of "
+                  f"{sh['show']['n']}; do-condition participants better fit by doing: {_f(sh['do']['share'])} of "
+                  f"{sh['do']['n']}; AUC of the log-likelihood ratio for telling show- from do-demonstrations: "
+                  f"{_f(orig['auc_llr_show_vs_do'])}."]
     return lines
 
 
@@ -79,24 +94,35 @@ _STAT_NAMES = {"steps": "steps", "prop_safe": "prop. on safe tiles", "dangerous_
 
 def _simulated_md(sim: dict) -> list[str]:
     stats = sim["stats"]
-    lines = ["| teachers | " + " | ".join(_STAT_NAMES[k] for k in stats) + " |", "|---" * (len(stats) + 1) + "|"]
+    header = ["| teachers | " + " | ".join(_STAT_NAMES[k] for k in stats) + " |", "|---" * (len(stats) + 1) + "|"]
     cells = lambda t: " | ".join(f"{_f(t[k][0], 2)} [{_f(t[k][1], 2)}, {_f(t[k][2], 2)}]" for k in stats)  # noqa: E731
-    st = sim["settings"]
-    for label, t in (("people, do", sim["people"]["do"]), ("people, show", sim["people"]["show"]),
-                     (f"doing actor (beta {_f(st['doing']['beta'])})", sim["models"]["doing"]),
-                     (f"showing actor (lambda {st['showing']['lam']:g}, beta {_f(st['showing']['beta'])})",
-                      sim["models"]["showing"])):
-        lines.append(f"| {label} | {cells(t)} |")
-    d = sim["directions"]
-    same = [k for k in d if d[k]["same"]]
+
+    def actors(block):
+        st = block["settings"]
+        return [f"| doing actor (beta {_f(st['doing']['beta'])}) | {cells(block['models']['doing'])} |",
+                f"| showing actor (lambda {st['showing']['lam']:g}, beta {_f(st['showing']['beta'])}) | "
+                f"{cells(block['models']['showing'])} |"]
+
+    def directions(block):
+        d = block["directions"]
+        same = [k for k in d if d[k]["same"]]
+        return ("Show minus do, people against models: " + "; ".join(
+            f"{_STAT_NAMES[k]} {d[k]['people']:+.2f} vs {d[k]['models']:+.2f}"
+            f" ({'same direction' if d[k]['same'] else 'not the same direction'})" for k in d)
+            + f". The models reproduce {len(same)} of the {len(d)} directions.")
+
+    lines = [*header, f"| people, do | {cells(sim['people']['do'])} |", f"| people, show | {cells(sim['people']['show'])} |",
+             *actors(sim)]
     lines += ["", f"{sim['n_simulated_per_model']} simulated teachers per model, each demonstrating every rf once, at the "
               f"settings fitted on people; means within teacher, then across teachers, 95% bootstrap intervals "
               f"over teachers (people: the demonstrations used). Demonstrations stopped before the goal: "
-              f"{', '.join(f'{m} {n}' for m, n in sim['not_reached'].items())}.",
-              "Show minus do, people against models: " + "; ".join(
-                  f"{_STAT_NAMES[k]} {d[k]['people']:+.2f} vs {d[k]['models']:+.2f}"
-                  f" ({'same direction' if d[k]['same'] else 'not the same direction'})" for k in d)
-              + f". The models reproduce {len(same)} of the {len(d)} directions."]
+              f"{', '.join(f'{m} {n}' for m, n in sim['not_reached'].items())}.", directions(sim)]
+    orig = sim.get("at_original_settings")
+    if orig is not None:
+        lines += ["", "At the original's fixed simulation settings (the data README's Model_Simulations; nothing "
+                  "fitted or chosen here), the same number of teachers:", "", *header, *actors(orig), "",
+                  "Demonstrations stopped before the goal: "
+                  f"{', '.join(f'{m} {n}' for m, n in orig['not_reached'].items())}. " + directions(orig)]
     return lines
 
 

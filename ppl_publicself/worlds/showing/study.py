@@ -31,12 +31,16 @@ from .grid import COLOURS, rf_safe
 from .report import FILE_COLOUR, report_md, save_figure
 from .showing import ShowingSettings
 
-__all__ = ["FILES", "ANCHORS", "PEOPLE_ACCURACY", "run_showing", "select_demos", "demonstrator_summary",
-           "observer_summary"]
+__all__ = ["FILES", "ANCHORS", "ORIGINAL_SETTINGS", "PEOPLE_ACCURACY", "run_showing", "select_demos",
+           "demonstrator_summary", "original_settings_summary", "observer_summary", "simulated_summary"]
 
 FILES = ("demonstrations.csv", "judgments.csv", "summary.json", "report.md", "showing.png")
 #: the original's mean NLL per demonstration (doing: the authors' code re-run; showing: as reported)
 ANCHORS = {"doing": {"do": 21.11, "show": 43.00}, "showing": {"do": 28.08, "show": 26.93}}
+#: the original's fixed model settings (the data README: Model_Simulations' doing softmax temperature 0.08,
+#: i.e. beta 12.5, at the task's discount 0.99; showing: belief reward 50 x the change in P(true rf), action
+#: temperature 1, the observer's doing temperature 3 and discount 0.9, as :class:`ShowingSettings`' defaults)
+ORIGINAL_SETTINGS = {"doing": {"lam": None, "beta": 12.5}, "showing": {"lam": 50.0, "beta": 1.0}}
 #: people's accuracy by teacher x learner instruction (the data README's table b)
 PEOPLE_ACCURACY = {"doing/doing": 0.708, "doing/showing": 0.723, "showing/doing": 0.765, "showing/showing": 0.791}
 CLIP = 1e-3
@@ -104,6 +108,30 @@ def demonstrator_summary(rows: list[dict], fits: dict) -> dict:
             "auc_llr_show_vs_do": _auc(llr["show"], llr["do"]),
             "beta_grid": list(BETAS), "lam_grid": list(LAMS),
             "held_out_lam_beta": betas, "fitted_on_all": fits}
+
+
+def original_settings_summary(scores) -> dict | None:
+    """Both models at the original's fixed settings (:data:`ORIGINAL_SETTINGS`, nothing fitted):
+    mean NLL per demonstration by condition beside the original's (the doing model's are the
+    authors' code re-run, so the doing row checks the pipeline against it), the share of each
+    condition's participants better fit by its own model, and the AUC of the per-demonstration
+    log-likelihood ratio. ``None`` when the scores lack the original's belief weight."""
+    from .fit import loglik
+
+    lam = ORIGINAL_SETTINGS["showing"]["lam"]
+    if not scores or lam not in scores[0].showing_q:
+        return None
+    rows = []
+    for sc in scores:
+        d = sc.demo
+        for m in MODELS:
+            q = sc.doing_q if m == "doing" else sc.showing_q[lam]
+            rows.append({"participant": d.participant, "cond": d.cond, "rf": d.rf, "model": m,
+                         "loglik": loglik(q[:, sc.r, :], sc.actions, ORIGINAL_SETTINGS[m]["beta"]),
+                         **ORIGINAL_SETTINGS[m]})
+    out = demonstrator_summary(rows, {})
+    return {"settings": ORIGINAL_SETTINGS, "nll_per_demonstration": out["nll_per_demonstration"],
+            "better_fit_by_own_model": out["better_fit_by_own_model"], "auc_llr_show_vs_do": out["auc_llr_show_vs_do"]}
 
 
 def control_summary(rows: list[dict], control: list[dict], discount: float) -> dict:
@@ -185,11 +213,24 @@ def observer_summary(judgments, lookup: dict) -> dict:
     return out
 
 
+def _directions(people: dict, models: dict) -> dict:
+    """Per statistic of table (a): people's show-minus-do difference, the models' (showing actor
+    minus doing actor), and whether they have the same sign."""
+    out = {}
+    for k in ("steps", "prop_safe", "revisits", "safe_touched"):
+        dp = people["show"][k][0] - people["do"][k][0]
+        dm = models["showing"][k][0] - models["doing"][k][0]
+        out[k] = {"people": dp, "models": dm, "same": bool(np.sign(dp) == np.sign(dm) and dp != 0)}
+    return out
+
+
 def simulated_summary(data, demos, settings: ShowingSettings, naive: dict, soph: dict, n: int, seed: int = 0,
                       progress: bool = True) -> dict:
     """People's table (a) (the demonstrations used), and that of ``n`` simulated teachers per
-    model at the settings fitted on people (doing: its beta on the do-demonstrations; showing: its
-    lambda and beta on the show-demonstrations), with the direction of every show-vs-do difference."""
+    model at two settings, with the direction of every show-vs-do difference: the settings fitted
+    on people (doing: its beta on the do-demonstrations; showing: its lambda and beta on the
+    show-demonstrations), and the original's fixed simulation settings (:data:`ORIGINAL_SETTINGS`,
+    stated before the data: nothing is chosen here)."""
     from dataclasses import replace
 
     from .fit import PolicyCache
@@ -199,19 +240,21 @@ def simulated_summary(data, demos, settings: ShowingSettings, naive: dict, soph:
     g = data.grid
     people = {c: table_a([{"participant": d.participant, **demo_stats(g, d.rf, d.state_indices(g), d.action_indices())}
                           for d in demos if d.cond == c], seed=seed) for c in ("do", "show")}
-    sims = {"doing": simulate(g, "doing", beta=naive["beta"], n_participants=n, seed=seed, progress=progress),
-            "showing": simulate(g, "showing", beta=soph["beta"], n_participants=n, seed=seed, progress=progress,
-                                showing_actor=PolicyCache(ShowingActor(g, replace(settings, lam=soph["lam"]))))}
-    models = {m: table_a(r, seed=seed) for m, r in sims.items()}
-    directions = {}
-    for k in ("steps", "prop_safe", "revisits", "safe_touched"):
-        dp = people["show"][k][0] - people["do"][k][0]
-        dm = models["showing"][k][0] - models["doing"][k][0]
-        directions[k] = {"people": dp, "models": dm, "same": bool(np.sign(dp) == np.sign(dm) and dp != 0)}
-    return {"n_simulated_per_model": n, "stats": list(STATS), "people": people, "models": models,
-            "settings": {"doing": {"beta": naive["beta"]}, "showing": {"lam": soph["lam"], "beta": soph["beta"]}},
-            "not_reached": {m: int(sum(not r["reached"] for r in rs)) for m, rs in sims.items()},
-            "directions": directions}
+
+    def pair(doing_beta, lam, beta):
+        sims = {"doing": simulate(g, "doing", beta=doing_beta, n_participants=n, seed=seed, progress=progress),
+                "showing": simulate(g, "showing", beta=beta, n_participants=n, seed=seed, progress=progress,
+                                    showing_actor=PolicyCache(ShowingActor(g, replace(settings, lam=lam))))}
+        models = {m: table_a(r, seed=seed) for m, r in sims.items()}
+        return {"settings": {"doing": {"beta": doing_beta}, "showing": {"lam": lam, "beta": beta}}, "models": models,
+                "not_reached": {m: int(sum(not r["reached"] for r in rs)) for m, rs in sims.items()},
+                "directions": _directions(people, models)}
+
+    fitted = pair(naive["beta"], soph["lam"], soph["beta"])
+    o = ORIGINAL_SETTINGS
+    original = pair(o["doing"]["beta"], o["showing"]["lam"], o["showing"]["beta"])
+    return {"n_simulated_per_model": n, "stats": list(STATS), "people": people, **fitted,
+            "at_original_settings": original}
 
 
 def run_showing(data, out, *, participants: int | None = None, horizon: int = 6, lams=LAMS, simulated: int = 10,
@@ -239,7 +282,8 @@ def run_showing(data, out, *, participants: int | None = None, horizon: int = 6,
                "showing_settings": {**settings.__dict__, "lam": list(lams)},
                "search_error_bound": [lam * settings.discount ** horizon for lam in lams],
                "demonstrators": {**demonstrator_summary(rows, fits),
-                                 "discount_control": control_summary(rows, control, settings.discount)},
+                                 "discount_control": control_summary(rows, control, settings.discount),
+                                 "at_original_settings": original_settings_summary(scores)},
                "observers": {"naive": naive, "sophisticated": soph,
                              **observer_summary(data.judgments, lookup)},
                "simulated": simulated_summary(data, demos, settings, naive, soph, simulated, progress=progress)
