@@ -162,8 +162,9 @@ class SIS:
     max_candidates``; otherwise each state is expanded into ``max(site_values, expand_factor *
     max_candidates // states)`` of its values, chosen by Fearnhead-Clifford resampling of the
     site's distribution (the heavy values, e.g. "not noticed", exactly; the others by chance,
-    weighted as importance samples; see :class:`_PartialExpand`). ``max_candidates`` (default 2
-    per particle with per-hypothesis populations, 16 with a shared one) bounds the successors that the action weighs within one step. ``seed`` fixes
+    weighted as importance samples; see :class:`_PartialExpand`). ``max_candidates`` (default
+    ``candidate_factor`` per particle: 2 with per-hypothesis populations, 16 with a shared one)
+    bounds the successors that the action weighs within one step. ``seed`` fixes
     every random draw; ``draws`` equal-weight samples per step are kept for ArviZ, from a random
     stream of their own (the posterior does not depend on ``draws``).
     """
@@ -173,6 +174,7 @@ class SIS:
     seed: int = 0
     draws: int = 200
     max_candidates: int | None = None
+    candidate_factor: int | None = None
     site_values: int = 4
     expand_factor: int = 4
     resample: str = "defensive"
@@ -225,7 +227,7 @@ class SIS:
     @staticmethod
     def _pass(eng, model, progress, n, level, checkpoint=None):
         split = eng.populations == "hypothesis"
-        cap = eng.max_candidates if eng.max_candidates is not None else (2 if split else 16) * n
+        cap = eng.max_candidates if eng.max_candidates is not None else eng.candidate_factor * n
         cap = max(cap, n)
         n_isl = _n_hyp(model) * eng.replicates if split else eng.islands
         return _forward(eng, model, progress, exact=False, n_islands=n_isl,
@@ -248,6 +250,12 @@ class SIS:
                         "(1: one population, the default)", lo=1, hi=n)
         cap = None if self.max_candidates is None else \
             whole("max_candidates", self.max_candidates, f"a whole number >= particles ({n}), or None", lo=n)
+        if self.candidate_factor is None:
+            factor = 2 if self.populations == "hypothesis" else 16
+        else:
+            factor = whole("candidate_factor", self.candidate_factor, "a whole number >= 1 of successors per particle "
+                           "that the action weighs within a step (when max_candidates is None), or None (2 with "
+                           "per-hypothesis populations, 16 with a shared one)", lo=1)
         site_values = whole("site_values", self.site_values, "a whole number >= 2 of values to expand each site into",
                             lo=2)
         expand = whole("expand_factor", self.expand_factor, "a whole number >= 0 (a site is expanded into all its "
@@ -285,7 +293,7 @@ class SIS:
                                  "populations, 0 with a shared one)")
             share = float(share)
         return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
-                       max_candidates=cap, site_values=site_values, expand_factor=expand, replicates=reps,
+                       max_candidates=cap, candidate_factor=factor, site_values=site_values, expand_factor=expand, replicates=reps,
                        target_error=tgt, max_particles=maxp, strata_share=share,
                        exact_states=whole("exact_states", self.exact_states, "a whole number >= 0 of states the "
                                           "populations may hold exactly before they split (0: `particles`)", lo=0))

@@ -171,3 +171,22 @@ def test_partial_expansion_keeps_heavy_values_and_is_unbiased():
     assert bool(((mean - q).abs() <= 5 * sd / math.sqrt(R) + 1e-12).all())
     assert torch.allclose(est[:, 0, :3], q[0, :3].expand(R, 3))  # exact where everything fits
     assert torch.allclose(est[:, 1, 0], q[1, 0].expand(R))  # the heavy value, with its own weight
+
+
+def test_candidate_factor_is_the_successor_budget_per_particle():
+    """``candidate_factor=f`` is ``max_candidates = f * particles`` (the same bits, an identity of the
+    two spellings), the default is 2 with per-hypothesis populations, and a larger budget weighs
+    more successors within a step, so it changes the run where candidates are pruned."""
+    ep = observed_episodes("full")[0]
+    spec = models.make("btom", belief="probabilistic", likelihood=LIK)
+    kw = dict(particles=64, target_error=None, seed=1, draws=0)
+    default = inference.infer(ep, spec, inference.SIS(**kw))
+    two = inference.infer(ep, spec, inference.SIS(candidate_factor=2, **kw))
+    np.testing.assert_array_equal(default.p_intention, two.p_intention)
+    np.testing.assert_array_equal(default.mc_se, two.mc_se)
+    eight = inference.infer(ep, spec, inference.SIS(candidate_factor=8, **kw))
+    spelled = inference.infer(ep, spec, inference.SIS(max_candidates=8 * 64, **kw))
+    np.testing.assert_array_equal(eight.p_intention, spelled.p_intention)
+    assert not np.array_equal(eight.p_intention, default.p_intention)
+    assert inference.SIS(candidate_factor=8).checked().candidate_factor == 8
+    assert inference.SIS(populations="shared").checked().candidate_factor == 16
