@@ -35,6 +35,10 @@ def add_infer(sub) -> None:
     s.add_argument("--exact-states", type=whole_number(0, 10**8, "a number of states"), default=0,
                    help="SIS: the populations stay one exact population while it holds at most this many states, and "
                         "split into per-intention replicates only when it outgrows them (default 0: --particles)")
+    s.add_argument("--candidate-factor", type=whole_number(1, 1024, "a number of successors per particle"), default=None,
+                   help="SIS: the successors per particle that the action weighs within a step before they are "
+                        "resampled (default 2 with per-intention populations, 16 with a shared one); more costs time "
+                        "in proportion and lowers the error where several fruits may be noticed at once")
     s.add_argument("--populations", choices=["hypothesis", "shared"], default="hypothesis",
                    help="SIS: independent populations per intention hypothesis, with the jackknife standard error "
                         "(default), or one shared population with the genealogy's (the earlier scheme)")
@@ -82,7 +86,7 @@ def _engine(args):
                          "effort grows from --particles up to --max-particles")
     return inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed,
                          populations=args.populations, target_error=args.target_error, max_particles=args.max_particles,
-                         exact_states=args.exact_states)
+                         exact_states=args.exact_states, candidate_factor=args.candidate_factor)
 
 
 def _cmd_infer(args) -> int:
