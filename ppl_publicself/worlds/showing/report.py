@@ -169,23 +169,36 @@ def report_md(summary: dict) -> str:
 
 
 def save_figure(summary: dict, rows: list[dict], jrows: list[dict], judgments, path) -> None:
-    """Two panels: held-out NLL per demonstration (model x condition, the original's as dots), and
-    per item P(safe) of each observer against the share of learners answering safe."""
+    """Panels: held-out NLL per demonstration (model x condition, the original's as dots); the same
+    at the original's fixed settings, where the original's numbers are like for like (when the
+    summary has them); and per item P(safe) of each observer against the share of learners
+    answering safe."""
     from ...reporting import pyplot
     from ...world.render import save_figure as save
 
     plt = pyplot()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    nll = summary["demonstrators"]["nll_per_demonstration"]
-    for k, m in enumerate(MODELS):
-        x = np.arange(2) + (k - 0.5) * 0.38
-        a1.bar(x, [nll[m][c]["mean"] or 0 for c in ("do", "show")], 0.36, label=m,
-               yerr=[nll[m][c]["se"] or 0 for c in ("do", "show")])
-        a1.plot(x, [nll[m][c]["original"] for c in ("do", "show")], "ko", ms=5,
-                label="original" if k == 0 else None)
-    a1.set_xticks([0, 1], ["do-demonstrations", "show-demonstrations"])
-    a1.set_ylabel("held-out NLL per demonstration")
-    a1.legend()
+    orig = summary["demonstrators"].get("at_original_settings")
+    fig, axes = plt.subplots(1, 3 if orig else 2, figsize=(15 if orig else 10, 4))
+    a2 = axes[-1]
+
+    def bars(ax, nll, ylabel):
+        for k, m in enumerate(MODELS):
+            x = np.arange(2) + (k - 0.5) * 0.38
+            ax.bar(x, [nll[m][c]["mean"] or 0 for c in ("do", "show")], 0.36, label=m,
+                   yerr=[nll[m][c]["se"] or 0 for c in ("do", "show")])
+            ax.plot(x, [nll[m][c]["original"] for c in ("do", "show")], "ko", ms=5,
+                    label="original" if k == 0 else None)
+        ax.set_xticks([0, 1], ["do-demonstrations", "show-demonstrations"])
+        ax.set_ylabel(ylabel)
+        ax.legend()
+
+    bars(axes[0], summary["demonstrators"]["nll_per_demonstration"], "held-out NLL per demonstration")
+    axes[0].set_title("temperatures fitted by leave-one-participant-out cross-validation", fontsize=9)
+    if orig:
+        st = orig["settings"]
+        bars(axes[1], orig["nll_per_demonstration"], "NLL per demonstration, nothing fitted")
+        axes[1].set_title(f"the original's settings (doing beta {st['doing']['beta']:g}; showing lambda "
+                          f"{st['showing']['lam']:g}, beta {st['showing']['beta']:g})", fontsize=9)
     share: dict = {}
     for j in judgments:
         share.setdefault(("s_" + j.teacher[1:], j.rf, FILE_COLOUR[j.colour]), []).append(j.safe)
