@@ -28,6 +28,7 @@ from ...output import output_folder, write_json, write_text
 from ...stats import pearson
 from .fit import BETAS, LAMS, MODELS, OBSERVERS, discount_control, full_fits, held_out, observer_p_safe, score_demos
 from .grid import COLOURS, rf_safe
+from .planning import TEMP_008_BETA
 from .report import FILE_COLOUR, report_md, save_figure
 from .showing import ShowingSettings
 
@@ -40,7 +41,7 @@ ANCHORS = {"doing": {"do": 21.11, "show": 43.00}, "showing": {"do": 28.08, "show
 #: the original's fixed model settings (the data README: Model_Simulations' doing softmax temperature 0.08,
 #: i.e. beta 12.5, at the task's discount 0.99; showing: belief reward 50 x the change in P(true rf), action
 #: temperature 1, the observer's doing temperature 3 and discount 0.9, as :class:`ShowingSettings`' defaults)
-ORIGINAL_SETTINGS = {"doing": {"lam": None, "beta": 12.5}, "showing": {"lam": 50.0, "beta": 1.0}}
+ORIGINAL_SETTINGS = {"doing": {"lam": None, "beta": TEMP_008_BETA}, "showing": {"lam": 50.0, "beta": 1.0}}
 #: people's accuracy by teacher x learner instruction (the data README's table b)
 PEOPLE_ACCURACY = {"doing/doing": 0.708, "doing/showing": 0.723, "showing/doing": 0.765, "showing/showing": 0.791}
 CLIP = 1e-3
