@@ -44,13 +44,19 @@ def verdicts(summary: dict) -> list[str]:
     return out
 
 
-def _demonstrator_md(dm: dict) -> list[str]:
+def _nll_table(nll: dict) -> list[str]:
+    """The NLL per demonstration of each model by condition, beside the original's."""
     lines = ["| model | do-demos: NLL ± s.e. | original | show-demos: NLL ± s.e. | original |",
              "|---|---|---|---|---|"]
     for m in MODELS:
-        e = dm["nll_per_demonstration"][m]
+        e = nll[m]
         lines.append(f"| {m} | {_f(e['do']['mean'], 2)} ± {_f(e['do']['se'], 2)} | {e['do']['original']:.2f} | "
                      f"{_f(e['show']['mean'], 2)} ± {_f(e['show']['se'], 2)} | {e['show']['original']:.2f} |")
+    return lines
+
+
+def _demonstrator_md(dm: dict) -> list[str]:
+    lines = _nll_table(dm["nll_per_demonstration"])
     sh = dm["better_fit_by_own_model"]
     lines += ["", f"Share of show-condition participants better fit by showing (held-out, summed over their "
               f"demonstrations): {_f(sh['show']['share'])} of {sh['show']['n']}; do-condition participants better "
@@ -72,15 +78,10 @@ def _demonstrator_md(dm: dict) -> list[str]:
                   f"telling show- from do-demonstrations is {_f(ctl['auc_llr_show_vs_do'])}."]
     orig = dm.get("at_original_settings")
     if orig is not None:
-        st, n = orig["settings"], orig["nll_per_demonstration"]
-        sh = orig["better_fit_by_own_model"]
+        st, sh = orig["settings"], orig["better_fit_by_own_model"]
         lines += ["", f"At the original's fixed settings (nothing fitted: doing beta {st['doing']['beta']:g}; showing "
                   f"lambda {st['showing']['lam']:g}, beta {st['showing']['beta']:g}):", "",
-                  "| model | do-demos: NLL ± s.e. | original | show-demos: NLL ± s.e. | original |", "|---|---|---|---|---|"]
-        for m in MODELS:
-            e = n[m]
-            lines.append(f"| {m} | {_f(e['do']['mean'], 2)} ± {_f(e['do']['se'], 2)} | {e['do']['original']:.2f} | "
-                         f"{_f(e['show']['mean'], 2)} ± {_f(e['show']['se'], 2)} | {e['show']['original']:.2f} |")
+                  *_nll_table(orig["nll_per_demonstration"])]
         lines += ["", f"There, show-condition participants better fit by showing: {_f(sh['show']['share'])} of "
                   f"{sh['show']['n']}; do-condition participants better fit by doing: {_f(sh['do']['share'])} of "
                   f"{sh['do']['n']}; AUC of the log-likelihood ratio for telling show- from do-demonstrations: "

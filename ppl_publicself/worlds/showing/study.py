@@ -18,6 +18,7 @@ demonstrations, the sophisticated one a showing teacher at the showing model's `
 
 from __future__ import annotations
 
+import copy
 import csv
 import io
 import time
@@ -131,7 +132,7 @@ def original_settings_summary(scores) -> dict | None:
                          "loglik": loglik(q[:, sc.r, :], sc.actions, ORIGINAL_SETTINGS[m]["beta"]),
                          **ORIGINAL_SETTINGS[m]})
     out = demonstrator_summary(rows, {})
-    return {"settings": ORIGINAL_SETTINGS, "nll_per_demonstration": out["nll_per_demonstration"],
+    return {"settings": copy.deepcopy(ORIGINAL_SETTINGS), "nll_per_demonstration": out["nll_per_demonstration"],
             "better_fit_by_own_model": out["better_fit_by_own_model"], "auc_llr_show_vs_do": out["auc_llr_show_vs_do"]}
 
 
