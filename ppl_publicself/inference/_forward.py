@@ -239,8 +239,12 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
              max_candidates: int, max_expand: int, gen: torch.Generator, site_values: int | None = None,
              expand_budget: int | None = None, defensive: bool = False, replicates: int | None = None,
              draw_gen: torch.Generator | None = None, desc: str = "", strata_share: float = 0.0,
-             exact_states: int = 0, checkpoint: dict | None = None):
+             exact_states: int = 0, checkpoint: dict | None = None, stop=None):
     """One pass of the forward algorithm; returns its per-step records and draws.
+
+    ``stop(t, rec)``, if given, is asked after every step ``t`` (with the records so far) whether
+    the pass may end there: the records then hold steps ``0 .. t`` only. The filter is causal, so
+    they are the same bits as the first ``t + 1`` steps of a full pass.
 
     ``checkpoint`` (a dict, SIS with replicates): a pass records there the start of the last step
     its one exact population began unsplit; a later pass with the same exact-phase bounds starts
@@ -277,6 +281,8 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
             part_used = run.substep(t, subs, i, groups, part_used)
         prev_groups = groups
         run.end_step(t, groups)
+        if stop is not None and stop(t, run.rec):
+            break
     if exact:
         run.rec["ess"] = [float("nan")] * len(run.rec["ess"])
     return run.rec, run.draws

@@ -130,7 +130,8 @@ class SIS:
     makes the engine run again (from step 0, or from the exact prefix) with more particles (a fresh random stream): the power of
     two, at least 2, that ``se ~ 1 / sqrt(particles)`` says should reach the target there; and
     the answers from that step on come from the larger run; this repeats while the budget
-    ``max_particles`` (default 16,000, or ``particles`` if more) allows. The choice at step ``t`` reads steps up to ``t`` only, so the answers
+    ``max_particles`` (default 16,000, or ``particles`` if more) allows. A pass that a larger one
+    will follow stops at that step (its later answers would be replaced). The choice at step ``t`` reads steps up to ``t`` only, so the answers
     stay causal (a prefix of the episode gets the same bits). Steps still above the target are
     marked ``unresolved`` (:attr:`Posterior.unresolved`); ``target_error=None`` runs once.
 
@@ -199,10 +200,14 @@ class SIS:
         out = draws = None
         n, level, t0 = eng.particles, 0, 0
         ckpt: dict = {}  # the exact prefix, shared by the passes that split at the same point
+        tgt = eng.target_error
         while True:
-            r, d = _one_thread(lambda: self._pass(eng, model, progress, n, level, ckpt))
-            T = len(r["se"])
-            r["particles"] = [n] * T
+            # a pass that a larger one will follow ends at its first step from t0 on above the
+            # target: the larger pass replaces every answer from that step on
+            stop = None if tgt is None or n >= eng.max_particles else \
+                (lambda t, rec, t0=t0: t >= t0 and not rec["se"][t] <= tgt)
+            r, d = _one_thread(lambda: self._pass(eng, model, progress, n, level, ckpt, stop))
+            r["particles"] = [n] * len(r["se"])
             if out is None:
                 out, draws = r, d
             else:  # the answers from step t0 on come from the larger run
@@ -210,9 +215,10 @@ class SIS:
                     out[k][t0:] = v[t0:]
                 for k, v in d.items():
                     draws[k][t0:] = v[t0:]
-            if eng.target_error is None:
+            if tgt is None:
                 break
-            bad = [t for t in range(t0, T) if not out["se"][t] <= eng.target_error]
+            T = len(out["se"])
+            bad = [t for t in range(t0, T) if not out["se"][t] <= tgt]
             if not bad or n >= eng.max_particles:
                 break
             # an error falls as 1 / sqrt(particles): grow by the power of two that should bring the
@@ -220,12 +226,11 @@ class SIS:
             ratio = (min(out["se"][bad[0]], 0.5) / eng.target_error) ** 2
             grow = 2 ** max(1, math.ceil(math.log2(ratio))) if math.isfinite(ratio) else 2
             t0, n, level = bad[0], min(n * grow, eng.max_particles), level + 1
-        tgt = eng.target_error
         out["unresolved"] = [tgt is not None and not se <= tgt for se in out["se"]]
         return _result(model, eng, out, draws)
 
     @staticmethod
-    def _pass(eng, model, progress, n, level, checkpoint=None):
+    def _pass(eng, model, progress, n, level, checkpoint=None, stop=None):
         split = eng.populations == "hypothesis"
         cap = eng.max_candidates if eng.max_candidates is not None else eng.candidate_factor * n
         cap = max(cap, n)
@@ -241,7 +246,8 @@ class SIS:
                         expand_budget=eng.expand_factor * cap, defensive=eng.resample == "defensive" and not split,
                         replicates=eng.replicates if split else None, draw_gen=_stream(eng.seed, 1, level),
                         desc=f", {n:,} particles" if level else "", strata_share=eng.strata_share,
-                        exact_states=eng.exact_states if split else 0, checkpoint=checkpoint if split else None)
+                        exact_states=eng.exact_states if split else 0, checkpoint=checkpoint if split else None,
+                        stop=stop)
 
     def checked(self) -> "SIS":
         """This engine with its settings checked, as plain ints (numpy integers are accepted)."""

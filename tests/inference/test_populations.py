@@ -97,6 +97,39 @@ def test_effort_grows_until_the_target_and_flags_what_it_cannot_reach():
     np.testing.assert_array_equal(grown.unresolved_steps, ~(grown.mc_se <= tgt))
 
 
+def test_a_pass_that_a_larger_one_follows_ends_early_with_the_same_answers(monkeypatch):
+    """A pass at a level below the budget stops at its first step above the target (the larger
+    pass replaces every answer from there on). The posterior is the same bits as with every pass
+    run to the end (an identity of the causal filter, checked here because the records of a
+    stopped pass are spliced with the next one's), and the stopped pass did stop."""
+    import ppl_publicself.inference._forward as fw
+    from ppl_publicself.inference import engines
+
+    ep = seeded_episodes("medium", 1, start=5)[0]
+    spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
+    once = inference.infer(ep, spec, inference.SIS(particles=32, seed=1, draws=50, target_error=None))
+    tgt = 0.5 * float(once.mc_se.max())
+    engine = inference.SIS(particles=32, seed=1, draws=50, target_error=tgt, max_particles=32 * 64)
+    lengths = []
+    real = fw._forward
+
+    def counting(*a, **kw):
+        rec, draws = real(*a, **kw)
+        lengths.append(len(rec["se"]))
+        return rec, draws
+
+    monkeypatch.setattr(engines, "_forward", counting)
+    early = inference.infer(ep, spec, engine)
+    assert len(lengths) >= 2 and lengths[0] < len(once) and lengths[-1] == len(once)
+    lengths.clear()
+    monkeypatch.setattr(engines, "_forward", lambda *a, **kw: counting(*a, **{**kw, "stop": None}))
+    full = inference.infer(ep, spec, engine)
+    assert all(n == len(once) for n in lengths)
+    for f in ("p_intention", "p_known", "se", "ess", "log_evidence", "states", "particles", "unresolved_steps"):
+        np.testing.assert_array_equal(getattr(early, f), getattr(full, f), err_msg=f)
+    np.testing.assert_array_equal(early.draws["intention"], full.draws["intention"])
+
+
 @pytest.mark.parametrize("engine", [
     inference.SIS(particles=48, seed=4, max_particles=200),
     inference.SIS(particles=48, seed=4, populations="shared"),
