@@ -10,7 +10,7 @@ import torch
 
 from ..errors import InputError
 from ._expand import _flatten, _PartialExpand, _site_logs, _trace
-from ._hypotheses import _by_group, _hyp_group, _n_groups, _n_hyp
+from ._hypotheses import _by_group, _hyp_group, _n_groups, _n_hyp, _row_lse
 from ._lineage import _Lineage
 from ._particles import _Particles
 from ._resampling import _prepare, _selection_measure
@@ -38,7 +38,7 @@ def _check_alive(particles, model, t: int, lost: bool = False):
 def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineage, groups, replicates=None,
                possible=None):
     W = pts.W
-    wp = torch.logsumexp(W, -1)  # (N,)
+    wp = _row_lse(W)  # (N,)
     lz = torch.logsumexp(wp, 0)
     p_n = torch.exp(wp - lz)
     p_hyp = torch.exp(torch.logsumexp(W, 0) - lz)

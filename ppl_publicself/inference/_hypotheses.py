@@ -33,3 +33,14 @@ def _by_group(model, W: torch.Tensor) -> torch.Tensor:
 def _lse(W: torch.Tensor) -> torch.Tensor:
     """log of each row's total weight (``logaddexp`` of the two columns, as before there were more)."""
     return torch.logaddexp(W[:, 0], W[:, 1]) if W.shape[1] == 2 else torch.logsumexp(W, 1)
+
+
+def _row_lse(W: torch.Tensor) -> torch.Tensor:
+    """(N,) log of each row's total weight, ``logsumexp(W, 1)``. Where no row holds more than one
+    finite weight (per-hypothesis populations, once split) that is the row's largest, to the bit
+    (``log(exp(0) + exp(-inf)) = 0``), and the exponentials are skipped."""
+    if W.shape[1] == 1:
+        return W[:, 0]
+    if bool((torch.isfinite(W).sum(1) <= 1).all()):
+        return W.amax(1)
+    return torch.logsumexp(W, 1)

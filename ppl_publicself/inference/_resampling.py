@@ -9,7 +9,7 @@ import math
 
 import torch
 
-from ._hypotheses import _by_group
+from ._hypotheses import _by_group, _row_lse
 
 
 def _fc_threshold(ps, tail, rank, group, n_groups: int, M: int, eligible):
@@ -64,7 +64,7 @@ def _selection_measure(pts, n_islands: int, defensive: bool, strata_share: float
     """(N,) each state's share of its island in the resampling: its normalised weight, or with
     ``defensive`` the mean of the hypotheses' own posteriors over the island's states; with
     ``strata_share`` that share of the mass spread equally over the strata (:func:`_by_stratum`)."""
-    wp = torch.logsumexp(pts.W, 1)
+    wp = _row_lse(pts.W)
     isl = pts.island
     zmax = torch.full((n_islands,), -math.inf, dtype=wp.dtype).scatter_reduce(0, isl, wp, "amax")
     e = torch.exp(wp - zmax[isl])
