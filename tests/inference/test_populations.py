@@ -272,3 +272,22 @@ def test_a_larger_run_resumes_from_the_exact_prefix_with_the_same_bits():
 def test_exact_states_is_checked():
     with pytest.raises(inference.InputError, match="exact_states"):
         inference.SIS(exact_states=-1).checked()
+
+
+@pytest.mark.parametrize("K", [1, 2, 6])
+def test_a_rows_total_weight_is_logsumexp_to_the_bit(K):
+    """``_row_lse`` skips the exponentials where no row holds more than one finite weight; the
+    answer is still ``logsumexp``'s, bit for bit, on seeded random weights (dead rows included),
+    and rows with several finite weights take logsumexp itself."""
+    from ppl_publicself.inference._hypotheses import _row_lse
+
+    g = torch.Generator().manual_seed(K)
+    for trial in range(20):
+        W = torch.randn(500, K, generator=g, dtype=torch.float64) * 40
+        col = torch.randint(K, (500,), generator=g)
+        single = torch.full_like(W, -float("inf"))
+        single[torch.arange(500), col] = W[torch.arange(500), col]
+        single[torch.rand(500, generator=g) < 0.1] = -float("inf")  # dead rows
+        for x in (single, W):
+            got = _row_lse(x)
+            assert torch.equal(got, torch.logsumexp(x, 1)), (trial, K)
