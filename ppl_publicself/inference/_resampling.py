@@ -32,15 +32,21 @@ def _fc_threshold(ps, tail, rank, group, n_groups: int, M: int, eligible):
 def _fc_values(probs: torch.Tensor, M: int, gen: torch.Generator):
     """Fearnhead-Clifford choice of ``M`` values in every row of ``probs`` (N, K): the values
     ``(M, N)`` in increasing order and their log-weight corrections ``(M, N)`` (see
-    :class:`~ppl_publicself.inference._expand._PartialExpand`)."""
+    :class:`~ppl_publicself.inference._expand._PartialExpand`). Where every row is the same
+    distribution (a notice site: every state expanded has the fruit still unknown), the threshold
+    and the strata are computed on one row and only the draws on all: the same bits (every step
+    but the draw is row by row), for a fraction of the work."""
+    N = probs.shape[0]
+    if N > 1 and bool((probs == probs[:1]).all()):
+        probs = probs[:1]
     q = probs / probs.sum(-1, keepdim=True)
-    N, K = q.shape
+    n, K = q.shape
     top, top_i = torch.topk(q, M, dim=-1)  # (N, M), heaviest first
     r = torch.arange(M)
     tail = (1.0 - (torch.cumsum(top, -1) - top)).clamp(min=0.0)  # mass of the r-th heaviest and lighter
-    first, kap = _fc_threshold(top.reshape(-1), tail.reshape(-1), r.repeat(N), torch.arange(N).repeat_interleave(M),
-                               N, M, (top > 0).reshape(-1))
-    sure = torch.zeros(N, K, dtype=torch.bool)
+    first, kap = _fc_threshold(top.reshape(-1), tail.reshape(-1), r.repeat(n), torch.arange(n).repeat_interleave(M),
+                               n, M, (top > 0).reshape(-1))
+    sure = torch.zeros(n, K, dtype=torch.bool)
     sure.scatter_(-1, top_i, r[None, :] < first[:, None])
     sure &= q > 0
     light = ~sure & (q > 0)
@@ -54,7 +60,7 @@ def _fc_values(probs: torch.Tensor, M: int, gen: torch.Generator):
     # fills its slots with weight zero
     order = torch.argsort((~keep).to(torch.int8), dim=-1, stable=True)[:, :M]
     kept = keep.gather(-1, order)
-    qv = q.gather(-1, order)
+    qv = q.expand(N, K).gather(-1, order)
     corr = torch.where(chosen.gather(-1, order), torch.log(k_s)[:, None] - torch.log(qv), torch.zeros_like(qv))
     corr = torch.where(kept, corr, torch.full_like(corr, -math.inf))
     return order.T.contiguous(), corr.T.contiguous()
