@@ -161,10 +161,17 @@ def _by_stratum(model, state: dict, p: torch.Tensor, isl: torch.Tensor, n_island
     lab = fn(state).long()
     lab = lab - lab.min()
     span = int(lab.max()) + 1
-    key, kinv = torch.unique(isl.long() * span + lab, return_inverse=True)  # one int64 key (1-D unique is fast)
-    mass = torch.zeros(len(key), dtype=p.dtype).index_add(0, kinv, p)
-    m = mass[kinv]
+    key = isl.long() * span + lab  # one int64 key per (island, stratum)
+    if n_islands * span <= 1 << 20:
+        # few strata: a dense table of every (island, stratum), summed in the rows' order as below
+        mass = torch.zeros(n_islands * span, dtype=p.dtype).index_add(0, key, p)
+        m = mass[key]
+        live = (mass.reshape(n_islands, span) > 0).sum(1).to(p.dtype)
+    else:
+        key, kinv = torch.unique(key, return_inverse=True)
+        mass = torch.zeros(len(key), dtype=p.dtype).index_add(0, kinv, p)
+        m = mass[kinv]
+        live = torch.zeros(n_islands, dtype=p.dtype).index_add(0, key // span, (mass > 0).to(p.dtype))
     share = torch.where(m > 0, p / torch.where(m > 0, m, torch.ones_like(m)), torch.zeros_like(p))
     # a stratum with no mass at all (every state dead) gets none: the others share the island's
-    live = torch.zeros(n_islands, dtype=p.dtype).index_add(0, key // span, (mass > 0).to(p.dtype))
     return share / live.clamp(min=1.0)[isl]

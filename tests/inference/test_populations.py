@@ -291,3 +291,29 @@ def test_a_rows_total_weight_is_logsumexp_to_the_bit(K):
         for x in (single, W):
             got = _row_lse(x)
             assert torch.equal(got, torch.logsumexp(x, 1)), (trial, K)
+
+
+def test_strata_measure_is_the_same_bits_with_a_dense_or_a_sparse_table():
+    """``_by_stratum`` sums each (island, stratum)'s mass in a dense table when the strata are few
+    and through ``unique`` when the labels are sparse: the same partition gives the same bits."""
+    from ppl_publicself.inference._resampling import _by_stratum
+
+    g = torch.Generator().manual_seed(3)
+    n, n_isl = 3000, 16
+    lab = torch.randint(0, 6, (n,), generator=g)
+    isl = torch.randint(0, n_isl, (n,), generator=g)
+    p = torch.rand(n, generator=g, dtype=torch.float64)
+    p[torch.rand(n, generator=g) < 0.2] = 0.0  # some dead states, some strata with no mass
+
+    class Strata:
+        def __init__(self, scale):
+            self.scale = scale
+
+        def strata(self, state):
+            return lab * self.scale
+
+    dense = _by_stratum(Strata(1), {}, p, isl, n_isl)
+    sparse = _by_stratum(Strata(1 << 20), {}, p, isl, n_isl)  # span above the dense table's bound
+    assert torch.equal(dense, sparse)
+    for i in range(n_isl):  # each island's measure sums to 1 over its live strata
+        assert float(dense[isl == i].sum()) == pytest.approx(1.0)
