@@ -37,7 +37,7 @@ def _fc_values(probs: torch.Tensor, M: int, gen: torch.Generator):
     and the strata are computed on one row and only the draws on all: the same bits (every step
     but the draw is row by row), for a fraction of the work."""
     N = probs.shape[0]
-    if N > 1 and bool((probs == probs[:1]).all()):
+    if N > 1 and (probs.stride(0) == 0 or bool((probs == probs[:1]).all())):
         probs = probs[:1]
     q = probs / probs.sum(-1, keepdim=True)
     n, K = q.shape

@@ -241,11 +241,17 @@ class TheoryOfMindModel(_Tables, _Policy):
         support, probs = self._notice_table(t, f)
         cell = state["cell"]
         known = cell[..., f] != self.bucket
-        none = torch.zeros_like(probs)
-        none[0] = 1.0
-        p = torch.where(known[..., None], none, probs)
+        if bool(known.any()):
+            none = torch.zeros_like(probs)
+            none[0] = 1.0
+            d = dist.Categorical(probs=torch.where(known[..., None], none, probs), validate_args=False)
+        else:
+            # the fruit is unknown in every particle (an engine expands those alone): one row,
+            # broadcast over the particles by the plate; its log-probabilities are computed here, once
+            d = dist.Categorical(probs=probs, validate_args=False)
+            d.logits
         with pyro.plate("particles", cell.shape[-2], dim=-1):
-            n = pyro.sample(f"notice_{t}_{f}", dist.Categorical(probs=p, validate_args=False))
+            n = pyro.sample(f"notice_{t}_{f}", d)
         new = torch.where(n == 0, cell[..., f], support[(n - 1).clamp(min=0)])
         cells = list(torch.broadcast_tensors(*[new if g == f else cell[..., g] for g in range(cell.shape[-1])]))
         state["cell"] = torch.stack(cells, -1)
