@@ -41,6 +41,8 @@ def _row_lse(W: torch.Tensor) -> torch.Tensor:
     (``log(exp(0) + exp(-inf)) = 0``), and the exponentials are skipped."""
     if W.shape[1] == 1:
         return W[:, 0]
-    if bool((torch.isfinite(W).sum(1) <= 1).all()):
+    if W.shape[0] == 0:
+        return torch.logsumexp(W, 1)
+    if int(torch.isfinite(W[0]).sum()) <= 1 and bool((torch.isfinite(W).sum(1) <= 1).all()):
         return W.amax(1)
     return torch.logsumexp(W, 1)

@@ -160,26 +160,12 @@ class _Particles:
             return p.take(order)
         W = p.W
         K = W.shape[1]
+        m = torch.full((U, K), -math.inf, dtype=W.dtype).scatter_reduce(0, inv[:, None].expand(-1, K), W, "amax")
+        safe_m = torch.where(torch.isfinite(m), m, torch.zeros_like(m))
+        s = torch.zeros((U, K), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe_m[inv]))
         first = torch.full((U,), len(p), dtype=torch.long).scatter_reduce(0, inv, torch.arange(len(p)), "amin")
-        single = K > 1 and bool((torch.isfinite(W).sum(1) == 1).all())
-        if single:
-            col = torch.isfinite(W).to(torch.int8).argmax(1)
-            single = bool((col == col[first][inv]).all())
-        if single:
-            # every state weighs under one hypothesis, the same in each group (per-hypothesis
-            # populations): the one column summed, the same bits as below without the others
-            w = W.gather(1, col[:, None])[:, 0]
-            m1 = torch.full((U,), -math.inf, dtype=W.dtype).scatter_reduce(0, inv, w, "amax")
-            s1 = torch.zeros(U, dtype=W.dtype).index_add(0, inv, torch.exp(w - m1[inv]))
-            out = p.take(first)
-            out.W = torch.full((U, K), -math.inf, dtype=W.dtype)
-            out.W[torch.arange(U), col[first]] = torch.log(s1) + m1
-        else:
-            m = torch.full((U, K), -math.inf, dtype=W.dtype).scatter_reduce(0, inv[:, None].expand(-1, K), W, "amax")
-            safe_m = torch.where(torch.isfinite(m), m, torch.zeros_like(m))
-            s = torch.zeros((U, K), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe_m[inv]))
-            out = p.take(first)
-            out.W = torch.log(s) + safe_m
+        out = p.take(first)
+        out.W = torch.log(s) + safe_m
         if p.anc.shape[1]:
             out.anc, out.frac = _Lineage.merge(p, inv, U, out.anc, out.frac)
         return out
