@@ -31,7 +31,9 @@ def _by_group(model, W: torch.Tensor) -> torch.Tensor:
 
 
 def _lse(W: torch.Tensor) -> torch.Tensor:
-    """log of each row's total weight (``logaddexp`` of the two columns, as before there were more)."""
+    """log of each row's total weight (``logaddexp`` of the two columns, as before there were more):
+    the shared population's lineage keeps these bits; the engines' other row totals are
+    :func:`_row_lse`'s (``logsumexp``'s bits)."""
     return torch.logaddexp(W[:, 0], W[:, 1]) if W.shape[1] == 2 else torch.logsumexp(W, 1)
 
 

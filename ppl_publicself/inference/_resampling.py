@@ -41,7 +41,7 @@ def _fc_values(probs: torch.Tensor, M: int, gen: torch.Generator):
         probs = probs[:1]
     q = probs / probs.sum(-1, keepdim=True)
     n, K = q.shape
-    top, top_i = torch.topk(q, M, dim=-1)  # (N, M), heaviest first
+    top, top_i = torch.topk(q, M, dim=-1)  # (n, M), heaviest first
     r = torch.arange(M)
     tail = (1.0 - (torch.cumsum(top, -1) - top)).clamp(min=0.0)  # mass of the r-th heaviest and lighter
     first, kap = _fc_threshold(top.reshape(-1), tail.reshape(-1), r.repeat(n), torch.arange(n).repeat_interleave(M),
