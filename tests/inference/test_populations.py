@@ -318,3 +318,35 @@ def test_strata_measure_is_the_same_bits_with_a_dense_or_a_sparse_table():
     for i in range(n_isl):  # each island's measure sums to 1 over its live strata
         assert float(dense[isl == i].sum()) == pytest.approx(1.0)
 
+
+def test_merging_states_of_one_hypothesis_each_is_the_general_sum_to_the_bit():
+    """``merge`` of per-hypothesis populations (every state weighs under one hypothesis, its
+    island's) gives, to the bit, the shifted sum over every column of the equal states, and the
+    distinct (island, state) rows in ``unique``'s order (the packed integer key of ``_group``
+    agrees with row-wise ``unique``)."""
+    import math
+
+    from ppl_publicself.inference._particles import _Particles
+
+    class Model:
+        state_event_dims = {"cell": 1}
+        state_radix = 5
+
+    g = torch.Generator().manual_seed(7)
+    n, K, R = 4000, 4, 3
+    island = torch.randint(0, K * R, (n,), generator=g)
+    cell = torch.randint(0, 5, (n, 3), generator=g)
+    W = torch.full((n, K), -math.inf, dtype=torch.float64)
+    W[torch.arange(n), island // R] = torch.randn(n, generator=g, dtype=torch.float64) * 20
+    pts = _Particles(Model(), {"cell": cell}, W, island)
+    out = pts.merge()
+    # the general sum, computed here over every column
+    key = torch.cat([island[:, None], cell], 1)
+    uniq, inv = torch.unique(key, dim=0, return_inverse=True)
+    U = len(uniq)
+    assert len(out) == U < n
+    m = torch.full((U, K), -math.inf, dtype=W.dtype).scatter_reduce(0, inv[:, None].expand(-1, K), W, "amax")
+    safe = torch.where(torch.isfinite(m), m, torch.zeros_like(m))
+    ref = torch.log(torch.zeros((U, K), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe[inv]))) + safe
+    assert torch.equal(out.W, ref)
+    assert torch.equal(torch.cat([out.island[:, None], out.state["cell"]], 1), uniq)
