@@ -356,7 +356,7 @@ class _Pass:
     def prune(self, pts, per_island: int):
         """Resample every island down to ``per_island`` states (what is dropped is lost)."""
         share = self.strata_share
-        if isinstance(share, (tuple, list)):  # one share per replicate: island h * R + r has share r
+        if isinstance(share, (tuple, list)):  # island h * R + r (replicate r) has share r % len(share)
             reps = torch.arange(self.n_islands) % self.replicates
             share = torch.tensor(share, dtype=torch.float64)[reps % len(share)]
         pts, pruned = pts.prune(per_island, self.gen, self.n_islands, self.lineage, self.defensive, share)

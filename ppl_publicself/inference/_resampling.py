@@ -66,7 +66,7 @@ def _fc_values(probs: torch.Tensor, M: int, gen: torch.Generator):
     return order.T.contiguous(), corr.T.contiguous()
 
 
-def _selection_measure(pts, n_islands: int, defensive: bool, strata_share: float) -> torch.Tensor:
+def _selection_measure(pts, n_islands: int, defensive: bool, strata_share) -> torch.Tensor:
     """(N,) each state's share of its island in the resampling: its normalised weight, or with
     ``defensive`` the mean of the hypotheses' own posteriors over the island's states; with
     ``strata_share`` that share of the mass spread equally over the strata (:func:`_by_stratum`);
