@@ -207,19 +207,26 @@ def test_every_stratum_gets_the_same_selection_mass_within_an_island():
     np.testing.assert_allclose(q.numpy(), [5 / 27, 3 / 27, 1 / 27, 1 / 3, 1 / 3, 1 / 2, 1 / 2], rtol=1e-12)
 
 
+def _rare_stratum(seed: int, n: int):
+    """``n`` states in strata 0-2 with gamma(0.5) weights, and state 0 alone in stratum 3 with
+    1e-6 of the mass; the weights normalised."""
+    rng = np.random.default_rng(seed)
+    labels = rng.integers(0, 3, n)
+    labels[0] = 3
+    w = rng.gamma(0.5, size=n)
+    w[0] = 1e-6 * w.sum()
+    return labels, w / w.sum()
+
+
 def test_resampling_with_strata_is_unbiased_and_keeps_a_rare_stratum():
     """Each stratum's expected weight after Fearnhead-Clifford resampling with a strata share
     equals its weight before (over 1000 seeded resamplings, within 4 Monte Carlo errors), and the
     one state of a rare stratum (weight 1e-6 of 200) survives every time with the share 0.5, where
     the weights alone keep it about 1e-4 of the time."""
-    rng = np.random.default_rng(0)
     n = 200
-    labels = rng.integers(0, 3, n)
-    labels[0] = 3
-    w = rng.gamma(0.5, size=n)
-    w[0] = 1e-6 * w.sum()
-    pts = _particles(labels, w / w.sum(), [0] * n)
-    before = np.array([float(w[labels == k].sum() / w.sum()) for k in range(4)])
+    labels, w = _rare_stratum(0, n)
+    pts = _particles(labels, w, [0] * n)
+    before = np.array([float(w[labels == k].sum()) for k in range(4)])
     draws, kept_rare = [], 0
     for seed in range(1000):
         out, _ = pts.prune(20, torch.Generator().manual_seed(seed), 1, strata_share=0.5)
@@ -243,13 +250,8 @@ def test_replicates_of_two_shares_are_each_unbiased_and_only_the_stratified_keep
     are unbiased after resampling (1000 seeded resamplings, within 4 Monte Carlo errors); the rare
     stratum's one state survives every time in island 0 and almost never in island 1, as with the
     single shares of the test above."""
-    rng = np.random.default_rng(1)
     n = 200
-    labels = rng.integers(0, 3, n)
-    labels[0] = 3
-    w = rng.gamma(0.5, size=n)
-    w[0] = 1e-6 * w.sum()
-    w = w / w.sum()
+    labels, w = _rare_stratum(1, n)
     pts = _particles(np.concatenate([labels, labels]), np.concatenate([w, w]) / 2, [0] * n + [1] * n)
     before = np.array([float(w[labels == k].sum()) / 2 for k in range(4)])
     share = torch.tensor([0.5, 0.0], dtype=torch.float64)
