@@ -110,15 +110,13 @@ def _summarise(model, pts, t, rec, draws, gen, n_draws, n_islands, exact, lineag
     return lz
 
 
-def _split(pts, model, K: int, R: int, per_island: int, gen: torch.Generator, strata_share):
+def _split(pts, model, K: int, R: int, per_island: int, gen: torch.Generator, strata_share: float):
     """One population holding every hypothesis's weight, split into ``K * R`` islands and each
     resampled down to ``per_island`` states: island ``h * R + r`` holds the states of positive
     weight under hypothesis ``h``, with that weight only, divided by ``R``, resampled with the
     island's own uniform (Fearnhead-Clifford, as :meth:`_Particles.prune`). The ``R`` replicates
-    of a hypothesis share one selection measure and its sorts (one per strata share, when
-    ``strata_share`` is a tuple of shares cycled over the replicates), so the population is never
-    copied ``K * R`` times."""
-    shares = tuple(strata_share) if isinstance(strata_share, (tuple, list)) else (strata_share,)
+    of a hypothesis share one selection measure and its sorts, so the population is never copied
+    ``K * R`` times."""
     pts = pts.merge()
     u = torch.rand(K * R, generator=gen, dtype=torch.float64)  # one uniform per island, in island order
     rows, cols, shifts, isl = [], [], [], []
@@ -139,21 +137,16 @@ def _split(pts, model, K: int, R: int, per_island: int, gen: torch.Generator, st
         zero = torch.zeros(n, dtype=torch.long)
         sub = _Particles(model, {k: (v[idx] if k in model.state_event_dims else v) for k, v in pts.state.items()},
                          W, zero)
-        preps = {}
+        prep = _prepare(_selection_measure(sub, 1, False, strata_share), zero, torch.tensor([n]), per_island,
+                        torch.zeros(n, dtype=pts.W.dtype))
+        # the R replicates share everything but their uniform: the states kept for sure, and the
+        # light states' strata bounds and reweighting (the same values _draw computes, once)
+        order, sure, light, rest_cum, k_g, ps, _, _ = prep
+        sure_pos = torch.nonzero(sure).flatten()
+        light_pos = torch.nonzero(light).flatten()
+        hi, lo = (rest_cum / k_g)[light_pos], ((rest_cum - ps) / k_g)[light_pos]
+        lshift = (torch.log(k_g) - torch.log(ps))[light_pos]
         for r in range(R):
-            share = shares[r % len(shares)]
-            if share not in preps:
-                prep = _prepare(_selection_measure(sub, 1, False, share), zero, torch.tensor([n]), per_island,
-                                torch.zeros(n, dtype=pts.W.dtype))
-                # the replicates of one share have everything but their uniform in common: the states
-                # kept for sure, and the light states' strata bounds and reweighting (as _draw computes)
-                order, sure, light, rest_cum, k_g, ps, _, _ = prep
-                sure_pos = torch.nonzero(sure).flatten()
-                light_pos = torch.nonzero(light).flatten()
-                hi, lo = (rest_cum / k_g)[light_pos], ((rest_cum - ps) / k_g)[light_pos]
-                lshift = (torch.log(k_g) - torch.log(ps))[light_pos]
-                preps[share] = (order, sure_pos, light_pos, hi, lo, lshift, ps)
-            order, sure_pos, light_pos, hi, lo, lshift, ps = preps[share]
             ur = u[h * R + r]
             chosen = torch.floor(hi - ur) > torch.floor(lo - ur)
             sel = order[torch.cat([sure_pos, light_pos[chosen]])]
@@ -355,11 +348,7 @@ class _Pass:
 
     def prune(self, pts, per_island: int):
         """Resample every island down to ``per_island`` states (what is dropped is lost)."""
-        share = self.strata_share
-        if isinstance(share, (tuple, list)):  # island h * R + r (replicate r) has share r % len(share)
-            reps = torch.arange(self.n_islands) % self.replicates
-            share = torch.tensor(share, dtype=torch.float64)[reps % len(share)]
-        pts, pruned = pts.prune(per_island, self.gen, self.n_islands, self.lineage, self.defensive, share)
+        pts, pruned = pts.prune(per_island, self.gen, self.n_islands, self.lineage, self.defensive, self.strata_share)
         self.resampled = self.resampled or pruned
         return pts, pruned
 

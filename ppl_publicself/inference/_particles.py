@@ -190,8 +190,7 @@ class _Particles:
         reweighted by ``kappa / p_i`` of that mixture, so the resampling stays unbiased. A stratum
         whose states are unlikely now (the actor has not noticed a fruit it could see) keeps
         representatives, and when later actions favour it (the actor ignores that fruit) its
-        states are there to be weighted up, instead of lost for good. A tensor (n_islands,) gives
-        every island its own share.
+        states are there to be weighted up, instead of lost for good.
         """
         counts = torch.bincount(self.island, minlength=n_islands)
         u_isl = torch.rand(n_islands, generator=gen, dtype=torch.float64)

@@ -66,11 +66,10 @@ def _fc_values(probs: torch.Tensor, M: int, gen: torch.Generator):
     return order.T.contiguous(), corr.T.contiguous()
 
 
-def _selection_measure(pts, n_islands: int, defensive: bool, strata_share) -> torch.Tensor:
+def _selection_measure(pts, n_islands: int, defensive: bool, strata_share: float) -> torch.Tensor:
     """(N,) each state's share of its island in the resampling: its normalised weight, or with
     ``defensive`` the mean of the hypotheses' own posteriors over the island's states; with
-    ``strata_share`` that share of the mass spread equally over the strata (:func:`_by_stratum`);
-    a tensor ``strata_share`` gives every island its own share."""
+    ``strata_share`` that share of the mass spread equally over the strata (:func:`_by_stratum`)."""
     wp = _row_lse(pts.W)
     isl = pts.island
     zmax = torch.full((n_islands,), -math.inf, dtype=wp.dtype).scatter_reduce(0, isl, wp, "amax")
@@ -87,11 +86,7 @@ def _selection_measure(pts, n_islands: int, defensive: bool, strata_share) -> to
         tc = torch.zeros(n_islands, K, dtype=wp.dtype).index_add(0, isl, ec)
         pc = ec / torch.where(tc > 0, tc, torch.ones_like(tc))[isl]
         p = pc.sum(1) / (tc > 0).sum(1).clamp(min=1)[isl].to(pc.dtype)
-    if isinstance(strata_share, torch.Tensor):  # one share per island
-        if bool((strata_share > 0.0).any()):
-            s = strata_share[isl]
-            p = (1.0 - s) * p + s * _by_stratum(pts.model, pts.state, p, isl, n_islands)
-    elif strata_share > 0.0:
+    if strata_share > 0.0:
         p = (1.0 - strata_share) * p + strata_share * _by_stratum(pts.model, pts.state, p, isl, n_islands)
     return p
 

@@ -152,10 +152,6 @@ class SIS:
     stays missed) keeps representatives until the later actions (the actor ignores that fruit)
     decide it; with the weights alone it was resampled away first, and every replicate missed it
     alike, so that they agreed on a wrong answer.
-    A tuple gives one share per replicate, cycled (``(0.5, 0.0)``: even replicates with strata,
-    odd ones by the weights alone); every replicate stays unbiased, and a kind of explanation that
-    one scheme loses and the other keeps shows as disagreement in the jackknife (wider errors, more
-    unresolved steps; see docs/inference.md for the probe).
 
     ``populations="shared"`` is the earlier scheme: one population carrying every hypothesis's
     weight (``islands=k``: k independent ones), with the genealogy estimate of ``se`` (see
@@ -296,18 +292,12 @@ class SIS:
         if share is None:
             share = 0.5 if self.populations == "hypothesis" else 0.0
         else:
-            many = isinstance(share, (tuple, list))
-            vals = list(share) if many else [share]
-            ok = len(vals) >= 1 and all(isinstance(x, (int, float)) and not isinstance(x, bool)
-                                        and 0.0 <= float(x) <= 1.0 for x in vals)
-            if many and ok and (self.populations != "hypothesis" or len(vals) > reps):
-                ok = False
+            ok = isinstance(share, (int, float)) and not isinstance(share, bool) and 0.0 <= float(share) <= 1.0
             if not ok:
                 raise InputError("strata_share", share, "a share in [0, 1] of the resampling mass spread over the "
-                                 "model's strata (kinds of explanation); a tuple of shares, one per replicate "
-                                 f"(cycled over the {reps} replicates, per-hypothesis populations only); or None "
-                                 "(0.5 with per-hypothesis populations, 0 with a shared one)")
-            share = tuple(float(x) for x in vals) if many else float(share)
+                                 "model's strata (kinds of explanation), or None (0.5 with per-hypothesis "
+                                 "populations, 0 with a shared one)")
+            share = float(share)
         return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
                        max_candidates=cap, candidate_factor=factor, site_values=site_values, expand_factor=expand, replicates=reps,
                        target_error=tgt, max_particles=maxp, strata_share=share,

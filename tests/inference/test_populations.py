@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from ppl_publicself import InputError, inference, models
+from ppl_publicself import inference, models
 from ppl_publicself.inference._forward import _jackknife, _t_factor
 
 from _episodes import LIK, observed_episodes, seeded_episodes
@@ -207,26 +207,19 @@ def test_every_stratum_gets_the_same_selection_mass_within_an_island():
     np.testing.assert_allclose(q.numpy(), [5 / 27, 3 / 27, 1 / 27, 1 / 3, 1 / 3, 1 / 2, 1 / 2], rtol=1e-12)
 
 
-def _rare_stratum(seed: int, n: int):
-    """``n`` states in strata 0-2 with gamma(0.5) weights, and state 0 alone in stratum 3 with
-    1e-6 of the mass; the weights normalised."""
-    rng = np.random.default_rng(seed)
-    labels = rng.integers(0, 3, n)
-    labels[0] = 3
-    w = rng.gamma(0.5, size=n)
-    w[0] = 1e-6 * w.sum()
-    return labels, w / w.sum()
-
-
 def test_resampling_with_strata_is_unbiased_and_keeps_a_rare_stratum():
     """Each stratum's expected weight after Fearnhead-Clifford resampling with a strata share
     equals its weight before (over 1000 seeded resamplings, within 4 Monte Carlo errors), and the
     one state of a rare stratum (weight 1e-6 of 200) survives every time with the share 0.5, where
     the weights alone keep it about 1e-4 of the time."""
+    rng = np.random.default_rng(0)
     n = 200
-    labels, w = _rare_stratum(0, n)
-    pts = _particles(labels, w, [0] * n)
-    before = np.array([float(w[labels == k].sum()) for k in range(4)])
+    labels = rng.integers(0, 3, n)
+    labels[0] = 3
+    w = rng.gamma(0.5, size=n)
+    w[0] = 1e-6 * w.sum()
+    pts = _particles(labels, w / w.sum(), [0] * n)
+    before = np.array([float(w[labels == k].sum() / w.sum()) for k in range(4)])
     draws, kept_rare = [], 0
     for seed in range(1000):
         out, _ = pts.prune(20, torch.Generator().manual_seed(seed), 1, strata_share=0.5)
@@ -242,61 +235,6 @@ def test_resampling_with_strata_is_unbiased_and_keeps_a_rare_stratum():
     plain = sum(int((pts.prune(20, torch.Generator().manual_seed(s), 1)[0].state["cell"][:, 0] == 3).any())
                 for s in range(400))
     assert plain <= 2
-
-
-def test_replicates_of_two_shares_are_each_unbiased_and_only_the_stratified_keeps_the_rare_stratum():
-    """One share per island (replicate): island 0 resampled with the strata share 0.5, island 1
-    with the weights alone (share 0), the same 200 states in each. Each island's stratum weights
-    are unbiased after resampling (1000 seeded resamplings, within 4 Monte Carlo errors); the rare
-    stratum's one state survives every time in island 0 and almost never in island 1, as with the
-    single shares of the test above."""
-    n = 200
-    labels, w = _rare_stratum(1, n)
-    pts = _particles(np.concatenate([labels, labels]), np.concatenate([w, w]) / 2, [0] * n + [1] * n)
-    before = np.array([float(w[labels == k].sum()) / 2 for k in range(4)])
-    share = torch.tensor([0.5, 0.0], dtype=torch.float64)
-    draws, kept = [], np.zeros(2, dtype=int)
-    for seed in range(1000):
-        out, _ = pts.prune(20, torch.Generator().manual_seed(seed), 2, strata_share=share)
-        lab = out.state["cell"][:, 0].numpy()
-        isl = out.island.numpy()
-        wt = torch.exp(torch.logsumexp(out.W, 1)).numpy()
-        draws.append([[wt[(lab == k) & (isl == i)].sum() for k in range(4)] for i in range(2)])
-        kept += [int(((lab == 3) & (isl == i)).any()) for i in range(2)]
-        assert np.bincount(isl, minlength=2).max() <= 20
-    draws = np.array(draws)  # (seeds, island, stratum)
-    err = draws.std(0) / np.sqrt(len(draws))
-    gap = np.abs(draws.mean(0) - before[None])
-    # every stratum of island 0; the three common ones of island 1 (its rare state, kept with
-    # probability about 1e-4, is not seen in 1000 draws)
-    assert (gap[0] <= 4 * err[0] + 1e-12).all() and (gap[1, :3] <= 4 * err[1, :3]).all(), (draws.mean(0), before, err)
-    assert kept[0] == 1000 and kept[1] <= 5
-
-
-def test_one_share_per_replicate_of_one_value_is_that_share_to_the_bit():
-    """``strata_share=(s,)`` (every replicate the same share) runs the per-island path and gives the
-    same bits as ``strata_share=s``, for the share 0.5 and 0; two shares give another answer."""
-    ep = seeded_episodes("medium", 1, start=5)[0]
-    spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
-    kw = dict(particles=64, seed=3, draws=0, target_error=None)
-    for s in (0.5, 0.0):
-        a = inference.infer(ep, spec, inference.SIS(strata_share=s, **kw))
-        b = inference.infer(ep, spec, inference.SIS(strata_share=(s,), **kw))
-        np.testing.assert_array_equal(a.p_intention, b.p_intention)
-        np.testing.assert_array_equal(a.mc_se, b.mc_se)
-        assert a.mc_se.max() > 0  # the populations did split and resample
-    mixed = inference.infer(ep, spec, inference.SIS(strata_share=(0.5, 0.0), **kw))
-    assert not np.array_equal(mixed.p_intention, a.p_intention)
-
-
-def test_strata_shares_are_checked():
-    ep = seeded_episodes("medium", 1, start=5)[0]
-    spec = models.make("btom", belief="probabilistic", likelihood=LIK)
-    for bad in (1.5, -0.1, (0.5, 2.0), (), (0.5,) * 9, True, "half"):
-        with pytest.raises(InputError, match="strata_share"):
-            inference.infer(ep, spec, inference.SIS(particles=64, strata_share=bad))
-    with pytest.raises(InputError, match="strata_share"):
-        inference.infer(ep, spec, inference.SIS(particles=64, populations="shared", strata_share=(0.5, 0.0)))
 
 
 def test_exact_states_keep_the_populations_exact_while_the_states_fit():
