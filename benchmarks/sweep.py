@@ -3,11 +3,14 @@ across SIS seeds, flags, gaps to exact enumeration, and cost per step.
 
     python benchmarks/sweep.py [--per-cell 5] [--seeds 10] [--perspectives privateself btom publicself]
         [--rationality 1] [--first N (episodes)] [--episodes NAME ...] [--max-states 300000 (0: no exact runs)]
-        [--workers 2 | --scheduler ADDRESS] [--save sweep.json] [--engine KEY=VALUE ...]
+        [--workers 2 | --scheduler ADDRESS] [--save sweep.json] [--engine KEY=VALUE ...] [--start 100000]
 
 The episodes come from :func:`ppl_publicself.paper.episodes.sweep_episodes` (a seed rule, not a
-choice: per type and shipped policy, the first ``--per-cell`` scenario seeds from 100,000 whose
-rollout the package's classifier gives that type), 30 by default. For every episode, perspective
+choice: per type and shipped policy, the first ``--per-cell`` scenario seeds from ``--start``
+(100,000) whose rollout the package's classifier gives that type), 30 by default; another
+``--start`` gives fresh episodes of the same rule, for a check on episodes nobody has looked at.
+A run with ``--start`` or ``--engine`` writes its tables beside the records (``sweep_start400000.md``,
+``sweep_probe.md``), never over the defaults' own. For every episode, perspective
 and SIS seed it runs the default :class:`~ppl_publicself.inference.SIS` (``--engine`` overrides
 its settings) and, where it fits in ``--max-states`` states, exact enumeration. It prints:
 
@@ -37,13 +40,15 @@ from _common import machine, median_time, report, table  # noqa: E402
 _EPISODES = None
 
 
-def _episodes(per_cell):
-    """The sweep's episodes (``per_cell`` per type and policy), or the six shipped ones (``per_cell=0``)."""
+def _episodes(per_cell, start=None):
+    """The sweep's episodes (``per_cell`` per type and policy, scenario seeds from ``start``), or the
+    six shipped ones (``per_cell=0``)."""
     global _EPISODES
     if _EPISODES is None:
-        from ppl_publicself.paper.episodes import SHIPPED, shipped_episode, sweep_episodes
+        from ppl_publicself.paper.episodes import SHIPPED, SWEEP_START, shipped_episode, sweep_episodes
 
-        _EPISODES = [shipped_episode(n) for n in SHIPPED] if per_cell == 0 else sweep_episodes(per_cell)
+        _EPISODES = [shipped_episode(n) for n in SHIPPED] if per_cell == 0 else \
+            sweep_episodes(per_cell, start=SWEEP_START if start is None else start)
     return _EPISODES
 
 
@@ -165,17 +170,23 @@ def _bare_ms(n: int) -> float:
     return _BARE[n]
 
 
-def _suffix(per_cell: int, rationality: float) -> str:
+def _suffix(per_cell: int, rationality: float, start: int | None = None, probe: bool = False) -> str:
     """The results file's suffix: ``_shipped`` for the six shipped episodes, ``_rationality2`` etc.
-    away from rationality 1 (so that one mode's table never overwrites another's)."""
-    return ("" if per_cell else "_shipped") + ("" if float(rationality) == 1.0 else f"_rationality{rationality:g}")
+    away from rationality 1, ``_start400000`` for episodes from another seed start and ``_probe``
+    for settings other than the defaults (so that one run's table never overwrites another's)."""
+    from ppl_publicself.paper.episodes import SWEEP_START
+
+    fresh = per_cell and start is not None and int(start) != SWEEP_START
+    return (("" if per_cell else "_shipped") + (f"_start{int(start)}" if fresh else "")
+            + ("" if float(rationality) == 1.0 else f"_rationality{rationality:g}") + ("_probe" if probe else ""))
 
 
 def _title(a: dict, results: list[dict], wall: float | None, source: str = "") -> str:
     """The table's first line from the run's arguments ``a`` (``vars(args)``, as saved)."""
     n_eps = len({r["i"] for r in results})
     where = "cluster" if a.get("scheduler") else f"{a.get('workers', a.get('procs'))}"
-    return (f"{n_eps} episodes x {len(a.get('perspectives', []))} perspectives, rationality {a.get('rationality', 1.0):g}, "
+    start = f" (scenario seeds from {a['start']})" if a.get("start") is not None else ""
+    return (f"{n_eps} episodes{start} x {len(a.get('perspectives', []))} perspectives, rationality {a.get('rationality', 1.0):g}, "
             f"SIS seeds 0..{a.get('seeds', 10) - 1}, settings {a.get('engine') or 'default'}; {machine()}; {where} workers"
             + ("" if wall is None else f", {wall:.0f} s") + source)
 
@@ -195,6 +206,8 @@ def main() -> None:
     ap.add_argument("--engine", nargs="*", default=[], help="SIS settings, KEY=VALUE (Python literals)")
     ap.add_argument("--save", default=None, help="write every run to this JSON file")
     ap.add_argument("--analyse", default=None, help="only print the tables of a saved JSON file")
+    ap.add_argument("--start", type=int, default=None, help="the scenario seed the episode rule starts from "
+                    "(default 100,000, the sweep's own; another start gives fresh episodes)")
     args = ap.parse_args()
     import ast
 
@@ -210,10 +223,12 @@ def main() -> None:
                table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in analyse(saved["results"]).items()],
                      ["measure", "value"]),
                table(cost_table(saved["results"], _bare_ms), _COST_HEADER),
-               suffix=_suffix(a.get("per_cell", 5), a.get("rationality", 1.0)))
+               suffix=_suffix(a.get("per_cell", 5), a.get("rationality", 1.0), a.get("start"), bool(a.get("engine"))))
         return
     engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
-    eps = _episodes(args.per_cell)
+    if args.start is not None and args.start < 0:
+        ap.error(f"--start: {args.start} is not a scenario seed; give a whole number >= 0 (the sweep's own is 100000)")
+    eps = _episodes(args.per_cell, args.start)
     idx = list(range(len(eps)))[:: args.every][: args.first]
     if args.episodes:
         names = [e.meta.get("name") for e in eps]
@@ -240,11 +255,12 @@ def main() -> None:
         Path(args.save).write_text(json.dumps({"args": vars(args), "results": results, "wall_s": wall}))
     a = analyse(results)
     title = _title(vars(args), results, wall)
+    suffix = _suffix(args.per_cell, args.rationality, args.start, bool(engine_kw))
     cost = table(cost_table(results, _bare_ms), _COST_HEADER)
     report(__file__, title, table([[k, f"{v:.4f}" if isinstance(v, float) else str(v)] for k, v in a.items()],
-                                  ["measure", "value"]), cost, suffix=_suffix(args.per_cell, args.rationality))
-    # the cost table alone, for the README
-    report(__file__, title, cost, suffix=_suffix(args.per_cell, args.rationality) + "_cost")
+                                  ["measure", "value"]), cost, suffix=suffix)
+    if suffix == "":  # the cost table alone, for the README (the main sweep's only)
+        report(__file__, title, cost, suffix="_cost")
 
 
 if __name__ == "__main__":
