@@ -228,6 +228,9 @@ def main() -> None:
     engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
     if args.start is not None and args.start < 0:
         ap.error(f"--start: {args.start} is not a scenario seed; give a whole number >= 0 (the sweep's own is 100000)")
+    if args.start is not None and args.per_cell == 0:
+        ap.error(f"--start {args.start}: the six shipped episodes (--per-cell 0) have no seed rule to start; "
+                 "give --per-cell 1 or more, or leave --start out")
     eps = _episodes(args.per_cell, args.start)
     idx = list(range(len(eps)))[:: args.every][: args.first]
     if args.episodes:
