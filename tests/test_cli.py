@@ -114,26 +114,6 @@ def test_infer_candidate_factor_is_the_engines(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
-def test_infer_revisit_is_the_engines(tmp_path):
-    """``--revisit`` reaches ``SIS(revisit=...)``: the CSV's P(apple) is the API's, and a negative
-    count is refused before anything is written."""
-    import pandas as pd
-
-    from ppl_publicself import Episode, inference, models
-    from ppl_publicself.cli import main
-    from ppl_publicself.paper.episodes import episodes_dir
-
-    ep = str(episodes_dir() / "misleading_pi_a.json")
-    out = tmp_path / "post.csv"
-    assert main(["infer", ep, "--model", "btom", "--belief", "probabilistic", "--particles", "64",
-                 "--max-particles", "64", "--revisit", "2", "--seed", "2", "--out", str(out)]) == 0
-    post = inference.infer(Episode.load(ep), models.make("btom", belief="probabilistic"),
-                           inference.SIS(particles=64, max_particles=64, revisit=2, seed=2))
-    assert pd.read_csv(out).p_apple.tolist() == pytest.approx(post.p_apple.tolist(), abs=1e-9)
-    assert main(["infer", ep, "--belief", "probabilistic", "--revisit", "-1", "--out", str(tmp_path / "x.csv")]) == 2
-    assert not (tmp_path / "x.csv").exists()
-
-
 def test_simulate_with_a_shipped_policy(tmp_path):
     from ppl_publicself import Episode
     from ppl_publicself.cli import main

@@ -35,9 +35,6 @@ def add_infer(sub) -> None:
     s.add_argument("--exact-states", type=whole_number(0, 10**8, "a number of states"), default=0,
                    help="SIS: the populations stay one exact population while it holds at most this many states, and "
                         "split into per-intention replicates only when it outgrows them (default 0: --particles)")
-    s.add_argument("--revisit", type=whole_number(0, 64, "a number of moves"), default=0,
-                   help="SIS: revisit moves after every resampled step, which give a recently noticed fruit a new "
-                        "cell where the later actions favour one (slower; errors that see more; default 0: none)")
     s.add_argument("--candidate-factor", type=whole_number(1, 1024, "a number of successors per particle"), default=None,
                    help="SIS: the successors per particle that the action weighs within a step before they are "
                         "resampled (default 2 with per-intention populations, 16 with a shared one); more costs time "
@@ -89,7 +86,7 @@ def _engine(args):
                          "effort grows from --particles up to --max-particles")
     return inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed,
                          populations=args.populations, target_error=args.target_error, max_particles=args.max_particles,
-                         exact_states=args.exact_states, candidate_factor=args.candidate_factor, revisit=args.revisit)
+                         exact_states=args.exact_states, candidate_factor=args.candidate_factor)
 
 
 def _cmd_infer(args) -> int:

@@ -12,7 +12,7 @@ from ..errors import InputError
 from ._expand import _flatten, _PartialExpand, _site_logs, _trace
 from ._hypotheses import _by_group, _hyp_group, _n_groups, _n_hyp, _row_lse
 from ._lineage import _Lineage
-from ._particles import _Aux, _Particles
+from ._particles import _Particles
 from ._resampling import _prepare, _selection_measure
 from .interface import RECORD_KEYS
 
@@ -161,53 +161,7 @@ def _split(pts, model, K: int, R: int, per_island: int, gen: torch.Generator, st
     out = pts.take(rows_t)
     W = torch.full_like(out.W, -math.inf)
     W[torch.arange(len(rows_t)), col] = out.W[torch.arange(len(rows_t)), col] - math.log(R) + torch.cat(shifts)
-    return _Particles(model, out.state, W, torch.cat(isl), aux=out.aux)
-
-
-#: a revisit move changes the cell of a fruit noticed within this many steps (whose later
-#: evidence has only begun to tell its cells apart); the move reads that many steps at most
-_REVISIT_STEPS = 8
-
-
-def _revisit(pts, model, t: int, replicates: int, gen: torch.Generator, groups: list):
-    """One revisit move (Metropolis-Hastings) on every state of the per-hypothesis populations:
-    one fruit the state knows that was noticed within :data:`_REVISIT_STEPS` steps, picked at
-    random, gets a new cell from its notice table at the step
-    it was noticed (:meth:`revisit_proposal`), accepted with the probability ratio of the later
-    evidence (:meth:`revisit_log_factor`) under the state's hypothesis. The move leaves the
-    filter's target (the cells and notice steps given the actions so far) invariant, so the
-    weights stay as they are and the evidence estimates unbiased; what resampling narrowed down
-    to a few cells gets back cells the later actions favour. States made equal merge."""
-    key = model.lumped_key
-    cell = pts.state[key]
-    N, F = cell.shape
-    hyp = pts.island // replicates
-    since = pts.aux.since[torch.arange(N), hyp]  # (N, F): the notice steps under the state's hypothesis
-    known = (since >= 0) & (since > t - _REVISIT_STEPS)
-    n_known = known.sum(1)
-    rows = torch.nonzero(n_known > 0).flatten()
-    if len(rows) == 0:
-        return pts
-    # one known fruit per state, uniformly: the k-th known column, k drawn in 0 .. n_known - 1
-    k = torch.floor(torch.rand(len(rows), generator=gen, dtype=torch.float64) * n_known[rows]).long()
-    rank = torch.cumsum(known[rows].long(), 1) - 1
-    fruit = ((rank == k[:, None]) & known[rows]).long().argmax(1)
-    prop = model.revisit_proposal(since[rows, fruit], fruit, gen)
-    u = torch.rand(len(rows), generator=gen, dtype=torch.float64)
-    moved = prop != cell[rows, fruit]
-    rows, fruit, prop, u = rows[moved], fruit[moved], prop[moved], u[moved]
-    if len(rows) == 0:
-        return pts
-    cur = cell[rows]
-    new = cur.clone()
-    new[torch.arange(len(rows)), fruit] = prop
-    lf = model.revisit_log_factor(torch.cat([cur, new]), since[rows].repeat(2, 1), hyp[rows].repeat(2),
-                                  fruit.repeat(2), t)
-    acc = torch.log(u) < lf[len(rows):] - lf[:len(rows)]
-    out = cell.clone()
-    out[rows[acc], fruit[acc]] = prop[acc]
-    moved_pts = _Particles(model, {**pts.state, key: out}, pts.W, pts.island, pts.anc, pts.frac, pts.aux)
-    return moved_pts.sort_groups(groups)
+    return _Particles(model, out.state, W, torch.cat(isl))
 
 
 @functools.lru_cache(maxsize=None)
@@ -285,14 +239,8 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
              max_candidates: int, max_expand: int, gen: torch.Generator, site_values: int | None = None,
              expand_budget: int | None = None, defensive: bool = False, replicates: int | None = None,
              draw_gen: torch.Generator | None = None, desc: str = "", strata_share: float = 0.0,
-             exact_states: int = 0, checkpoint: dict | None = None, stop=None, revisit: int = 0,
-             revisit_gen: torch.Generator | None = None, aux_gen: torch.Generator | None = None):
+             exact_states: int = 0, checkpoint: dict | None = None, stop=None):
     """One pass of the forward algorithm; returns its per-step records and draws.
-
-    ``revisit=n`` (SIS with replicates, a model with :meth:`revisit_log_factor`): after every step
-    at which a population was resampled, ``n`` revisit moves (:func:`_revisit`) from
-    ``revisit_gen``; the notice steps they need are carried beside the states, and ``aux_gen``
-    picks whose a merged state keeps.
 
     ``stop(t, rec)``, if given, is asked after every step ``t`` (with the records so far) whether
     the pass may end there: the records then hold steps ``0 .. t`` only. The filter is causal, so
@@ -314,8 +262,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     run = _Pass(engine, model, exact=exact, n_islands=n_islands, per_island=per_island,
                 max_candidates=max_candidates, max_expand=max_expand, gen=gen, site_values=site_values,
                 expand_budget=expand_budget, defensive=defensive, replicates=replicates,
-                draw_gen=gen if draw_gen is None else draw_gen, strata_share=strata_share, exact_states=exact_states,
-                revisit=revisit, revisit_gen=revisit_gen, aux_gen=aux_gen)
+                draw_gen=gen if draw_gen is None else draw_gen, strata_share=strata_share, exact_states=exact_states)
     prev_groups: list = []  # groups of exchangeable fruits whose cells the states keep sorted
     start = 0
     if checkpoint is not None and checkpoint.get("key") == run.key and run.key is not None:
@@ -347,14 +294,11 @@ class _Pass:
     records so far."""
 
     def __init__(self, engine, model, *, exact, n_islands, per_island, max_candidates, max_expand, gen,
-                 site_values, expand_budget, defensive, replicates, draw_gen, strata_share, exact_states=0,
-                 revisit=0, revisit_gen=None, aux_gen=None):
+                 site_values, expand_budget, defensive, replicates, draw_gen, strata_share, exact_states=0):
         self.engine, self.model, self.exact, self.per_island = engine, model, exact, per_island
         self.max_candidates, self.max_expand, self.gen, self.draw_gen = max_candidates, max_expand, gen, draw_gen
         self.site_values, self.expand_budget, self.defensive = site_values, expand_budget, defensive
         self.replicates, self.strata_share = replicates, strata_share
-        self.revisit = revisit if replicates is not None and hasattr(model, "revisit_log_factor") else 0
-        self.revisit_gen, self.aux_gen = revisit_gen, aux_gen
         self.partial = None if site_values is None else _PartialExpand(site_values, -3, gen)
         self.rec = {k: [] for k in RECORD_KEYS}
         self.draws: dict = {"intention": []}
@@ -382,27 +326,17 @@ class _Pass:
         self.n_islands = n_islands
         state = {k: (v.expand((n_islands,) + v.shape[1:]).clone() if k in m else v) for k, v in state.items()}
         W = (self.prior[None, :] + inc - math.log(n_islands)).expand(n_islands, K).clone()
-        aux = None
-        if self.revisit:
-            F = state[model.lumped_key].shape[-1]
-            aux = _Aux(torch.full((n_islands, K, F), -1, dtype=torch.long), aux_gen)
-        self.pts = _Particles(model, state, W, torch.arange(n_islands), aux=aux)
+        self.pts = _Particles(model, state, W, torch.arange(n_islands))
         self.lineage = None if exact or n_islands > 1 or replicates is not None else _Lineage()
 
     def snapshot(self, into: dict, t: int, groups: list) -> None:
         """Record the start of step ``t`` (the states are never changed in place: a reference will do)."""
         into.update(key=self.key, t=t, groups=list(groups), pts=self.pts, lost=self.lost,
-                    rec={k: list(v) for k, v in self.rec.items()}, draws={k: list(v) for k, v in self.draws.items()},
-                    aux_gen=None if self.pts.aux is None else self.aux_gen.get_state())
+                    rec={k: list(v) for k, v in self.rec.items()}, draws={k: list(v) for k, v in self.draws.items()})
 
     def restore(self, ckpt: dict):
         """Continue from a :meth:`snapshot`; returns its step and groups."""
         self.pts, self.lost = ckpt["pts"], ckpt["lost"]
-        if self.pts.aux is not None:  # the merges' choices continue from where the snapshot's stood
-            self.aux_gen.set_state(ckpt["aux_gen"])
-            pts = self.pts
-            self.pts = _Particles(pts.model, pts.state, pts.W, pts.island, pts.anc, pts.frac,
-                                  _Aux(pts.aux.since, self.aux_gen))
         self.rec = {k: list(v) for k, v in ckpt["rec"].items()}
         self.draws = {k: list(v) for k, v in ckpt["draws"].items()}
         return ckpt["t"], list(ckpt["groups"])
@@ -458,7 +392,7 @@ class _Pass:
                                             f"successors, more than {self.max_expand:,})")
             pts, pruned = self.prune(pts, max(1, self.max_expand // (width * self.n_islands)))
             self.lost = self.lost or pruned
-        pts = pts.apply(sub, part, self.lineage, t)
+        pts = pts.apply(sub, part, self.lineage)
         if sub.branching > 1:
             # equal states from one site's values are merged with the next site's (when it
             # expands too and the successors fit); after the step's last site, the cells of
@@ -496,9 +430,6 @@ class _Pass:
             pts = self.split_now(pts)
         elif self.per_island is not None and self.split:
             pts, _ = self.prune(pts, self.per_island)
-        if self.revisit and self.split and self.resampled and t + 1 < self.model.n_steps:
-            for _ in range(self.revisit):
-                pts = _revisit(pts, self.model, t, rep, self.revisit_gen, groups)
         self.rec["resampled"].append(self.resampled)
         self.lost = self.lost or self.resampled
         self.pts = pts

@@ -28,32 +28,16 @@ def _group(island: torch.Tensor, parts: list, radix: int | None):
     return inv, int(uniq.shape[0])
 
 
-class _Aux:
-    """What a revisit move needs beside a state and outside its merge key: the step at which each
-    fruit of the state's belief was noticed, per hypothesis column (``since``, (N, K, F) long, -1
-    where not known), and the generator that picks, when equal states merge, whose steps the merged
-    state keeps (one member per hypothesis column, in proportion to its weight there: the notice
-    steps are then distributed as they are given the cells)."""
-
-    def __init__(self, since: torch.Tensor, gen: torch.Generator):
-        self.since, self.gen = since, gen
-
-    def take(self, idx):
-        return _Aux(self.since[idx], self.gen)
-
-
 class _Particles:
     """Weighted states: ``state`` tensors (N, ...), log-weights ``W`` (N, K) per hypothesis (the
     intention, or intention x rationality; columns as the model enumerates them), the
-    island ``island`` (N,) each belongs to, the lineage slots ``anc`` (N, S) of its
-    ancestors (see :class:`_Lineage`) and, with revisit moves, the notice steps ``aux``
-    (:class:`_Aux`)."""
+    island ``island`` (N,) each belongs to, and the lineage slots ``anc`` (N, S) of its
+    ancestors (see :class:`_Lineage`)."""
 
-    def __init__(self, model, state, W, island, anc=None, frac=None, aux=None):
+    def __init__(self, model, state, W, island, anc=None, frac=None):
         self.model, self.state, self.W, self.island = model, state, W, island
         self.anc = anc if anc is not None else torch.zeros(len(island), 0, dtype=torch.long)
         self.frac = frac if frac is not None else torch.zeros(len(island), 0, dtype=torch.float64)
-        self.aux = aux
 
     def __len__(self):
         return self.W.shape[0]
@@ -61,14 +45,12 @@ class _Particles:
     def take(self, idx):
         m = self.model.state_event_dims
         state = {k: (v[idx] if k in m else v) for k, v in self.state.items()}
-        return _Particles(self.model, state, self.W[idx], self.island[idx], self.anc[idx], self.frac[idx],
-                          None if self.aux is None else self.aux.take(idx))
+        return _Particles(self.model, state, self.W[idx], self.island[idx], self.anc[idx], self.frac[idx])
 
-    def apply(self, sub, partial=None, lineage=None, step: int | None = None):
+    def apply(self, sub, partial=None, lineage=None):
         """Expand every particle by ``sub`` (a Substep) into its successors (all values of its
         site, or the values ``partial`` picks) and weight them; equal states are left apart for
-        the caller to merge (:meth:`merge`, :meth:`sort_groups`). With notice steps (``aux``), a
-        fruit that a successor knows and its parent did not was noticed at ``step``."""
+        the caller to merge (:meth:`merge`, :meth:`sort_groups`)."""
         m = self.model.state_event_dims
         active = sub.active(self.state)
         if active is None:
@@ -101,14 +83,8 @@ class _Particles:
             j = order[start[u_of[p_rep]] + offs]
             new = {k: (v[j] if k in m else v) for k, v in new.items()}
             inc, parent = inc[j], p_rep
-        aux = None
-        if part.aux is not None:
-            key = self.model.lumped_key
-            newly = (new[key] != self.model.bucket) & (part.state[key][parent] == self.model.bucket)
-            since = part.aux.since[parent]
-            aux = _Aux(torch.where(newly[:, None, :], torch.full_like(since, step), since), part.aux.gen)
         out = _Particles(self.model, new, part.W[parent] + inc, part.island[parent], part.anc[parent],
-                         part.frac[parent], aux)
+                         part.frac[parent])
         omp = None
         if lineage is not None and partial is not None:
             # importance-sampled values of a partially expanded site: kept with pi = exp(-correction)
@@ -123,8 +99,7 @@ class _Particles:
             out = _Particles(self.model, {k: (torch.cat([rest.state[k], out.state[k]]) if k in m else v)
                                           for k, v in out.state.items()},
                              torch.cat([rest.W, out.W]), torch.cat([rest.island, out.island]),
-                             torch.cat([rest.anc, out.anc]), torch.cat([rest.frac, out.frac]),
-                             None if aux is None else _Aux(torch.cat([rest.aux.since, out.aux.since]), aux.gen))
+                             torch.cat([rest.anc, out.anc]), torch.cat([rest.frac, out.frac]))
             if omp is not None:
                 omp = torch.cat([torch.zeros(len(rest), dtype=omp.dtype), omp])
                 rank = torch.cat([torch.zeros(len(rest), dtype=rank.dtype), rank + 1])
@@ -141,17 +116,10 @@ class _Particles:
             return self.merge()
         key = self.model.lumped_key
         cell = self.state[key].clone()
-        since = None if self.aux is None else self.aux.since.clone()
         for g in groups:
             idx = list(g)
-            if since is None:
-                cell[:, idx] = torch.sort(cell[:, idx], -1).values
-            else:  # the notice steps follow their cells
-                vals, perm = torch.sort(cell[:, idx], dim=-1, stable=True)
-                cell[:, idx] = vals
-                since[:, :, idx] = since[:, :, idx].gather(2, perm[:, None, :].expand(-1, since.shape[1], -1))
-        out = _Particles(self.model, {**self.state, key: cell}, self.W, self.island, self.anc, self.frac,
-                         None if since is None else _Aux(since, self.aux.gen))
+            cell[:, idx] = torch.sort(cell[:, idx], -1).values
+        out = _Particles(self.model, {**self.state, key: cell}, self.W, self.island, self.anc, self.frac)
         return out.merge()
 
     def unlump(self, before, after):
@@ -166,20 +134,15 @@ class _Particles:
             key = self.model.lumped_key
             perms = list(itertools.permutations(range(len(g))))
             cell = out.state[key]
-            copies, aux_copies = [], []
+            copies = []
             for perm in perms:
                 c = cell.clone()
                 c[:, list(g)] = cell[:, [g[i] for i in perm]]
                 copies.append(c)
-                if out.aux is not None:
-                    a = out.aux.since.clone()
-                    a[:, :, list(g)] = out.aux.since[:, :, [g[i] for i in perm]]
-                    aux_copies.append(a)
             n = len(out)
             out = _Particles(self.model, {**out.state, key: torch.cat(copies)},
                              out.W.repeat(len(perms), 1) - math.log(len(perms)), out.island.repeat(len(perms)),
-                             out.anc.repeat(len(perms), 1), out.frac.repeat(len(perms), 1),
-                             None if out.aux is None else _Aux(torch.cat(aux_copies), out.aux.gen))
+                             out.anc.repeat(len(perms), 1), out.frac.repeat(len(perms), 1))
             assert len(out) == n * len(perms)
         return out.sort_groups(after) if after else out.merge()
 
@@ -203,23 +166,6 @@ class _Particles:
         first = torch.full((U,), len(p), dtype=torch.long).scatter_reduce(0, inv, torch.arange(len(p)), "amin")
         out = p.take(first)
         out.W = torch.log(s) + safe_m
-        if p.aux is not None:
-            # the merged state keeps one member's notice steps per hypothesis column, drawn in
-            # proportion to the members' weights there (Gumbel-max: the largest W + Gumbel noise)
-            # (only the members of groups of two or more have a choice)
-            multi = torch.nonzero(torch.bincount(inv, minlength=U)[inv] > 1).flatten()
-            gi = inv[multi][:, None].expand(-1, K)
-            u = torch.rand((len(multi), K), generator=p.aux.gen, dtype=W.dtype).clamp(min=1e-300)
-            g = W[multi] - torch.log(-torch.log(u))
-            gm = torch.full((U, K), -math.inf, dtype=W.dtype).scatter_reduce(0, gi, g, "amax")
-            rows = multi[:, None].expand(-1, K)
-            cand = torch.where(g == gm.gather(0, gi), rows, torch.full_like(rows, len(p)))
-            win = torch.full((U, K), len(p), dtype=torch.long).scatter_reduce(0, gi, cand, "amin")
-            win = torch.where(win < len(p), win, first[:, None].expand(-1, K))
-            since = out.aux.since.clone()
-            g_rows = torch.nonzero(torch.bincount(inv, minlength=U) > 1).flatten()
-            since[g_rows] = p.aux.since[win[g_rows], torch.arange(K)[None, :]]
-            out.aux = _Aux(since, p.aux.gen)
         if p.anc.shape[1]:
             out.anc, out.frac = _Lineage.merge(p, inv, U, out.anc, out.frac)
         return out

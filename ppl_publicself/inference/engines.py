@@ -143,18 +143,6 @@ class SIS:
     recorded start of that step instead of step 0, with the same bits as a pass from step 0. A
     larger ``exact_states`` keeps episodes exact further (``se`` 0 there) for more time per step.
 
-    **Revisit moves** (``revisit``, default 0: none). After every step at which a population was
-    resampled, ``revisit`` Metropolis-Hastings moves on every state: one fruit of its belief that
-    was noticed within the last 8 steps, picked at random, is offered a new cell from its notice
-    table at the step it was noticed, and takes it with the probability ratio of the evidence since
-    then under the state's hypothesis (:meth:`TheoryOfMindModel.revisit_log_factor`). The moves
-    leave the filter's target invariant, so the weights and the evidence estimates stay as they
-    are (unbiased); they give back the variety of cells that resampling narrowed, which the
-    replicates' jackknife then sees. The step at which each known fruit was noticed is carried
-    beside the states, outside their merge key (a merged state keeps one member's, drawn in
-    proportion to its weight, from a random stream of its own). A move reads up to 8 steps of
-    likelihood rows per state; models without ``revisit_log_factor`` run without moves.
-
     **Strata** (``strata_share``, default 0.5 with per-hypothesis populations). When a population
     is resampled, that share of its selection mass is spread equally over the model's strata (the
     kinds of explanation: which fruits the belief holds, :meth:`TheoryOfMindModel.strata`), the
@@ -197,7 +185,6 @@ class SIS:
     max_particles: int | None = None
     strata_share: float | None = None
     exact_states: int = 0
-    revisit: int = 0
 
     name = "sis"
 
@@ -260,10 +247,7 @@ class SIS:
                         replicates=eng.replicates if split else None, draw_gen=_stream(eng.seed, 1, level),
                         desc=f", {n:,} particles" if level else "", strata_share=eng.strata_share,
                         exact_states=eng.exact_states if split else 0, checkpoint=checkpoint if split else None,
-                        stop=stop, revisit=eng.revisit if split else 0, revisit_gen=_stream(eng.seed, 3, level),
-                        # the merges' choices of notice steps: one stream for every level, so that the
-                        # exact prefix the levels share is the same
-                        aux_gen=_stream(eng.seed, 2, 0))
+                        stop=stop)
 
     def checked(self) -> "SIS":
         """This engine with its settings checked, as plain ints (numpy integers are accepted)."""
@@ -318,9 +302,7 @@ class SIS:
                        max_candidates=cap, candidate_factor=factor, site_values=site_values, expand_factor=expand, replicates=reps,
                        target_error=tgt, max_particles=maxp, strata_share=share,
                        exact_states=whole("exact_states", self.exact_states, "a whole number >= 0 of states the "
-                                          "populations may hold exactly before they split (0: `particles`)", lo=0),
-                       revisit=whole("revisit", self.revisit, "a whole number >= 0 of revisit moves after every "
-                                     "resampled step (0: none)", lo=0))
+                                          "populations may hold exactly before they split (0: `particles`)", lo=0))
 
 
 def _result(model, engine, rec: dict, draws: dict):

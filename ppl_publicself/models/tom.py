@@ -270,61 +270,6 @@ class TheoryOfMindModel(_Tables, _Policy):
         with pyro.plate("particles", cell.shape[-2], dim=-1):
             pyro.sample(f"action_{t}", dist.Categorical(logits=logp, validate_args=False), obs=self.evidence.actions[t])
 
-    # ------------------------------------------------------------------ revisiting a known fruit's cell
-    def revisit_proposal(self, since: torch.Tensor, fruit: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
-        """(M,) cells drawn for fruits ``fruit`` (M,) noticed at steps ``since`` (M,), each from its
-        notice table given that it was noticed then: ``w_{s,f}(c) q_s(c) / pi_{s,f}``."""
-        cdf = getattr(self, "_wq_cdf", None)
-        T, F, C1 = self.wq.shape
-        if cdf is None:
-            # every (step, fruit) table's cumulative distribution, table k shifted to [k, k + 1]: one
-            # sorted vector, so that one search draws from every row's own table
-            tot = self.wq.sum(-1, keepdim=True)
-            cdf = torch.cumsum(self.wq / torch.where(tot > 0, tot, torch.ones_like(tot)), -1)
-            cdf = (cdf + torch.arange(T * F, dtype=cdf.dtype).reshape(T, F, 1)).reshape(-1)
-            self._wq_cdf = cdf
-        k = since * F + fruit
-        u = torch.rand(len(k), generator=gen, dtype=torch.float64)
-        idx = torch.searchsorted(cdf, k.to(torch.float64) + u, right=True)
-        return (idx - k * C1).clamp(0, C1 - 1)
-
-    def revisit_log_factor(self, cell: torch.Tensor, since: torch.Tensor, hyp: torch.Tensor, fruit: torch.Tensor,
-                           t: int) -> torch.Tensor:
-        """(M,) log of the factors of steps ``since[i, fruit_i] .. t`` that depend on the cell of
-        fruit ``fruit_i`` in state ``i``: its view factors after the step it was noticed, and the
-        action evidence (action, exit, entry) of every step from then on, with the fruits known at
-        each step those noticed by then (``since`` (M, F), -1: not known) and hypothesis ``hyp`` (M,).
-        Two states that differ only in that cell have everything else in common, so the
-        difference of their factors is the log of their probability ratio given the hypothesis
-        and the notice steps (what a revisit move accepts by)."""
-        M = cell.shape[0]
-        out = torch.zeros(M, dtype=torch.float64)
-        if M == 0:
-            return out
-        s = since.gather(1, fruit[:, None])[:, 0]
-        own = cell.gather(1, fruit[:, None])[:, 0]
-        for u in range(int(s.min()), t + 1):
-            after = s < u
-            if bool(after.any()):
-                out = out + torch.where(after, self.log_g[u, fruit, own], torch.zeros_like(out))
-            kinds = (["entry"] if self.has_entry(u) else []) + \
-                (["action"] if bool(self.evidence.action_observed[u]) else (["exit"] if self.has_exit(u) else []))
-            if not kinds:
-                continue
-            rows = torch.nonzero(s <= u).flatten()
-            cu = torch.where((since[rows] >= 0) & (since[rows] <= u), cell[rows], torch.full_like(cell[rows], self.bucket))
-            # many states share their belief at an earlier step: the likelihood once per distinct row
-            key = hyp[rows]
-            for j in range(cu.shape[1]):
-                key = key * self.state_radix + cu[:, j]
-            uniq, inv = torch.unique(key, return_inverse=True)
-            first = torch.full((len(uniq),), len(rows), dtype=torch.long).scatter_reduce(
-                0, inv, torch.arange(len(rows)), "amin")
-            for kind in kinds:
-                total, _ = self.action_terms(cu[first], hyp[rows][first], u, kind=kind)
-                out = out.index_add(0, rows, total[inv])
-        return out
-
     def strata(self, state: dict) -> torch.Tensor:
         """(N,) long: which fruits each state's belief holds, one bit per fruit. States with the
         same label are the same kind of explanation of the actions (the actor knows these fruits

@@ -161,29 +161,3 @@ def test_the_new_latents_and_edge_rules_ignore_the_future(perspective, engine_na
         for belief in BELIEFS:
             checked += _check(ep, perspective, belief, engine_name, _cuts(ep, 2, 300 + i), LIK, **NEW)
     assert checked > 0
-
-
-REVISIT = lambda: inference.SIS(particles=100, seed=3, draws=20, max_particles=200, revisit=1)  # noqa: E731
-
-
-@pytest.mark.parametrize("perspective", ("btom", "publicself"))
-def test_revisit_is_causal_and_seeded(perspective):
-    """A posterior at step t with revisit moves is the same bits whether or not the episode goes on
-    (the moves at t read evidence up to t only), and two runs with one seed are the same bits."""
-    for i, name in enumerate(("misleading_pi_a", "misleading_pi_p")):
-        ep = shipped_episode(name)
-        _check(ep, perspective, "probabilistic", "sis", _cuts(ep, 2, i), "pi_meta", make_engine=REVISIT)
-    ep = shipped_episode("misleading_pi_a")
-    spec = models.make(perspective, belief="probabilistic")
-    a, b = (inference.infer(ep, spec, REVISIT()) for _ in range(2))
-    np.testing.assert_array_equal(a.p_intention, b.p_intention)
-    np.testing.assert_array_equal(a.mc_se, b.mc_se)
-    plain = inference.infer(ep, spec, inference.SIS(particles=100, seed=3, draws=20, max_particles=200))
-    assert not np.array_equal(plain.p_intention, a.p_intention)  # the moves were made
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("perspective", ("privateself", "btom", "publicself"))
-def test_revisit_is_causal_on_random_episodes(perspective):
-    for i, ep in enumerate(seeded_episodes("full", 8, start=500)):
-        _check(ep, perspective, "probabilistic", "sis", _cuts(ep, 2, 500 + i), LIK, make_engine=REVISIT)
