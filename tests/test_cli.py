@@ -106,12 +106,36 @@ def test_infer_candidate_factor_is_the_engines(tmp_path):
     ep = str(episodes_dir() / "misleading_pi_a.json")
     out = tmp_path / "post.csv"
     assert main(["infer", ep, "--model", "btom", "--belief", "probabilistic", "--particles", "64",
-                 "--max-particles", "64", "--candidate-factor", "4", "--seed", "2", "--out", str(out)]) == 0
+                 "--max-particles", "64", "--exact-states", "0", "--candidate-factor", "4", "--seed", "2",
+                 "--out", str(out)]) == 0
     post = inference.infer(Episode.load(ep), models.make("btom", belief="probabilistic"),
-                           inference.SIS(particles=64, max_particles=64, candidate_factor=4, seed=2))
+                           inference.SIS(exact_states=0, particles=64, max_particles=64, candidate_factor=4, seed=2))
     assert pd.read_csv(out).p_apple.tolist() == pytest.approx(post.p_apple.tolist(), abs=1e-9)
     assert main(["infer", ep, "--belief", "probabilistic", "--candidate-factor", "0", "--out", str(tmp_path / "x.csv")]) == 2
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_infer_defaults_are_the_engines(tmp_path):
+    """``publicself infer`` with probabilistic beliefs and no engine flags runs ``inference.SIS()`` at
+    its defaults (from 2,000 particles, one exact population up to 20,000 states): the CSV's P(apple)
+    and errors are the API's."""
+    import pandas as pd
+
+    from ppl_publicself import Episode, inference, models
+    from ppl_publicself.cli import main
+    from ppl_publicself.paper.episodes import episodes_dir
+
+    eng = inference.SIS().checked()
+    assert (eng.particles, eng.exact_states, eng.max_particles, eng.target_error) == (2000, 20000, 16000, 0.02)
+    ep = str(episodes_dir() / "simple_pi_p.json")  # outgrows the exact bounds within a step: replicates
+    out = tmp_path / "post.csv"
+    assert main(["infer", ep, "--model", "btom", "--belief", "probabilistic", "--out", str(out)]) == 0
+    post = inference.infer(Episode.load(ep), models.make("btom", belief="probabilistic"), inference.SIS(seed=0))
+    csv = pd.read_csv(out)
+    assert csv.p_apple.tolist() == pytest.approx(post.p_apple.tolist(), abs=1e-9)
+    assert csv.se.tolist() == pytest.approx(post.mc_se.tolist(), abs=1e-9)
+    assert csv.particles.tolist() == post.particles.tolist()
+    assert csv.se.max() > 0  # sampled, not exact throughout
 
 
 def test_simulate_with_a_shipped_policy(tmp_path):

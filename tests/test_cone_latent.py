@@ -46,7 +46,7 @@ def test_sis_mixture_within_its_errors_of_exact(blind):
     """The approximate mixture (SIS per angle, three seeds, the seeds' spread as its error) against
     the exact one, at every step: within 3 errors + 0.01."""
     exact = cone_latent(blind, "btom")
-    approx = cone_latent(blind, "btom", engine=inference.SIS(draws=0, particles=500), seeds=(0, 1, 2))
+    approx = cone_latent(blind, "btom", engine=inference.SIS(exact_states=0, draws=0, particles=500), seeds=(0, 1, 2))
     gap = np.abs(approx["p_pear"] - exact["p_pear"])
     assert (gap <= 3 * approx["se"] + 0.01).all(), (gap.max(), approx["se"])
 
@@ -59,4 +59,4 @@ def test_refusals(blind):
     with pytest.raises(InputError, match="prior"):
         cone_latent(blind, "btom", prior=[0.0, 0.0, 0.0, 0.0])
     with pytest.raises(InputError, match="seeds"):
-        cone_latent(blind, "btom", engine=inference.SIS(draws=0), seeds=(0,))
+        cone_latent(blind, "btom", engine=inference.SIS(exact_states=0, draws=0), seeds=(0,))

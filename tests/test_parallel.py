@@ -210,7 +210,7 @@ def test_infer_many_is_infer_in_input_order_here_and_on_a_cluster(cluster):
 
     eps = [shipped_episode(n) for n in list(SHIPPED)[:3]]
     spec = models.make("btom", belief="probabilistic")
-    engine = inference.SIS(particles=60, seed=5, draws=0, max_particles=60)
+    engine = inference.SIS(exact_states=0, particles=60, seed=5, draws=0, max_particles=60)
     alone = [inference.infer(ep, spec, engine) for ep in eps]
     with Client(scheduler_file=str(cluster[0]), timeout="30s") as c:
         far = inference.infer_many(eps, spec, engine, client=c, progress=False)

@@ -1038,7 +1038,7 @@ def test_make_takes_numpy_numbers_and_gives_the_same_bits():
                       prior=np.array([1, 3]), p_detect=np.float64(0.5), q_away=torch.tensor(0.25))
     assert npy.settings == py.settings
     assert all(type(v) is float for v in (npy.settings.rationality, npy.settings.p_detect, *npy.settings.prior))
-    a, b = (inference.infer(ep, m, inference.SIS(particles=40, max_particles=40, seed=1)) for m in (py, npy))
+    a, b = (inference.infer(ep, m, inference.SIS(exact_states=0, particles=40, max_particles=40, seed=1)) for m in (py, npy))
     np.testing.assert_array_equal(a.p_intention, b.p_intention)
     np.testing.assert_array_equal(a.log_evidence, b.log_evidence)
     np.testing.assert_array_equal(a.draws["known"], b.draws["known"])
@@ -1083,7 +1083,7 @@ def test_a_likelihood_error_inside_the_model_reaches_the_user_as_itself(engine):
 
     ep = _episode()
     spec = models.make("btom", likelihood=_wrong_shape(_heuristic()))
-    eng = inference.Enumeration() if engine == "enumerate" else inference.SIS(particles=20, max_particles=20)
+    eng = inference.Enumeration() if engine == "enumerate" else inference.SIS(exact_states=0, particles=20, max_particles=20)
     with pytest.raises(InputError) as e:
         inference.infer(ep, spec, eng)
     msg = str(e.value)
@@ -1129,7 +1129,7 @@ def test_a_likelihood_giving_nan_or_plus_inf_is_refused_naming_it_and_the_step(k
     distribution" error (with draws), or a silently wrong answer (NaN rows dropped as impossible)."""
     from ppl_publicself import inference, models
 
-    eng = {"sis_no_draws": inference.SIS(particles=30, max_particles=30, draws=0), "sis": inference.SIS(particles=30, max_particles=30),
+    eng = {"sis_no_draws": inference.SIS(exact_states=0, particles=30, max_particles=30, draws=0), "sis": inference.SIS(exact_states=0, particles=30, max_particles=30),
            "enumerate": inference.Enumeration()}[engine]
     fn = _broken(kind)
     with pytest.raises(InputError) as e:
@@ -1147,7 +1147,7 @@ def test_minus_inf_for_an_impossible_action_is_still_allowed():
     def no_backing_up(x, r=1.0):  # the episode never backs up (action 1)
         return torch.log_softmax(lik(x, r) + torch.tensor([0.0, -math.inf, 0.0, 0.0, 0.0]), -1)
 
-    for eng in (inference.Enumeration(), inference.SIS(particles=30, max_particles=30, draws=0)):
+    for eng in (inference.Enumeration(), inference.SIS(exact_states=0, particles=30, max_particles=30, draws=0)):
         post = inference.infer(_episode(), models.make("btom", likelihood=no_backing_up), eng)
         assert np.isfinite(post.p_apple).all()
 
@@ -1159,16 +1159,16 @@ def test_engines_take_numpy_integers_and_give_the_same_bits():
     spec = models.make("publicself", belief="probabilistic", likelihood="heuristic")
     py = dict(particles=40, islands=2, seed=3, draws=5, max_candidates=400, site_values=3, expand_factor=2,
               populations="shared")
-    a = inference.infer(ep, spec, inference.SIS(**py))
-    b = inference.infer(ep, spec, inference.SIS(**{k: (np.uint8(v) if k == "draws" else np.int64(v)) if isinstance(v, int) else v
+    a = inference.infer(ep, spec, inference.SIS(exact_states=0, **py))
+    b = inference.infer(ep, spec, inference.SIS(exact_states=0, **{k: (np.uint8(v) if k == "draws" else np.int64(v)) if isinstance(v, int) else v
                                                    for k, v in py.items()}))
     np.testing.assert_array_equal(a.p_intention, b.p_intention)
     np.testing.assert_array_equal(a.draws["intention"], b.draws["intention"])
     assert b.meta["settings"] == a.meta["settings"]
     assert all(type(v) is int for k, v in b.meta["settings"].items() if k in py and k != "populations")
     py = dict(particles=40, seed=3, draws=5, replicates=3, max_particles=80)
-    a = inference.infer(ep, spec, inference.SIS(**py))
-    b = inference.infer(ep, spec, inference.SIS(**{k: np.int64(v) for k, v in py.items()}))
+    a = inference.infer(ep, spec, inference.SIS(exact_states=0, **py))
+    b = inference.infer(ep, spec, inference.SIS(exact_states=0, **{k: np.int64(v) for k, v in py.items()}))
     np.testing.assert_array_equal(a.p_intention, b.p_intention)
     assert all(type(v) is int for k, v in b.meta["settings"].items() if k in py)
     spec = models.make("btom", likelihood="heuristic")
@@ -1216,7 +1216,7 @@ def test_the_largest_seed_torch_takes_is_taken():
     from ppl_publicself import inference, models
 
     post = inference.infer(_episode(), models.make("btom", likelihood="heuristic"),
-                           inference.SIS(particles=20, max_particles=20, seed=2**64 - 1, draws=2))
+                           inference.SIS(exact_states=0, particles=20, max_particles=20, seed=2**64 - 1, draws=2))
     assert np.isfinite(post.p_apple).all()
 
 

@@ -25,16 +25,16 @@ def add_infer(sub) -> None:
     s.add_argument("--engine", type=_engine_name, choices=["enumerate", "sis"], default=None,
                    help="enumerate (inference.Enumeration, exact; 'enumeration' is the same) or sis (inference.SIS); "
                         "default: enumerate for deterministic beliefs, sis for probabilistic")
-    s.add_argument("--particles", type=PARTICLES, default=None, help="SIS particles (default 1000)")
+    s.add_argument("--particles", type=PARTICLES, default=None, help="SIS particles to start from (default 2000)")
     s.add_argument("--target-error", type=finite_number(0.0, 0.5, "a standard error above 0 and at most 0.5", above=True),
                    default=0.02, help="SIS: the standard error every step should reach; the particles double (from "
                    "--particles, up to --max-particles) until it does, and steps that do not are reported unresolved "
                    "(default 0.02)")
     s.add_argument("--max-particles", type=PARTICLES, default=None, help="SIS: the most particles the effort may "
                    "grow to (default 16000)")
-    s.add_argument("--exact-states", type=whole_number(0, 10**8, "a number of states"), default=0,
+    s.add_argument("--exact-states", type=whole_number(0, 10**8, "a number of states"), default=20000,
                    help="SIS: the populations stay one exact population while it holds at most this many states, and "
-                        "split into per-intention replicates only when it outgrows them (default 0: --particles)")
+                        "split into per-intention replicates only when it outgrows them (default 20000; 0: --particles)")
     s.add_argument("--candidate-factor", type=whole_number(1, 1024, "a number of successors per particle"), default=None,
                    help="SIS: the successors per particle that the action weighs within a step before they are "
                         "resampled (default 2 with per-intention populations, 16 with a shared one); more costs time "
@@ -69,14 +69,14 @@ def _ranges(steps) -> str:
 
 
 def _engine(args):
-    """The engine ``infer``'s flags ask for: enumeration for deterministic beliefs and SIS (1,000
+    """The engine ``infer``'s flags ask for: enumeration for deterministic beliefs and SIS (from 2,000
     particles) for probabilistic ones unless ``--engine`` and ``--particles`` say otherwise."""
     from .. import inference
 
     if args.engine is None:
         args.engine = "enumerate" if args.belief == "deterministic" else "sis"
     if args.engine == "sis" and args.particles is None:
-        args.particles = 1000
+        args.particles = inference.SIS.particles
     if args.engine == "enumerate":
         return inference.Enumeration(seed=args.seed)
     if args.particles is None or args.particles < 1:

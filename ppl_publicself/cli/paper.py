@@ -7,7 +7,7 @@ from pathlib import Path
 from ..output import check_folder_writable
 from ._args import MAX_PER_TYPE, SEED, add_cluster_flags, add_model_flags, whole_number
 
-REPRODUCTION_PARTICLES = 1000  # the reproduction's starting SIS particles (ppl_publicself.paper.reproduce)
+REPRODUCTION_PARTICLES = 2000  # the reproduction's starting SIS particles, the engine's default (ppl_publicself.paper.reproduce)
 
 #: what ``publicself demo`` writes into its folder; an earlier demo folder holding only these is replaced
 DEMO_FILES = ("world.png", "blind_pi_a.gif", "report.md", "report.html", "claims.json", "figures", "posteriors")

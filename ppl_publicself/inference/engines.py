@@ -135,13 +135,20 @@ class SIS:
     stay causal (a prefix of the episode gets the same bits). Steps still above the target are
     marked ``unresolved`` (:attr:`Posterior.unresolved`); ``target_error=None`` runs once.
 
-    **Exact prefix** (``exact_states``). Until the states outgrow ``max(exact_states,
+    **Exact prefix** (``exact_states``, default 20,000). Until the states outgrow ``max(exact_states,
     particles)`` at the end of a step (twice that within a step, eight times that successors of
     one site), the populations are one exact population, computed once; they split into the
     replicates (each resampled with its own uniform) at the first step that would exceed it, and
     nothing random is drawn before. Every effort level with the same bounds starts from the
     recorded start of that step instead of step 0, with the same bits as a pass from step 0. A
-    larger ``exact_states`` keeps episodes exact further (``se`` 0 there) for more time per step.
+    larger ``exact_states`` keeps episodes exact further (``se`` 0 there) for more time per step;
+    ``exact_states=0`` splits as soon as the states outgrow ``particles``.
+
+    **Defaults** (``particles=2000``, ``exact_states=20000``). Measured over the benchmark sweep's 30
+    seeded full-world episodes and fresh ones of the same rule (``benchmarks/sweep.py``, the records in
+    ``docs/inference.md``): against the earlier 1,000 particles split at once, the largest gap to exact
+    enumeration is halved, the fresh episodes' steps outside the exact band are gone, and the time per
+    step is lower wherever the effort grows (the pass at 1,000 is skipped).
 
     **Strata** (``strata_share``, default 0.5 with per-hypothesis populations). When a population
     is resampled, that share of its selection mass is spread equally over the model's strata (the
@@ -170,7 +177,7 @@ class SIS:
     stream of their own (the posterior does not depend on ``draws``).
     """
 
-    particles: int = 1000
+    particles: int = 2000
     islands: int = 1
     seed: int = 0
     draws: int = 200
@@ -184,7 +191,7 @@ class SIS:
     target_error: float | None = 0.02
     max_particles: int | None = None
     strata_share: float | None = None
-    exact_states: int = 0
+    exact_states: int = 20000
 
     name = "sis"
 

@@ -90,7 +90,7 @@ from .episodes import SHIPPED, shipped_episode
 #: so that the demo shows what a user gets. (The earlier shared population needed 40,000
 #: particles to hold the claims, and the per-hypothesis one without strata ended
 #: ``misleading_pi_p`` on the wrong side.)
-REPRODUCTION_PARTICLES = 1000
+REPRODUCTION_PARTICLES = inference.SIS.particles
 
 __all__ = ["run_models", "reproduce", "reproduce_into", "REPRODUCTION_FILES", "MODEL_RUNS", "ALL_SEEING_LABEL", "all_seeing_variant", "interval",
            "belief_feedback", "heads_right_step", "Z", "BAND", "RIGHT_COS"]

@@ -31,7 +31,7 @@ def episode():
 @pytest.fixture(scope="module")
 def sis(episode):
     spec = models.make("publicself", belief="probabilistic", likelihood="heuristic")
-    return inference.infer(episode, spec, inference.SIS(particles=100, max_particles=100, seed=3, draws=50))
+    return inference.infer(episode, spec, inference.SIS(exact_states=0, particles=100, max_particles=100, seed=3, draws=50))
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,7 @@ def test_the_draws_follow_the_probabilities(episode):
     for spec, engine in ((models.make("btom", belief="probabilistic", likelihood="heuristic"),
                           inference.Enumeration(draws=D, seed=1)),
                          (models.make("publicself", belief="probabilistic", likelihood="heuristic"),
-                          inference.SIS(particles=100, max_particles=100, seed=2, draws=D))):
+                          inference.SIS(exact_states=0, particles=100, max_particles=100, seed=2, draws=D))):
         post = inference.infer(episode, spec, engine)
         idata = post.to_inference_data()
         for name, p in (("apple", post.p_apple), ("known", post.p_known)):
@@ -208,7 +208,7 @@ def test_predictive_actions_are_kept_at_the_observed_steps(sis):
 
 def test_sis_chains_from_different_seeds_stack_as_chains(episode):
     spec = models.make("publicself", belief="probabilistic", likelihood="heuristic")
-    posts = inference.infer_chains(episode, spec, inference.SIS(particles=100, max_particles=100, seed=3, draws=50),
+    posts = inference.infer_chains(episode, spec, inference.SIS(exact_states=0, particles=100, max_particles=100, seed=3, draws=50),
                                    chains=3)
     assert [p.meta["settings"]["seed"] for p in posts] == [3, 4, 5]
     idata = inference.chains_to_inference_data(posts)
@@ -226,13 +226,13 @@ def test_sis_chains_from_different_seeds_stack_as_chains(episode):
     same = posts[0].to_inference_data(chains=posts[1:])
     np.testing.assert_array_equal(same.posterior["known"].values, idata.posterior["known"].values)
     with pytest.raises(InputError, match=r"^chains\[1\]"):
-        inference.chains_to_inference_data([posts[0], inference.infer(episode.prefix(5), spec, inference.SIS(
+        inference.chains_to_inference_data([posts[0], inference.infer(episode.prefix(5), spec, inference.SIS(exact_states=0, 
             particles=100, max_particles=100, draws=50))])
     with pytest.raises(InputError, match="^chains = "):
-        posts[0].to_inference_data(chains=[inference.infer(episode, spec, inference.SIS(
+        posts[0].to_inference_data(chains=[inference.infer(episode, spec, inference.SIS(exact_states=0, 
             particles=100, max_particles=100, draws=10))])
     with pytest.raises(InputError, match="^chains = 0"):
-        inference.infer_chains(episode, spec, inference.SIS(), chains=0)
+        inference.infer_chains(episode, spec, inference.SIS(exact_states=0), chains=0)
 
 
 def test_arviz_tools_run_on_the_export_without_a_warning():
@@ -250,7 +250,7 @@ def test_arviz_tools_run_on_the_export_without_a_warning():
     az = _az()
     ep = seeded_episodes("small", 5)[4]
     spec = models.make("publicself", belief="probabilistic", likelihood=HeuristicLikelihood(2.0))
-    engine = inference.SIS(particles=100, max_particles=100, seed=0, draws=200)
+    engine = inference.SIS(exact_states=0, particles=100, max_particles=100, seed=0, draws=200)
     posts = inference.infer_chains(ep, spec, engine, chains=2)
     _, predictive = models.predictive_actions(spec, ep, num_samples=100, seed=0)
     one = posts[0].to_inference_data(predictive=predictive)

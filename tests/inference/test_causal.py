@@ -24,8 +24,8 @@ BELIEFS = ("deterministic", "probabilistic")
 ENGINES = {"exact": lambda: inference.Enumeration(draws=20, max_states=300_000),
            # per-hypothesis populations with effort that adapts (the default scheme): the choice to
            # grow at step t must read nothing after t
-           "sis": lambda: inference.SIS(particles=100, seed=3, draws=20, max_particles=200)}
-SHARED = lambda: inference.SIS(particles=200, islands=4, seed=3, draws=20, populations="shared")  # noqa: E731
+           "sis": lambda: inference.SIS(exact_states=0, particles=100, seed=3, draws=20, max_particles=200)}
+SHARED = lambda: inference.SIS(exact_states=0, particles=200, islands=4, seed=3, draws=20, populations="shared")  # noqa: E731
 FIELDS = ("p_intention", "p_known", "p_kind_side", "ess", "log_evidence", "se", "states", "p_rationality",
           "p_goal_directed", "unresolved", "particles", "islands_eff")
 
@@ -131,10 +131,10 @@ def test_publicself_no_longer_reads_the_end_of_episode_memory():
         if seen_late.any():
             break
     spec = models.make("publicself", belief="probabilistic")
-    full = inference.infer(ep, spec, inference.SIS(particles=300, max_particles=300, seed=0, draws=0))
+    full = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=300, max_particles=300, seed=0, draws=0))
     first_seen = int(np.flatnonzero(ep.flags("memory")[:, np.flatnonzero(seen_late)[0]])[0])
     t = max(first_seen - 2, 0)
-    cut = inference.infer(ep.prefix(t + 1), spec, inference.SIS(particles=300, max_particles=300, seed=0, draws=0))
+    cut = inference.infer(ep.prefix(t + 1), spec, inference.SIS(exact_states=0, particles=300, max_particles=300, seed=0, draws=0))
     np.testing.assert_array_equal(cut.p_intention, full.p_intention[: t + 1])
 
 

@@ -24,11 +24,11 @@ def test_sis_is_exact_when_the_states_fit_and_says_so():
     n = int(exact.n_states.max())
     assert n > 4
     np.testing.assert_allclose(exact.p_intention.sum(1), 1.0, atol=1e-12)
-    big = inference.infer(ep, spec, inference.SIS(particles=4 * n, islands=4, seed=0, populations="shared"))
+    big = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=4 * n, islands=4, seed=0, populations="shared"))
     np.testing.assert_allclose(big.p_intention, exact.p_intention, atol=1e-12)
     np.testing.assert_allclose(big.log_evidence, exact.log_evidence, atol=1e-9)
     assert (big.mc_se < 1e-12).all() and not any(big.meta["resampled"])
-    small = inference.infer(ep, spec, inference.SIS(particles=8, islands=4, seed=0, max_candidates=16, populations="shared"))
+    small = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=8, islands=4, seed=0, max_candidates=16, populations="shared"))
     assert small.mc_se.max() > 1e-6 and any(small.meta["resampled"])
 
 
@@ -38,15 +38,15 @@ def test_islands_and_settings_are_checked():
     for bad in (dict(islands=0), dict(particles=3, islands=4), dict(islands=2.0), dict(site_values=1), dict(resample="prior"),
                 dict(max_candidates=10)):
         with pytest.raises(InputError, match=next(iter(bad)) if "particles" not in bad else "islands"):
-            inference.infer(ep, spec, inference.SIS(**{"particles": 100, "populations": "shared", **bad}))
+            inference.infer(ep, spec, inference.SIS(exact_states=0, **{"particles": 100, "populations": "shared", **bad}))
 
 
 def test_same_seed_same_bits_and_other_seed_differs():
     ep = observed_episodes("full")[0]
     spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
-    a = inference.infer(ep, spec, inference.SIS(particles=300, max_particles=300, seed=7))
-    b = inference.infer(ep, spec, inference.SIS(particles=300, max_particles=300, seed=7))
-    c = inference.infer(ep, spec, inference.SIS(particles=300, max_particles=300, seed=8))
+    a = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=300, max_particles=300, seed=7))
+    b = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=300, max_particles=300, seed=7))
+    c = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=300, max_particles=300, seed=8))
     np.testing.assert_array_equal(a.p_intention, b.p_intention)
     np.testing.assert_array_equal(a.ess, b.ess)
     np.testing.assert_array_equal(a.draws["intention"], b.draws["intention"])
@@ -58,7 +58,7 @@ def test_particle_count_below_one_is_refused():
     spec = models.make("btom", likelihood=LIK)
     for bad in (0, -3, 2.5):
         with pytest.raises(InputError, match="particles"):
-            inference.infer(ep, spec, inference.SIS(particles=bad))
+            inference.infer(ep, spec, inference.SIS(exact_states=0, particles=bad))
 
 
 def test_impossible_action_gives_a_clear_error_not_nan():
@@ -71,7 +71,7 @@ def test_impossible_action_gives_a_clear_error_not_nan():
         return lp - torch.logsumexp(lp, -1, keepdim=True)
 
     assert 0 in ep.actions
-    for engine in (inference.Enumeration(), inference.SIS(particles=50, max_particles=50)):
+    for engine in (inference.Enumeration(), inference.SIS(exact_states=0, particles=50, max_particles=50)):
         with pytest.raises(InferenceError, match=r"actions\[\d+\] = 0: this evidence has probability 0"):
             inference.infer(ep, models.make("privateself", likelihood=never_forward), engine)
 
@@ -89,7 +89,7 @@ def test_results_dataframe_csv_and_arviz_roundtrip(tmp_path):
 
     ep = observed_episodes("full")[0]
     post = inference.infer(ep, models.make("btom", belief="probabilistic", likelihood=LIK),
-                           inference.SIS(particles=200, max_particles=200, seed=0))
+                           inference.SIS(exact_states=0, particles=200, max_particles=200, seed=0))
     df = post.to_dataframe()
     for col in ("t", "p_apple", "p_pear", "se", "ess", "states", "log_evidence"):
         assert col in df.columns
@@ -180,13 +180,13 @@ def test_candidate_factor_is_the_successor_budget_per_particle():
     ep = observed_episodes("full")[0]
     spec = models.make("btom", belief="probabilistic", likelihood=LIK)
     kw = dict(particles=64, target_error=None, seed=1, draws=0)
-    default = inference.infer(ep, spec, inference.SIS(**kw))
-    two = inference.infer(ep, spec, inference.SIS(candidate_factor=2, **kw))
+    default = inference.infer(ep, spec, inference.SIS(exact_states=0, **kw))
+    two = inference.infer(ep, spec, inference.SIS(exact_states=0, candidate_factor=2, **kw))
     np.testing.assert_array_equal(default.p_intention, two.p_intention)
     np.testing.assert_array_equal(default.mc_se, two.mc_se)
-    eight = inference.infer(ep, spec, inference.SIS(candidate_factor=8, **kw))
-    spelled = inference.infer(ep, spec, inference.SIS(max_candidates=8 * 64, **kw))
+    eight = inference.infer(ep, spec, inference.SIS(exact_states=0, candidate_factor=8, **kw))
+    spelled = inference.infer(ep, spec, inference.SIS(exact_states=0, max_candidates=8 * 64, **kw))
     np.testing.assert_array_equal(eight.p_intention, spelled.p_intention)
     assert not np.array_equal(eight.p_intention, default.p_intention)
-    assert inference.SIS(candidate_factor=8).checked().candidate_factor == 8
-    assert inference.SIS(populations="shared").checked().candidate_factor == 16
+    assert inference.SIS(exact_states=0, candidate_factor=8).checked().candidate_factor == 8
+    assert inference.SIS(exact_states=0, populations="shared").checked().candidate_factor == 16

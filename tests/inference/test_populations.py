@@ -59,7 +59,7 @@ def test_sis_with_populations_is_exact_when_the_states_fit():
         spec = models.make(persp, belief="probabilistic", likelihood=LIK)
         exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
         n = int(exact.n_states.max())
-        sis = inference.infer(ep, spec, inference.SIS(particles=16 * 4 * n, seed=0, draws=0))
+        sis = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=16 * 4 * n, seed=0, draws=0))
         np.testing.assert_allclose(sis.p_intention, exact.p_intention, atol=1e-12)
         np.testing.assert_allclose(sis.log_evidence, exact.log_evidence, atol=1e-9)
         assert (sis.mc_se == 0).all() and not sis.unresolved_steps.any()
@@ -71,7 +71,7 @@ def test_no_hypothesis_loses_its_states_to_another():
     can leave a hypothesis of positive prior without states (the failure of a shared population)."""
     ep = seeded_episodes("medium", 1, start=5)[0]
     spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
-    post = inference.infer(ep, spec, inference.SIS(particles=64, seed=0, draws=0, target_error=None))
+    post = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=64, seed=0, draws=0, target_error=None))
     assert any(post.meta["resampled"])
     assert (post.p_intention > 0).all()
     assert np.isfinite(post.islands_eff).all() and (post.islands_eff >= 1 - 1e-9).all()
@@ -80,14 +80,14 @@ def test_no_hypothesis_loses_its_states_to_another():
 def test_effort_grows_until_the_target_and_flags_what_it_cannot_reach():
     ep = seeded_episodes("medium", 1, start=5)[0]
     spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
-    once = inference.infer(ep, spec, inference.SIS(particles=32, seed=1, draws=0, target_error=None))
+    once = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=32, seed=1, draws=0, target_error=None))
     tgt = 0.5 * float(once.mc_se.max())
     assert tgt > 0.001
-    stuck = inference.infer(ep, spec, inference.SIS(particles=32, seed=1, draws=0, target_error=tgt, max_particles=32))
+    stuck = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=32, seed=1, draws=0, target_error=tgt, max_particles=32))
     np.testing.assert_array_equal(stuck.p_intention, once.p_intention)  # no budget to grow: the same run
     np.testing.assert_array_equal(stuck.unresolved_steps, stuck.mc_se > tgt)
     assert stuck.unresolved_steps.any()
-    grown = inference.infer(ep, spec, inference.SIS(particles=32, seed=1, draws=0, target_error=tgt,
+    grown = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=32, seed=1, draws=0, target_error=tgt,
                                                     max_particles=32 * 64))
     first = int(np.flatnonzero(once.mc_se > tgt)[0])
     # the steps before the first one above the target keep the first run's answers, bit for bit
@@ -107,9 +107,9 @@ def test_a_pass_that_a_larger_one_follows_ends_early_with_the_same_answers(monke
 
     ep = seeded_episodes("medium", 1, start=5)[0]
     spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
-    once = inference.infer(ep, spec, inference.SIS(particles=32, seed=1, draws=50, target_error=None))
+    once = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=32, seed=1, draws=50, target_error=None))
     tgt = 0.5 * float(once.mc_se.max())
-    engine = inference.SIS(particles=32, seed=1, draws=50, target_error=tgt, max_particles=32 * 64)
+    engine = inference.SIS(exact_states=0, particles=32, seed=1, draws=50, target_error=tgt, max_particles=32 * 64)
     lengths = []
     real = fw._forward
 
@@ -131,8 +131,8 @@ def test_a_pass_that_a_larger_one_follows_ends_early_with_the_same_answers(monke
 
 
 @pytest.mark.parametrize("engine", [
-    inference.SIS(particles=48, seed=4, max_particles=200),
-    inference.SIS(particles=48, seed=4, populations="shared"),
+    inference.SIS(exact_states=0, particles=48, seed=4, max_particles=200),
+    inference.SIS(exact_states=0, particles=48, seed=4, populations="shared"),
     inference.Enumeration(seed=4)], ids=["sis", "sis-shared", "exact"])
 def test_the_posterior_does_not_depend_on_draws(engine):
     """The equal-weight draws come from a random stream of their own."""
@@ -155,7 +155,7 @@ def test_unresolved_reaches_the_csv_arviz_and_plot(tmp_path):
 
     ep = seeded_episodes("medium", 1, start=5)[0]
     spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
-    post = inference.infer(ep, spec, inference.SIS(particles=16, seed=1, draws=0, target_error=0.001, max_particles=16))
+    post = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=16, seed=1, draws=0, target_error=0.001, max_particles=16))
     assert post.unresolved_steps.any()
     post.to_csv(tmp_path / "p.csv")
     df = pd.read_csv(tmp_path / "p.csv")
@@ -248,7 +248,7 @@ def test_exact_states_keep_the_populations_exact_while_the_states_fit():
     sis = inference.infer(ep, spec, inference.SIS(particles=64, seed=0, draws=0, exact_states=n))
     np.testing.assert_allclose(sis.p_intention, exact.p_intention, atol=1e-12)
     assert (sis.mc_se == 0).all() and not sis.unresolved_steps.any()
-    few = inference.infer(ep, spec, inference.SIS(particles=64, seed=0, draws=0, target_error=None))
+    few = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=64, seed=0, draws=0, target_error=None))
     assert (few.mc_se > 0).any()  # without them, 64 particles do split and carry an error
 
 

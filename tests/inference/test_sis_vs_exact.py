@@ -33,7 +33,7 @@ def _gaps(world, n, start, particles=2000):
             for perspective in PERSPECTIVES:
                 spec = models.make(perspective, belief="probabilistic", likelihood=HeuristicLikelihood(beta))
                 exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
-                approx = inference.infer(ep, spec, inference.SIS(particles=particles, seed=i, draws=0,
+                approx = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=particles, seed=i, draws=0,
                                                                     max_particles=4 * particles))
                 gap = np.abs(exact.p_apple - approx.p_apple)
                 out.append((float(gap.max()), ep.seed, beta, perspective))
@@ -108,7 +108,7 @@ def test_reported_standard_error_matches_the_error_over_seeds(settings, monkeypa
         for perspective in PERSPECTIVES:
             spec = models.make(perspective, belief="probabilistic", likelihood=HeuristicLikelihood(4.0))
             exact = inference.infer(ep, spec, inference.Enumeration(draws=0)).p_apple
-            runs = [inference.infer(ep, spec, inference.SIS(particles=100, seed=s, draws=0, **settings))
+            runs = [inference.infer(ep, spec, inference.SIS(exact_states=0, particles=100, seed=s, draws=0, **settings))
                     for s in range(12)]
             p = np.array([r.p_apple for r in runs])
             se = np.array([r.mc_se for r in runs])
@@ -144,7 +144,7 @@ def test_sis_within_tolerance_of_exact_with_the_new_latents_and_edge_rules(world
         for perspective in ("btom", "publicself"):
             spec = models.make(perspective, belief="probabilistic", likelihood=HeuristicLikelihood(2.0), **NEW)
             exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
-            approx = inference.infer(ep, spec, inference.SIS(particles=particles, seed=i, draws=0,
+            approx = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=particles, seed=i, draws=0,
                                                               max_particles=4 * particles))
             resampled += int(np.any(approx.meta["resampled"]))
             # the band: within three reported errors + 0.01 at every step (the error is the

@@ -123,7 +123,7 @@ def test_excursions_change_the_far_fruits_attributed_knowledge_by_where_the_acto
     """The issue's case: backing out facing away and returning at once moves the far pear's
     attributed knowledge by less than 0.02 under the "looked" rule (more under "side", which
     gives every unknown fruit on that side one chance); a long excursion facing it by more than 0.3."""
-    eng = inference.SIS(particles=2000, max_particles=2000, seed=0, draws=0)
+    eng = inference.SIS(exact_states=0, particles=2000, max_particles=2000, seed=0, draws=0)
     short, long_ = back_out_and_return(), long_excursion_facing()
     out = {}
     for rule in ("side", "looked"):

@@ -20,7 +20,7 @@ def test_glimpsed_target_and_turning_away_is_less_extreme_when_perception_is_unc
     assert att[:, 0].sum() == 1  # the apple is in the cone for one step, seen by the observer
     det = inference.infer(ep, models.make(perspective, likelihood=LIK), inference.Enumeration())
     prob = inference.infer(ep, models.make(perspective, belief="probabilistic", likelihood=LIK),
-                           inference.SIS(particles=2000, max_particles=2000, seed=0))
+                           inference.SIS(exact_states=0, particles=2000, max_particles=2000, seed=0))
     # both lean to 'pear' (turning away from a seen apple), deterministic far more
     assert det.p_apple[-1] < prob.p_apple[-1] < 0.5
     assert np.abs(_logit(det.p_apple)).max() > 3 * np.abs(_logit(prob.p_apple)).max()
@@ -37,7 +37,7 @@ def test_coming_back_heading_elsewhere_lowers_a_target_on_that_side(perspective)
     exit_t = int(np.flatnonzero(~inside)[0]) - 1
     back_t = int(np.flatnonzero(inside[exit_t + 1:])[0]) + exit_t + 1
     prob = inference.infer(ep, models.make(perspective, belief="probabilistic", likelihood=LIK),
-                           inference.SIS(particles=8000, max_particles=8000, seed=0))  # 2,000: s.e. ~0.16 at the end
+                           inference.SIS(exact_states=0, particles=8000, max_particles=8000, seed=0))  # 2,000: s.e. ~0.16 at the end
     right = prob.p_kind_side[:, :, 1]  # P(some apple / some pear lies right of the area)
     for k in range(2):
         assert right[-1, k] < right[exit_t, k] - 0.2, (k, right[exit_t, k], right[-1, k])

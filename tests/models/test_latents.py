@@ -163,8 +163,8 @@ def test_degenerate_settings_reproduce_the_model_without_them():
     np.testing.assert_array_equal(post.p_intention, base.p_intention)
     spec = models.make("btom", belief="probabilistic", likelihood=lik64)
     for kw in (dict(epsilon=0.0), dict(situation_prior="facing_kind", situation_weight=0.0)):
-        a = inference.infer(ep, spec, inference.SIS(particles=200, max_particles=200, seed=2, draws=5))
-        b = inference.infer(ep, spec.replace(**kw), inference.SIS(particles=200, max_particles=200, seed=2, draws=5))
+        a = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=200, max_particles=200, seed=2, draws=5))
+        b = inference.infer(ep, spec.replace(**kw), inference.SIS(exact_states=0, particles=200, max_particles=200, seed=2, draws=5))
         np.testing.assert_array_equal(a.p_intention, b.p_intention)
 
 
@@ -182,8 +182,8 @@ def test_latents_keep_the_apple_pear_swap(perspective):
     prob = models.make(perspective, belief="probabilistic", likelihood=H, away_rule="looked", **kw)
     # an identity of the shared population's construction (per-hypothesis populations keep the
     # swap in distribution only, see test_models)
-    a = inference.infer(ep, prob, inference.SIS(particles=300, seed=3, draws=0, populations="shared"))
-    b = inference.infer(sw, prob, inference.SIS(particles=300, seed=3, draws=0, populations="shared"))
+    a = inference.infer(ep, prob, inference.SIS(exact_states=0, particles=300, seed=3, draws=0, populations="shared"))
+    b = inference.infer(sw, prob, inference.SIS(exact_states=0, particles=300, seed=3, draws=0, populations="shared"))
     np.testing.assert_allclose(a.p_apple, b.p_pear, atol=1e-12)
     np.testing.assert_allclose(a.p_rationality, b.p_rationality, atol=1e-12)
 
@@ -288,7 +288,7 @@ def test_new_settings_do_not_leak_fruits_the_observer_never_sees():
     f, moved = found
     kw = dict(rationality_grid=GRID, epsilon=0.1, edge_actions=True, situation_prior="nearest_kind")
     for belief, engine, extra in (("deterministic", inference.Enumeration(draws=0), {}),
-                                  ("probabilistic", inference.SIS(particles=300, max_particles=300, seed=1, draws=0),
+                                  ("probabilistic", inference.SIS(exact_states=0, particles=300, max_particles=300, seed=1, draws=0),
                                    {"away_rule": "looked"})):
         s = models.make("btom", belief=belief, likelihood=H, **kw, **extra)
         a, b = inference.infer(ep, s, engine), inference.infer(moved, s, engine)

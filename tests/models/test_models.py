@@ -38,8 +38,8 @@ def test_swap_apples_and_pears_swaps_posterior(perspective):
     np.testing.assert_allclose(a.p_apple, b.p_pear, atol=1e-12)
     prob = models.make(perspective, belief="probabilistic", likelihood=LIK)
     shared = dict(particles=500, seed=3, populations="shared")
-    a = inference.infer(ep, prob, inference.SIS(**shared))
-    b = inference.infer(sw, prob, inference.SIS(**shared))
+    a = inference.infer(ep, prob, inference.SIS(exact_states=0, **shared))
+    b = inference.infer(sw, prob, inference.SIS(exact_states=0, **shared))
     # an identity of the construction (phi's slots are "target or not", never the kind), so with
     # one shared population the same seed gives the same bits with the roles swapped, Monte Carlo
     # error included
@@ -47,8 +47,8 @@ def test_swap_apples_and_pears_swaps_posterior(perspective):
     np.testing.assert_allclose(a.mc_se, b.mc_se, rtol=0, atol=1e-12)
     # per-hypothesis populations draw their random numbers in the order of the hypotheses, so the
     # swap holds in distribution only: within the reported errors (evidence, not an identity)
-    a = inference.infer(ep, prob, inference.SIS(particles=500, max_particles=500, seed=3))
-    b = inference.infer(sw, prob, inference.SIS(particles=500, max_particles=500, seed=3))
+    a = inference.infer(ep, prob, inference.SIS(exact_states=0, particles=500, max_particles=500, seed=3))
+    b = inference.infer(sw, prob, inference.SIS(exact_states=0, particles=500, max_particles=500, seed=3))
     assert (np.abs(a.p_apple - b.p_pear) <= 3 * np.hypot(a.mc_se, b.mc_se) + 0.01).all()
 
 
@@ -57,7 +57,7 @@ def test_moving_fruits_the_observer_never_sees_does_not_leak():
     f, moved = next(unseen_fruit_moves(ep))
     assert moved.scenario.fruits[f].cell != ep.scenario.fruits[f].cell
     for belief, engine in (("deterministic", inference.Enumeration()),
-                           ("probabilistic", inference.SIS(particles=300, max_particles=300, seed=1))):
+                           ("probabilistic", inference.SIS(exact_states=0, particles=300, max_particles=300, seed=1))):
         spec = models.make("btom", belief=belief, likelihood=LIK)
         np.testing.assert_array_equal(inference.infer(ep, spec, engine).p_intention,
                                       inference.infer(moved, spec, engine).p_intention)

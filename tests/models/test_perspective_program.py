@@ -29,7 +29,7 @@ BELIEFS = ("deterministic", "probabilistic")
 FIELDS = ("p_intention", "p_known", "p_kind_side", "ess", "log_evidence", "se", "states", "unresolved", "particles",
           "islands_eff")
 ENGINES = {"exact": lambda: inference.Enumeration(draws=20, max_states=300_000),
-           "sis": lambda: inference.SIS(particles=100, seed=3, draws=20, max_particles=200)}
+           "sis": lambda: inference.SIS(exact_states=0, particles=100, seed=3, draws=20, max_particles=200)}
 
 
 def _cuts(ep, n, seed):
@@ -85,7 +85,7 @@ def test_sis_within_three_errors_and_a_hundredth_of_exact(world, n, start, parti
             exact = inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=100_000))
         except InferenceError:
             continue
-        approx = inference.infer(ep, spec, inference.SIS(particles=particles, seed=i, draws=0,
+        approx = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=particles, seed=i, draws=0,
                                                           max_particles=4 * particles))
         gap = np.abs(exact.p_apple - approx.p_apple)
         ratio = max(ratio, float((gap / (3 * approx.mc_se + 0.01)).max()))  # <= 1: within the band

@@ -48,7 +48,7 @@ def test_the_built_ins_are_such_choices_bit_for_bit(registered):
                           ("publicself", dict(actor="in_area", fruits="own_view", cone="assumed"))):
         models.register_perspective(f"my_{name}", models.Perspective(**choices))
         for belief, engine in (("deterministic", inference.Enumeration()),
-                               ("probabilistic", inference.SIS(particles=300, max_particles=300, seed=2))):
+                               ("probabilistic", inference.SIS(exact_states=0, particles=300, max_particles=300, seed=2))):
             a = inference.infer(ep, models.make(name, belief=belief, likelihood=LIK), engine)
             b = inference.infer(ep, models.make(f"my_{name}", belief=belief, likelihood=LIK), engine)
             np.testing.assert_array_equal(a.p_intention, b.p_intention)
