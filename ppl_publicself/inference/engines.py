@@ -144,11 +144,11 @@ class SIS:
     larger ``exact_states`` keeps episodes exact further (``se`` 0 there) for more time per step;
     ``exact_states=0`` splits as soon as the states outgrow ``particles``.
 
-    **Defaults** (``particles=2000``, ``exact_states=20000``). Measured over the benchmark sweep's 30
-    seeded full-world episodes and fresh ones of the same rule (``benchmarks/sweep.py``, the records in
-    ``docs/inference.md``): against the earlier 1,000 particles split at once, the largest gap to exact
-    enumeration is halved, the fresh episodes' steps outside the exact band are gone, and the time per
-    step is lower wherever the effort grows (the pass at 1,000 is skipped).
+    **Defaults** (``particles=2000``, ``exact_states=20000``). Chosen over the benchmark sweep's 30
+    seeded full-world episodes and fresh ones of the same rule (``benchmarks/sweep.py``; the records
+    are in ``docs/inference.md``): against the earlier 1,000 particles split at once, the gaps to exact
+    enumeration shrink and the fresh episodes' steps outside the exact band disappear; on the larger
+    episodes (a million states and more) both leave some steps outside it unflagged.
 
     **Strata** (``strata_share``, default 0.5 with per-hypothesis populations). When a population
     is resampled, that share of its selection mass is spread equally over the model's strata (the

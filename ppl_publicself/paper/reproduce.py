@@ -272,8 +272,9 @@ def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: i
           f"Six shipped episodes (found by `publicself episodes --search`, criteria in "
           f"`ppl_publicself/paper/episodes.py`), each under PublicSelf, BToM and PrivateSelf with the shipped "
           f"`pi_meta` likelihood ({lik!r}), and, on the blind episodes, deterministic BToM for an observer who sees the "
-          f"whole field; SIS at the engine's defaults (seed {seed}: per-hypothesis populations from {particles} "
-          f"particles, grown until every step's error is below 0.02 or the budget is spent) for probabilistic beliefs, "
+          f"whole field; SIS at the engine's defaults (seed {seed}: one exact population while the states fit in "
+          f"{inference.SIS.exact_states:,}, then per-hypothesis populations from {particles} particles, grown until "
+          f"every step's error is below 0.02 or the budget is spent) for probabilistic beliefs, "
           f"exact enumeration for deterministic ones. Wall time {wall:.0f} s.",
           "",
           f"## Claims ({rep['hold']} of {rep['total']} reproduced results hold)",

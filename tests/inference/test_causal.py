@@ -106,6 +106,20 @@ def test_posterior_at_t_ignores_the_future_on_random_episodes(perspective, fov, 
                 _check(ep, perspective, belief, engine_name, _cuts(ep, cuts, start + i), LIK)
 
 
+@pytest.mark.parametrize("perspective", ("btom", "publicself"))
+def test_the_default_engine_is_causal(perspective):
+    """The defaults' own path (one exact population up to 20,000 states, then replicates from 2,000
+    particles, the effort grown; here capped at 4,000 to bound the time): on ``misleading_pi_p`` and
+    3 seeded random full-world episodes, probabilistic beliefs, a cut episode gets the same bits."""
+    default = lambda: inference.SIS(seed=3, draws=20, max_particles=4000)  # noqa: E731
+    eng = default().checked()
+    assert (eng.particles, eng.exact_states) == (2000, 20000)
+    eps = [shipped_episode("misleading_pi_p"), *seeded_episodes("full", 3, start=100)]
+    for i, ep in enumerate(eps):
+        assert _check(ep, perspective, "probabilistic", "sis", _cuts(ep, 1, 50 + i), "pi_meta",
+                      make_engine=default) == 1
+
+
 def test_evidence_rows_are_causal():
     """Identity check of the construction: every per-step row of the evidence of a prefix equals
     the full episode's row (so the program cannot read the future)."""
