@@ -34,26 +34,17 @@ def _todo(results: list[dict]) -> list[tuple[int, str, float]]:
 
 
 def enumerate_missing(results, args, saved: dict) -> dict:
-    import torch
+    """Exact answers of the failed tries, by the sweep's own task (``sweep._task``) at the larger bound."""
+    from sweep import _episodes, _task
 
-    from ppl_publicself import inference, models
-
-    sys.path.insert(0, str(Path(__file__).parent))
-    from sweep import _episodes
-
-    torch.set_num_threads(1)
     eps = _episodes(args.per_cell, args.start)
     for i, persp, beta in _todo(results):
         key = f"{i},{persp},{beta:g}"
         if key in saved:
             continue
         t0 = time.perf_counter()
-        spec = models.make(persp, belief="probabilistic", rationality=beta)
-        try:
-            post = inference.infer(eps[i], spec, inference.Enumeration(draws=0, max_states=args.max_states))
-            saved[key] = {"p": np.asarray(post.p_apple).tolist(), "states": int(np.asarray(post.n_states).max())}
-        except inference.InferenceError as e:
-            saved[key] = {"error": str(e)}
+        r = _task(("exact", i, eps[i], persp, beta, 0, {}, args.max_states))
+        saved[key] = {"p": r["p"], "states": max(r["states"])} if "p" in r else {"error": r["error"]}
         saved[key].update(s=time.perf_counter() - t0, name=eps[i].meta["name"])
         print(f"{eps[i].meta['name']} {persp}: " + (f"{saved[key]['states']:,} states" if "p" in saved[key]
               else "does not fit") + f", {saved[key]['s']:.0f} s", flush=True)
@@ -86,6 +77,9 @@ def main() -> None:
     ap.add_argument("--exact", default="sweep_exact.json", help="where the exact answers are kept (read back if present)")
     ap.add_argument("--saved-only", action="store_true", help="compare with the answers already in --exact, compute none")
     args = ap.parse_args()
+    import torch
+
+    torch.set_num_threads(1)  # as the enumerations run (the machine line reports this process's setting)
     saved_sweep = json.loads(Path(args.sweep).read_text())
     a = saved_sweep["args"]
     args.per_cell, args.start = a.get("per_cell", 5), a.get("start")
