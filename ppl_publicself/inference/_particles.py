@@ -15,7 +15,8 @@ from ._resampling import _lead_margin, _select, _selection_measure
 def _group(island: torch.Tensor, parts: list, radix: int | None):
     """Group rows with equal (island, state): the group index of every row (groups sorted by key)
     and the number of groups. Small integer states are packed into one int64 key (fast)."""
-    cols = torch.cat(parts, 1) if parts else torch.zeros(len(island), 0, dtype=torch.long)
+    cols = (parts[0] if len(parts) == 1 else torch.cat(parts, 1)) if parts else \
+        torch.zeros(len(island), 0, dtype=torch.long)
     n_cols = cols.shape[1]
     n_isl = int(island.max()) + 1 if len(island) else 1
     if radix is not None and n_cols * math.log2(max(radix, 2)) + math.log2(n_isl) < 62:
@@ -43,9 +44,12 @@ class _Particles:
         return self.W.shape[0]
 
     def take(self, idx):
+        """The particles at the (N',) long indices ``idx``, in that order (``index_select``: the
+        same values as ``x[idx]``, a few times faster on CPU)."""
         m = self.model.state_event_dims
-        state = {k: (v[idx] if k in m else v) for k, v in self.state.items()}
-        return _Particles(self.model, state, self.W[idx], self.island[idx], self.anc[idx], self.frac[idx])
+        state = {k: (v.index_select(0, idx) if k in m else v) for k, v in self.state.items()}
+        return _Particles(self.model, state, self.W.index_select(0, idx), self.island.index_select(0, idx),
+                          self.anc.index_select(0, idx), self.frac.index_select(0, idx))
 
     def apply(self, sub, partial=None, lineage=None):
         """Expand every particle by ``sub`` (a Substep) into its successors (all values of its
@@ -67,7 +71,8 @@ class _Particles:
             rep = torch.full((U,), len(part), dtype=torch.long).scatter_reduce(0, u_of, torch.arange(len(part)), "amin")
         else:
             u_of, U, rep = torch.arange(len(part)), len(part), None
-        uniq_state = dict(part.state) if rep is None else {k: (v[rep] if k in m else v) for k, v in part.state.items()}
+        uniq_state = dict(part.state) if rep is None else \
+            {k: (v.index_select(0, rep) if k in m else v) for k, v in part.state.items()}
         sub_state = dict(uniq_state)
         tr = _trace(lambda: sub.fn(sub_state), -3, partial)
         new, inc, parent = _flatten(self.model, sub_state, _site_logs(tr, partial and partial.corrections,
@@ -77,14 +82,14 @@ class _Particles:
             order = torch.argsort(parent, stable=True)
             cnt = torch.bincount(parent, minlength=U)
             start = torch.cumsum(cnt, 0) - cnt
-            n_succ = cnt[u_of]
+            n_succ = cnt.index_select(0, u_of)
             p_rep = torch.repeat_interleave(torch.arange(len(part)), n_succ)
-            offs = torch.arange(len(p_rep)) - (torch.cumsum(n_succ, 0) - n_succ)[p_rep]
-            j = order[start[u_of[p_rep]] + offs]
-            new = {k: (v[j] if k in m else v) for k, v in new.items()}
-            inc, parent = inc[j], p_rep
-        out = _Particles(self.model, new, part.W[parent] + inc, part.island[parent], part.anc[parent],
-                         part.frac[parent])
+            offs = torch.arange(len(p_rep)) - (torch.cumsum(n_succ, 0) - n_succ).index_select(0, p_rep)
+            j = order.index_select(0, start.index_select(0, u_of.index_select(0, p_rep)) + offs)
+            new = {k: (v.index_select(0, j) if k in m else v) for k, v in new.items()}
+            inc, parent = inc.index_select(0, j), p_rep
+        out = _Particles(self.model, new, part.W.index_select(0, parent) + inc, part.island.index_select(0, parent),
+                         part.anc.index_select(0, parent), part.frac.index_select(0, parent))
         omp = None
         if lineage is not None and partial is not None:
             # importance-sampled values of a partially expanded site: kept with pi = exp(-correction)
@@ -118,7 +123,11 @@ class _Particles:
         cell = self.state[key].clone()
         for g in groups:
             idx = list(g)
-            cell[:, idx] = torch.sort(cell[:, idx], -1).values
+            if len(idx) == 2:  # a pair (the fruit field's groups): its sort is a min and a max
+                a, b = cell[:, idx[0]], cell[:, idx[1]]
+                cell[:, idx[0]], cell[:, idx[1]] = torch.minimum(a, b), torch.maximum(a, b)
+            else:
+                cell[:, idx] = torch.sort(cell[:, idx], -1).values
         out = _Particles(self.model, {**self.state, key: cell}, self.W, self.island, self.anc, self.frac)
         return out.merge()
 
@@ -162,7 +171,7 @@ class _Particles:
         K = W.shape[1]
         m = torch.full((U, K), -math.inf, dtype=W.dtype).scatter_reduce(0, inv[:, None].expand(-1, K), W, "amax")
         safe_m = torch.where(torch.isfinite(m), m, torch.zeros_like(m))
-        s = torch.zeros((U, K), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe_m[inv]))
+        s = torch.zeros((U, K), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe_m.index_select(0, inv)))
         first = torch.full((U,), len(p), dtype=torch.long).scatter_reduce(0, inv, torch.arange(len(p)), "amin")
         out = p.take(first)
         out.W = torch.log(s) + safe_m

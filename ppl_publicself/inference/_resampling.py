@@ -25,7 +25,7 @@ def _fc_threshold(ps, tail, rank, group, n_groups: int, M: int, eligible):
         0, group, torch.where(ok, rank, torch.full_like(rank, M)), "amin")
     at = first.clamp(max=M - 1)
     kap = torch.zeros(n_groups, dtype=ps.dtype).scatter_reduce(
-        0, group, torch.where(rank == at[group], kap_r, torch.zeros_like(kap_r)), "amax")
+        0, group, torch.where(rank == at.index_select(0, group), kap_r, torch.zeros_like(kap_r)), "amax")
     return first, kap
 
 
@@ -56,9 +56,11 @@ def _fc_values(probs: torch.Tensor, M: int, gen: torch.Generator):
     u = torch.rand(N, 1, generator=gen, dtype=q.dtype)
     chosen = light & (torch.floor(cs - u) > torch.floor(cs - lq - u))
     keep = sure | chosen
-    # the kept values of every row first, in increasing order; a row with fewer than M keeps
-    # fills its slots with weight zero
-    order = torch.argsort((~keep).to(torch.int8), dim=-1, stable=True)[:, :M]
+    # the kept values of every row first, in increasing order (the M smallest of distinct keys by
+    # topk: the indices a stable sort of ~keep gives, faster); a row with fewer than M keeps fills
+    # its slots with weight zero
+    key = (~keep).to(torch.int32) * K + torch.arange(K, dtype=torch.int32)
+    order = torch.topk(key, M, dim=-1, largest=False, sorted=True).indices
     kept = keep.gather(-1, order)
     qv = q.expand(N, K).gather(-1, order)
     corr = torch.where(chosen.gather(-1, order), torch.log(k_s)[:, None] - torch.log(qv), torch.zeros_like(qv))
@@ -73,19 +75,19 @@ def _selection_measure(pts, n_islands: int, defensive: bool, strata_share: float
     wp = _row_lse(pts.W)
     isl = pts.island
     zmax = torch.full((n_islands,), -math.inf, dtype=wp.dtype).scatter_reduce(0, isl, wp, "amax")
-    e = torch.exp(wp - zmax[isl])
+    e = torch.exp(wp - zmax.index_select(0, isl))
     tot = torch.zeros(n_islands, dtype=wp.dtype).index_add(0, isl, e)
     if not defensive:
-        p = e / tot[isl]
+        p = e / tot.index_select(0, isl)
     else:
         K = pts.W.shape[1]
         zc = torch.full((n_islands, K), -math.inf, dtype=wp.dtype).scatter_reduce(
             0, isl[:, None].expand(-1, K), pts.W, "amax")
         zc = torch.where(torch.isfinite(zc), zc, torch.zeros_like(zc))
-        ec = torch.exp(pts.W - zc[isl])
+        ec = torch.exp(pts.W - zc.index_select(0, isl))
         tc = torch.zeros(n_islands, K, dtype=wp.dtype).index_add(0, isl, ec)
-        pc = ec / torch.where(tc > 0, tc, torch.ones_like(tc))[isl]
-        p = pc.sum(1) / (tc > 0).sum(1).clamp(min=1)[isl].to(pc.dtype)
+        pc = ec / torch.where(tc > 0, tc, torch.ones_like(tc)).index_select(0, isl)
+        p = pc.sum(1) / (tc > 0).sum(1).clamp(min=1).index_select(0, isl).to(pc.dtype)
     if strata_share > 0.0:
         p = (1.0 - strata_share) * p + strata_share * _by_stratum(pts.model, pts.state, p, isl, n_islands)
     return p
@@ -107,34 +109,35 @@ def _prepare(p, isl, counts, M: int, margin):
     ``kappa``), so that several uniforms can draw from one island (:func:`_draw`)."""
     n_islands = len(counts)
     order = torch.argsort(isl.double() * 4.0 + (1.0 - p), stable=True)  # by island, heaviest first
-    ps, gi = p[order], isl[order]
+    ps, gi = p.index_select(0, order), isl.index_select(0, order)
     start = torch.cumsum(counts, 0) - counts
-    rank = torch.arange(len(ps)) - start[gi]
+    rank = torch.arange(len(ps)) - start.index_select(0, gi)
     zero = torch.zeros(n_islands, dtype=p.dtype)
     csum = torch.cumsum(ps, 0)
-    base = torch.where(start > 0, csum[(start - 1).clamp(min=0)], zero)
-    tail = 1.0 - ((csum - base[gi]) - ps)  # sum of this and lighter states of the island
-    big = counts[gi] > M
+    base = torch.where(start > 0, csum.index_select(0, (start - 1).clamp(min=0)), zero)
+    tail = 1.0 - ((csum - base.index_select(0, gi)) - ps)  # sum of this and lighter states of the island
+    big = counts.index_select(0, gi) > M
     first, kap = _fc_threshold(ps, tail, rank, gi, n_islands, M, big)
-    sure = ~big | (rank < first.clamp(max=M - 1)[gi])
+    sure = ~big | (rank < first.clamp(max=M - 1).index_select(0, gi))
     # systematic selection among the lighter states (strata of width kappa, offset u kappa). The
     # order runs from the less to the more likely answer overall (so that swapping the answers'
     # roles gives the same selection, bit for bit)
     light = ~sure
-    pa = torch.sigmoid(margin).nan_to_num(0.5)[order]
+    pa = torch.sigmoid(margin).nan_to_num(0.5).index_select(0, order)
     o2 = torch.argsort(gi.double() * 4.0 + torch.where(light, 1.0 + pa, torch.zeros_like(pa)), stable=True)
-    cs = torch.cumsum(torch.where(light, ps, torch.zeros_like(ps))[o2], 0)
-    base = torch.where(start > 0, cs[(start - 1).clamp(min=0)], zero)
-    rest_cum = torch.empty_like(cs)
-    rest_cum[o2] = cs - base[gi[o2]]
-    k_g = torch.where(kap[gi] > 0, kap[gi], torch.ones_like(ps))
+    cs = torch.cumsum(torch.where(light, ps, torch.zeros_like(ps)).index_select(0, o2), 0)
+    base = torch.where(start > 0, cs.index_select(0, (start - 1).clamp(min=0)), zero)
+    rest_cum = torch.empty_like(cs).index_copy_(0, o2, cs - base.index_select(0, gi.index_select(0, o2)))
+    kap_g = kap.index_select(0, gi)
+    k_g = torch.where(kap_g > 0, kap_g, torch.ones_like(ps))
     return order, sure, light, rest_cum, k_g, ps, gi, o2
 
 
 def _draw(prep, u_isl: torch.Tensor):
     """The systematic draw of :func:`_select` with one uniform per island (``u_isl``)."""
     order, sure, light, rest_cum, k_g, ps, gi, o2 = prep
-    chosen = light & (torch.floor(rest_cum / k_g - u_isl[gi]) > torch.floor((rest_cum - ps) / k_g - u_isl[gi]))
+    u = u_isl.index_select(0, gi)
+    chosen = light & (torch.floor(rest_cum / k_g - u) > torch.floor((rest_cum - ps) / k_g - u))
     return order, sure | chosen, chosen, k_g, ps, o2
 
 
@@ -165,13 +168,13 @@ def _by_stratum(model, state: dict, p: torch.Tensor, isl: torch.Tensor, n_island
     if n_islands * span <= 1 << 20:
         # few strata: a dense table of every (island, stratum), summed in the rows' order as below
         mass = torch.zeros(n_islands * span, dtype=p.dtype).index_add(0, key, p)
-        m = mass[key]
+        m = mass.index_select(0, key)
         live = (mass.reshape(n_islands, span) > 0).sum(1).to(p.dtype)
     else:
         key, kinv = torch.unique(key, return_inverse=True)
         mass = torch.zeros(len(key), dtype=p.dtype).index_add(0, kinv, p)
-        m = mass[kinv]
+        m = mass.index_select(0, kinv)
         live = torch.zeros(n_islands, dtype=p.dtype).index_add(0, key // span, (mass > 0).to(p.dtype))
     share = torch.where(m > 0, p / torch.where(m > 0, m, torch.ones_like(m)), torch.zeros_like(p))
     # a stratum with no mass at all (every state dead) gets none: the others share the island's
-    return share / live.clamp(min=1.0)[isl]
+    return share / live.clamp(min=1.0).index_select(0, isl)

@@ -99,7 +99,7 @@ class _Policy:
         (or ``pose``, ``velocity``: an entry action's predecessor)."""
         ev, s = self.evidence, self.settings
         known = cell != self.bucket
-        xy = self.cells_xy32[cell]
+        xy = self.cells_xy32.index_select(0, cell.reshape(-1)).reshape(cell.shape + (2,))  # = cells_xy32[cell]
         io, rho = self._split(iota, rationality)
         pose = self.poses32[t] if pose is None else pose.float()
         vel = self.velocities32[t] if velocity is None else velocity.float()

@@ -252,7 +252,7 @@ class TheoryOfMindModel(_Tables, _Policy):
             d.logits
         with pyro.plate("particles", cell.shape[-2], dim=-1):
             n = pyro.sample(f"notice_{t}_{f}", d)
-        new = torch.where(n == 0, cell[..., f], support[(n - 1).clamp(min=0)])
+        new = torch.where(n == 0, cell[..., f], support.index_select(0, (n - 1).clamp(min=0).reshape(-1)).reshape(n.shape))
         cells = list(torch.broadcast_tensors(*[new if g == f else cell[..., g] for g in range(cell.shape[-1])]))
         state["cell"] = torch.stack(cells, -1)
 
@@ -287,7 +287,8 @@ class TheoryOfMindModel(_Tables, _Policy):
         cell = state["cell"]
         known = cell != self.bucket
         p_side = self.w[t + 1] @ self._side_onehot  # (F, 2): where a fruit not known is, by side
-        q = 1.0 - torch.where(known[..., None], self._side_onehot[cell], p_side)  # (N, F, 2): no such fruit there
+        side = self._side_onehot.index_select(0, cell.reshape(-1)).reshape(cell.shape + (2,))  # = _side_onehot[cell]
+        q = 1.0 - torch.where(known[..., None], side, p_side)  # (N, F, 2): no such fruit there
         out = []
         for idx in self._kind_idx:  # P(some fruit of the kind on the side) = 1 - prod of the fruits' absence
             none = torch.ones_like(q[..., 0, :])

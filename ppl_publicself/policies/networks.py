@@ -67,7 +67,12 @@ class PolicyNet(nn.Module):
             raise InputError("features", tuple(x.shape), f"expected a last dimension of {self.obs_dim}")
         x = x.to(self.action_net.weight.dtype)
         with torch.no_grad():
-            z = self.forward(x)
+            # forward() with each tanh taken in place on its linear layer's fresh output: the same
+            # values, one large allocation fewer per layer (on many rows, most of a tanh's time)
+            h = x
+            for layer in self.policy_net:
+                h = h.tanh_() if type(layer) is nn.Tanh and h is not x else layer(h)
+            z = self.action_net(h)
         z = z * rationality
         return z - torch.logsumexp(z, -1, keepdim=True)  # log_softmax, 3x faster on CPU for 5 actions
 
