@@ -6,7 +6,8 @@ bits, and the CPU time per step of each.
 The earlier package is exported with ``git archive REV ppl_publicself`` into a temporary folder.
 Both revisions run the same cases *side by side*, one process each (so both see the same machine:
 the same other load, the same memory bandwidth), each case on one torch thread, timed by its
-process's CPU time; with ``--repeats`` above 1 each case's smallest time counts. Cases:
+process's CPU time, after one untimed run; with ``--repeats`` above 1 each case's smallest time
+counts. Cases:
 
 * SIS at its defaults (seeds ``0 .. --seeds - 1``), every perspective, probabilistic beliefs, on
   every ``--every``-th of the benchmark sweep's 30 full-world episodes
@@ -79,6 +80,9 @@ def run_cases(path_in: str, path_out: str, repeats: int) -> None:
     root = Path(os.environ["PYTHONPATH"].split(os.pathsep)[0]).resolve()
     assert root in Path(ppl_publicself.__file__).resolve().parents, (ppl_publicself.__file__, root)
     sweep = sweep_episodes(5)
+    # one untimed run first, so that no case pays for the first imports and allocations
+    inference.infer(shipped_episode("simple_pi_a"), models.make("btom", belief="probabilistic"),
+                    inference.SIS(seed=0, draws=0))
     res = []
     for eng, src, ep_key, persp, seed in json.loads(Path(path_in).read_text()):
         ep = sweep[ep_key] if src == "sweep" else shipped_episode(ep_key)
