@@ -23,6 +23,21 @@ def median_time(fn, repeats: int = 5, number: int = 1, warmup: int = 1) -> float
     return statistics.median(runs)
 
 
+def export_package(rev: str, dest: Path) -> Path:
+    """The package ``ppl_publicself`` of revision ``rev``, exported with ``git archive`` into the
+    folder ``dest``; returns ``dest`` (put it first on ``PYTHONPATH`` to run that revision)."""
+    import subprocess
+    import tarfile
+
+    root = Path(__file__).resolve().parent.parent
+    tar = dest.parent / f"{dest.name}.tar"
+    subprocess.run(["git", "-C", str(root), "archive", "-o", str(tar), rev, "ppl_publicself"], check=True)
+    with tarfile.open(tar) as t:
+        t.extractall(dest, filter="data")
+    tar.unlink()
+    return dest
+
+
 def machine() -> str:
     import torch
 

@@ -31,13 +31,12 @@ import os
 import statistics
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, report, table  # noqa: E402
+from _common import export_package, machine, report, table  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PERSPECTIVES = ("privateself", "btom", "publicself")
@@ -141,11 +140,7 @@ def main() -> None:
     t_start = time.perf_counter()
     todo = cases(args.every, args.seeds)
     with tempfile.TemporaryDirectory() as tmp:
-        tar = Path(tmp) / "old.tar"
-        subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(tar), args.rev, "ppl_publicself"], check=True)
-        old_root = Path(tmp) / "old"
-        with tarfile.open(tar) as t:
-            t.extractall(old_root, filter="data")
+        old_root = export_package(args.rev, Path(tmp) / "old")
         (Path(tmp) / "cases.json").write_text(json.dumps(todo))
         procs = {}
         for label, root in (("old", old_root), ("new", ROOT)):

@@ -19,11 +19,13 @@ import argparse
 import os
 import subprocess
 import sys
-import tarfile
 import tempfile
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _common import export_package  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 FIELDS = ("p_intention", "p_known", "p_kind_side", "log_evidence", "se", "states")
@@ -73,11 +75,7 @@ def main() -> None:
         run_cases(args._run[0], args._run[1], args.particles)
         return
     with tempfile.TemporaryDirectory() as tmp:
-        tar = Path(tmp) / "old.tar"
-        subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(tar), args.rev, "ppl_publicself"], check=True)
-        old_root = Path(tmp) / "old"
-        with tarfile.open(tar) as t:
-            t.extractall(old_root)
+        old_root = export_package(args.rev, Path(tmp) / "old")
         runs = {"old": (old_root, "defaults")} | {v: (ROOT, v) for v in VARIANTS}
         out = {}
         for label, (root, variant) in runs.items():
