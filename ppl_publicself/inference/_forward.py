@@ -247,8 +247,8 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     they are the same bits as the first ``t + 1`` steps of a full pass.
 
     ``checkpoint`` (a dict, SIS with replicates): a pass records there the start of the last step
-    its one exact population began unsplit; a later pass with the same exact-phase bounds starts
-    from it instead of step 0. Nothing random is drawn before the split, so it gets the same
+    its one exact population began unsplit; a later pass with the same exact-phase bounds, or
+    larger ones (:func:`_within`), starts from it instead of step 0. Nothing random is drawn before the split, so it gets the same
     posterior as a pass from step 0 (its ``draws`` come from where its own stream stands).
 
     ``replicates=R`` (SIS) gives every enumerated hypothesis ``R`` populations of its own
@@ -265,7 +265,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                 draw_gen=gen if draw_gen is None else draw_gen, strata_share=strata_share, exact_states=exact_states)
     prev_groups: list = []  # groups of exchangeable fruits whose cells the states keep sorted
     start = 0
-    if checkpoint is not None and checkpoint.get("key") == run.key and run.key is not None:
+    if checkpoint is not None and run.key is not None and _within(checkpoint.get("key"), run.key):
         start, prev_groups = run.restore(checkpoint)
     for t in tqdm(range(start, model.n_steps), desc=f"{model.name} ({engine.name}{desc})", unit="step",
                   disable=not progress, leave=False, initial=start, total=model.n_steps):
@@ -286,6 +286,18 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     if exact:
         run.rec["ess"] = [float("nan")] * len(run.rec["ess"])
     return run.rec, run.draws
+
+
+def _within(saved, key) -> bool:
+    """Whether a pass whose exact phase has the bounds ``key`` may start from a checkpoint
+    recorded under ``saved``: the same hypotheses and replicates, and no bound smaller. The exact
+    phase's arithmetic does not depend on its bounds, only where it ends does, and larger bounds
+    end it no earlier, so such a pass is still exact and unsplit at the checkpoint's step."""
+    if saved is None:
+        return False
+    *bounds, K, R = key
+    *had, K0, R0 = saved
+    return (K, R) == (K0, R0) and all(b >= a for a, b in zip(had, bounds))
 
 
 class _Pass:

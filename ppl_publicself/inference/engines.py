@@ -192,6 +192,7 @@ class SIS:
     max_particles: int | None = None
     strata_share: float | None = None
     exact_states: int = 20000
+    exact_growth: int = 0
 
     name = "sis"
 
@@ -213,7 +214,9 @@ class SIS:
             # target: the larger pass replaces every answer from that step on
             stop = None if tgt is None or n >= eng.max_particles else \
                 (lambda t, rec, t0=t0: t >= t0 and not rec["se"][t] <= tgt)
-            r, d = _one_thread(lambda: self._pass(eng, model, progress, n, level, ckpt, stop))
+            # a grown effort keeps its populations exact further: up to exact_growth x particles states
+            xs = eng.exact_states if level == 0 else max(eng.exact_states, eng.exact_growth * n)
+            r, d = _one_thread(lambda: self._pass(eng, model, progress, n, level, ckpt, stop, xs))
             r["particles"] = [n] * len(r["se"])
             if out is None:
                 out, draws = r, d
@@ -237,7 +240,7 @@ class SIS:
         return _result(model, eng, out, draws)
 
     @staticmethod
-    def _pass(eng, model, progress, n, level, checkpoint=None, stop=None):
+    def _pass(eng, model, progress, n, level, checkpoint=None, stop=None, exact_states=None):
         split = eng.populations == "hypothesis"
         cap = eng.max_candidates if eng.max_candidates is not None else eng.candidate_factor * n
         cap = max(cap, n)
@@ -253,7 +256,8 @@ class SIS:
                         expand_budget=eng.expand_factor * cap, defensive=eng.resample == "defensive" and not split,
                         replicates=eng.replicates if split else None, draw_gen=_stream(eng.seed, 1, level),
                         desc=f", {n:,} particles" if level else "", strata_share=eng.strata_share,
-                        exact_states=eng.exact_states if split else 0, checkpoint=checkpoint if split else None,
+                        exact_states=(eng.exact_states if exact_states is None else exact_states) if split else 0,
+                        checkpoint=checkpoint if split else None,
                         stop=stop)
 
     def checked(self) -> "SIS":
@@ -309,7 +313,10 @@ class SIS:
                        max_candidates=cap, candidate_factor=factor, site_values=site_values, expand_factor=expand, replicates=reps,
                        target_error=tgt, max_particles=maxp, strata_share=share,
                        exact_states=whole("exact_states", self.exact_states, "a whole number >= 0 of states the "
-                                          "populations may hold exactly before they split (0: `particles`)", lo=0))
+                                          "populations may hold exactly before they split (0: `particles`)", lo=0),
+                       exact_growth=whole("exact_growth", self.exact_growth, "a whole number >= 0: a grown effort's "
+                                          "exact prefix holds up to exact_growth x particles states (0: exact_states)",
+                                          lo=0))
 
 
 def _result(model, engine, rec: dict, draws: dict):

@@ -269,6 +269,36 @@ def test_a_larger_run_resumes_from_the_exact_prefix_with_the_same_bits():
         np.testing.assert_array_equal(np.asarray(resumed[k]), np.asarray(fresh[k]), err_msg=k)
 
 
+def test_a_pass_with_a_larger_exact_prefix_resumes_from_a_smaller_ones_checkpoint():
+    """A grown effort (``exact_growth``) keeps its populations exact further: it starts from the
+    checkpoint of a pass with smaller exact-phase bounds (unsplit there too) and gets the same
+    bits as its own pass from step 0; it splits later than the smaller pass did."""
+    ep = seeded_episodes("medium", 1, start=5)[0]
+    spec = models.make("btom", belief="probabilistic", likelihood=LIK)
+    model = spec.condition(ep)
+    exact = inference.infer(ep, spec, inference.Enumeration(draws=0))
+    small = int(exact.n_states.max()) // 8
+    eng = inference.SIS(particles=32, seed=3, draws=0, exact_states=small).checked()
+    ckpt: dict = {}
+    inference.SIS._pass(eng, model, False, eng.particles, 0, ckpt)
+    t_small = ckpt["t"]
+    assert 0 < t_small < len(ep.actions) - 1
+    resumed, _ = inference.SIS._pass(eng, model, False, 4 * eng.particles, 1, ckpt, None, 4 * small)
+    assert ckpt["t"] > t_small  # the larger prefix reached further, and recorded where
+    fresh, _ = inference.SIS._pass(eng, model, False, 4 * eng.particles, 1, None, None, 4 * small)
+    for k in ("p_intention", "se", "log_evidence", "states", "p_hypothesis"):
+        np.testing.assert_array_equal(np.asarray(resumed[k]), np.asarray(fresh[k]), err_msg=k)
+    # a smaller prefix may not start from the larger one's checkpoint: it would split earlier
+    again, _ = inference.SIS._pass(eng, model, False, eng.particles, 0, dict(ckpt))
+    first, _ = inference.SIS._pass(eng, model, False, eng.particles, 0, None)
+    np.testing.assert_array_equal(np.asarray(again["p_intention"]), np.asarray(first["p_intention"]))
+
+
+def test_exact_growth_is_checked():
+    with pytest.raises(inference.InputError, match="exact_growth"):
+        inference.SIS(exact_growth=-2).checked()
+
+
 def test_exact_states_is_checked():
     with pytest.raises(inference.InputError, match="exact_states"):
         inference.SIS(exact_states=-1).checked()
