@@ -106,12 +106,14 @@ def test_infer_candidate_factor_is_the_engines(tmp_path):
     ep = str(episodes_dir() / "misleading_pi_a.json")
     out = tmp_path / "post.csv"
     assert main(["infer", ep, "--model", "btom", "--belief", "probabilistic", "--particles", "64",
-                 "--max-particles", "64", "--exact-states", "0", "--candidate-factor", "4", "--seed", "2",
-                 "--out", str(out)]) == 0
+                 "--max-particles", "256", "--exact-states", "0", "--exact-growth", "3", "--candidate-factor", "4",
+                 "--seed", "2", "--out", str(out)]) == 0
     post = inference.infer(Episode.load(ep), models.make("btom", belief="probabilistic"),
-                           inference.SIS(exact_states=0, particles=64, max_particles=64, candidate_factor=4, seed=2))
+                           inference.SIS(exact_states=0, particles=64, max_particles=256, exact_growth=3,
+                                         candidate_factor=4, seed=2))
     assert pd.read_csv(out).p_apple.tolist() == pytest.approx(post.p_apple.tolist(), abs=1e-9)
     assert main(["infer", ep, "--belief", "probabilistic", "--candidate-factor", "0", "--out", str(tmp_path / "x.csv")]) == 2
+    assert main(["infer", ep, "--belief", "probabilistic", "--exact-growth", "-1", "--out", str(tmp_path / "x.csv")]) == 2
     assert not (tmp_path / "x.csv").exists()
 
 

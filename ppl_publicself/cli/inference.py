@@ -35,6 +35,9 @@ def add_infer(sub) -> None:
     s.add_argument("--exact-states", type=whole_number(0, 10**8, "a number of states"), default=20000,
                    help="SIS: the populations stay one exact population while it holds at most this many states, and "
                         "split into per-intention replicates only when it outgrows them (default 20000; 0: --particles)")
+    s.add_argument("--exact-growth", type=whole_number(0, 10**4, "a number of states per particle"), default=None,
+                   help="SIS: when the effort grows, the exact population may hold up to this many states per particle "
+                        "(at least --exact-states) before it splits (default: the engine's; 0: --exact-states)")
     s.add_argument("--candidate-factor", type=whole_number(1, 1024, "a number of successors per particle"), default=None,
                    help="SIS: the successors per particle that the action weighs within a step before they are "
                         "resampled (default 2 with per-intention populations, 16 with a shared one); more costs time "
@@ -86,7 +89,8 @@ def _engine(args):
                          "effort grows from --particles up to --max-particles")
     return inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed,
                          populations=args.populations, target_error=args.target_error, max_particles=args.max_particles,
-                         exact_states=args.exact_states, candidate_factor=args.candidate_factor)
+                         exact_states=args.exact_states, candidate_factor=args.candidate_factor,
+                         **({} if args.exact_growth is None else {"exact_growth": args.exact_growth}))
 
 
 def _cmd_infer(args) -> int:

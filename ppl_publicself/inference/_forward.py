@@ -411,7 +411,7 @@ class _Pass:
             # exchangeable fruits are sorted first (sorted earlier, a fruit could be offered
             # a second chance to be noticed within the step)
             last = not any(s.branching > 1 for s in subs[i + 1:])
-            if last or not (subs[i + 1].branching > 1 and n_new <= self.max_candidates):
+            if last or not (subs[i + 1].branching > 1 and self.split and n_new <= self.max_candidates):
                 pts = pts.sort_groups(groups) if last else pts.merge()
         _check_alive(pts, self.model, t, self.lost)
         if not self.exact and len(pts) > (self.max_candidates if self.split else self.ex_cand):

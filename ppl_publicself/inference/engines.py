@@ -144,6 +144,16 @@ class SIS:
     larger ``exact_states`` keeps episodes exact further (``se`` 0 there) for more time per step;
     ``exact_states=0`` splits as soon as the states outgrow ``particles``.
 
+    **Exact growth** (``exact_growth``, default 12). When the effort grows, the exact prefix grows
+    with it: at every level above the first the populations stay one exact population up to
+    ``max(exact_states, exact_growth * particles)`` states. A larger run costs about what an
+    exact population of that size does, so where the states fit, the larger pass is exact there
+    instead of sampled; where every replicate of the first pass lost an explanation (e.g. "the
+    actor has not noticed the pears") before the split, the larger pass keeps it. A level starts
+    from the checkpoint of a smaller one (its bounds are no smaller, so it is unsplit there too),
+    with the same bits as its own pass from step 0 (the exact phase merges equal states after
+    every site, whatever its bounds). ``exact_growth=0`` keeps ``exact_states`` at every level.
+
     **Defaults** (``particles=2000``, ``exact_states=20000``). Chosen over the benchmark sweep's 30
     seeded full-world episodes and fresh ones of the same rule (``benchmarks/sweep.py``; the records
     are in ``docs/inference.md``): against the earlier 1,000 particles split at once, the gaps to exact
@@ -192,7 +202,7 @@ class SIS:
     max_particles: int | None = None
     strata_share: float | None = None
     exact_states: int = 20000
-    exact_growth: int = 0
+    exact_growth: int = 12
 
     name = "sis"
 

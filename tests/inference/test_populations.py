@@ -294,6 +294,28 @@ def test_a_pass_with_a_larger_exact_prefix_resumes_from_a_smaller_ones_checkpoin
     np.testing.assert_array_equal(np.asarray(again["p_intention"]), np.asarray(first["p_intention"]))
 
 
+@pytest.mark.slow
+def test_a_grown_effort_resumed_is_the_same_bits_as_passes_from_step_0_on_a_full_world_episode():
+    """On a full-world sweep episode whose effort grows to 16,000 particles (``exact_growth=12``:
+    exact prefixes of 20,000 to 192,000 states), the levels that start from a smaller level's
+    checkpoint give the same bits as a run whose every level starts from step 0. (Before the
+    exact phase merged after every site, its merges depended on the particles, and this run
+    differed by 1e-7.)"""
+    from ppl_publicself.inference import _forward
+    from ppl_publicself.paper.episodes import sweep_episodes
+
+    ep = sweep_episodes(5)[13]
+    spec = models.make("btom", belief="probabilistic")
+    eng = inference.SIS(seed=1, draws=0, exact_growth=12)
+    resumed = inference.infer(ep, spec, eng)
+    assert resumed.particles.max() == 16000  # it grew, three levels
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(_forward, "_within", lambda saved, key: False)
+        fresh = inference.infer(ep, spec, eng)
+    np.testing.assert_array_equal(resumed.p_apple, fresh.p_apple)
+    np.testing.assert_array_equal(resumed.mc_se, fresh.mc_se)
+
+
 def test_exact_growth_is_checked():
     with pytest.raises(inference.InputError, match="exact_growth"):
         inference.SIS(exact_growth=-2).checked()
