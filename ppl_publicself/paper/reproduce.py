@@ -274,7 +274,8 @@ def reproduce_into(out: str | os.PathLike, *, likelihood="pi_meta", particles: i
           f"`pi_meta` likelihood ({lik!r}), and, on the blind episodes, deterministic BToM for an observer who sees the "
           f"whole field; SIS at the engine's defaults (seed {seed}: one exact population while the states fit in "
           f"{inference.SIS.exact_states:,}, then per-hypothesis populations from {particles} particles, grown until "
-          f"every step's error is below 0.02 or the budget is spent) for probabilistic beliefs, "
+          f"every step's error is below 0.02 or the budget is spent, each larger run exact while its states fit in "
+          f"{inference.SIS.exact_growth} per particle) for probabilistic beliefs, "
           f"exact enumeration for deterministic ones. Wall time {wall:.0f} s.",
           "",
           f"## Claims ({rep['hold']} of {rep['total']} reproduced results hold)",
