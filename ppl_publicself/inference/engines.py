@@ -159,6 +159,10 @@ class SIS:
     are in ``docs/inference.md``): against the earlier 1,000 particles split at once, the gaps to exact
     enumeration shrink and the fresh episodes' steps outside the exact band disappear; on the larger
     episodes (a million states and more) both leave some steps outside it unflagged.
+    ``exact_growth=12`` was added on the same sweep: fewer unexplained disagreements between seeds,
+    fewer flags and far fewer unflagged steps outside exact beyond 100,000 states, for more time
+    where the effort grows. Sampled answers can still be confidently wrong where the actions are
+    explained by beliefs the populations dropped earlier (the records say where).
 
     **Strata** (``strata_share``, default 0.5 with per-hypothesis populations). When a population
     is resampled, that share of its selection mass is spread equally over the model's strata (the
