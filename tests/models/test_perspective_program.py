@@ -85,8 +85,10 @@ def test_sis_within_three_errors_and_a_hundredth_of_exact(world, n, start, parti
             exact = inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=100_000))
         except InferenceError:
             continue
-        approx = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=particles, seed=i, draws=0,
-                                                          max_particles=4 * particles))
+        # exact_states=0 and exact_growth=0: the populations split at once at every effort level, so
+        # that the sampler itself is compared (with growth, the small world's states fit exactly)
+        approx = inference.infer(ep, spec, inference.SIS(exact_states=0, exact_growth=0, particles=particles, seed=i,
+                                                          draws=0, max_particles=4 * particles))
         gap = np.abs(exact.p_apple - approx.p_apple)
         ratio = max(ratio, float((gap / (3 * approx.mc_se + 0.01)).max()))  # <= 1: within the band
         worst = max(worst, float(gap.max()))
