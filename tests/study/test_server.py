@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import http.client
 import json
 import re
 import os
@@ -229,8 +230,8 @@ def test_sigkill_mid_run_loses_no_acknowledged_trial(site, tmp_path):
             try:
                 if post(port, body)[0] == 200:
                     acked.append((body["participant"], ep, t))
-            except OSError:
-                return  # the server is gone
+            except (OSError, http.client.HTTPException):
+                return  # the server is gone (a response cut off by the kill is no acknowledgement)
 
     th = threading.Thread(target=participant)
     try:
