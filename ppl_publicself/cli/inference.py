@@ -90,7 +90,7 @@ def _engine(args):
     return inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed,
                          populations=args.populations, target_error=args.target_error, max_particles=args.max_particles,
                          exact_states=args.exact_states, candidate_factor=args.candidate_factor,
-                         **({} if args.exact_growth is None else {"exact_growth": args.exact_growth}))
+                         exact_growth=inference.SIS.exact_growth if args.exact_growth is None else args.exact_growth)
 
 
 def _cmd_infer(args) -> int:

@@ -407,7 +407,8 @@ class _Pass:
         pts = pts.apply(sub, part, self.lineage)
         if sub.branching > 1:
             # equal states from one site's values are merged with the next site's (when it
-            # expands too and the successors fit); after the step's last site, the cells of
+            # expands too and the successors fit; the exact phase merges after every site, so
+            # that its arithmetic does not depend on its bounds); after the step's last site, the cells of
             # exchangeable fruits are sorted first (sorted earlier, a fruit could be offered
             # a second chance to be noticed within the step)
             last = not any(s.branching > 1 for s in subs[i + 1:])
