@@ -104,11 +104,21 @@ def _select(p: torch.Tensor, isl: torch.Tensor, counts: torch.Tensor, M: int, u_
     return _draw(_prepare(p, isl, counts, M, margin), u_isl)
 
 
+def _argsort_key(key: torch.Tensor) -> torch.Tensor:
+    """``torch.argsort(key, stable=True)`` of a float64 ``key`` that is never negative: the same
+    permutation, sorted as the keys' bit patterns read as int64 (for non-negative doubles their
+    order is the numbers' order, and equal numbers have equal patterns), which torch sorts by
+    radix, several times faster on many states. A key with a negative or NaN entry is sorted as is."""
+    if len(key) and bool((key >= 0).all()):
+        return torch.argsort((key + 0.0).view(torch.int64), stable=True)  # + 0.0: a -0.0 becomes +0.0
+    return torch.argsort(key, stable=True)
+
+
 def _prepare(p, isl, counts, M: int, margin):
     """What :func:`_select` computes from the weights alone (the sorts and every island's
     ``kappa``), so that several uniforms can draw from one island (:func:`_draw`)."""
     n_islands = len(counts)
-    order = torch.argsort(isl.double() * 4.0 + (1.0 - p), stable=True)  # by island, heaviest first
+    order = _argsort_key(isl.double() * 4.0 + (1.0 - p))  # by island, heaviest first
     ps, gi = p.index_select(0, order), isl.index_select(0, order)
     start = torch.cumsum(counts, 0) - counts
     rank = torch.arange(len(ps)) - start.index_select(0, gi)
@@ -124,7 +134,7 @@ def _prepare(p, isl, counts, M: int, margin):
     # roles gives the same selection, bit for bit)
     light = ~sure
     pa = torch.sigmoid(margin).nan_to_num(0.5).index_select(0, order)
-    o2 = torch.argsort(gi.double() * 4.0 + torch.where(light, 1.0 + pa, torch.zeros_like(pa)), stable=True)
+    o2 = _argsort_key(gi.double() * 4.0 + torch.where(light, 1.0 + pa, torch.zeros_like(pa)))
     cs = torch.cumsum(torch.where(light, ps, torch.zeros_like(ps)).index_select(0, o2), 0)
     base = torch.where(start > 0, cs.index_select(0, (start - 1).clamp(min=0)), zero)
     rest_cum = torch.empty_like(cs).index_copy_(0, o2, cs - base.index_select(0, gi.index_select(0, o2)))

@@ -345,6 +345,27 @@ def test_a_rows_total_weight_is_logsumexp_to_the_bit(K):
             assert torch.equal(got, torch.logsumexp(x, 1)), (trial, K)
 
 
+def test_the_resampling_sort_is_a_stable_argsort_of_its_keys():
+    """``_argsort_key`` sorts non-negative float64 keys as their bit patterns (radix, faster); on
+    seeded keys with ties, zeros (signed too) and the resampling's own key layout it is
+    ``torch.argsort(stable=True)``, and keys with a negative or NaN entry take that sort itself."""
+    from ppl_publicself.inference._resampling import _argsort_key
+
+    g = torch.Generator().manual_seed(0)
+    for trial in range(30):
+        n = int(torch.randint(1, 5000, (1,), generator=g))
+        isl = torch.randint(16, (n,), generator=g).double()
+        p = torch.rand(n, generator=g, dtype=torch.float64)
+        p[torch.rand(n, generator=g) < 0.3] = 0.0  # dead states: ties
+        p[torch.rand(n, generator=g) < 0.1] = 1.0
+        key = isl * 4.0 + (1.0 - p)
+        key[torch.rand(n, generator=g) < 0.05] = -0.0
+        assert torch.equal(_argsort_key(key), torch.argsort(key, stable=True)), trial
+        bad = key.clone()
+        bad[0] = -1.0 if trial % 2 else float("nan")
+        assert torch.equal(_argsort_key(bad), torch.argsort(bad, stable=True)), trial
+
+
 def test_strata_measure_is_the_same_bits_with_a_dense_or_a_sparse_table():
     """``_by_stratum`` sums each (island, stratum)'s mass in a dense table when the strata are few
     and through ``unique`` when the labels are sparse: the same partition gives the same bits."""

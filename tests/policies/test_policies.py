@@ -59,6 +59,33 @@ def test_swap_identity_holds_exactly_for_the_shipped_pi_meta():
     assert (a - c).abs().max() > 0.1
 
 
+def test_log_probs_in_blocks_are_the_bits_of_one_pass_over_all_rows(monkeypatch):
+    """``log_probs`` runs the network over blocks of rows; on sizes around the block boundaries
+    (where an uneven split would leave a block of 1 to 3 rows, which the BLAS computes by another
+    kernel with other bits) and on seeded random sizes it gives the bits of one pass over all rows,
+    and (4 rows or more) of the same rows in another leading layout."""
+    from ppl_publicself.policies import networks
+
+    monkeypatch.setattr(networks, "_BLOCK_ROWS", 64)  # many blocks on small inputs
+    net = MetaLikelihood().net
+    g = torch.Generator().manual_seed(3)
+    sizes = [0, 1, 2, 3, 4, 63, 64, 65, 66, 67, 127, 128, 129, 130, 131, 193, 257]
+    sizes += torch.randint(5, 3000, (20,), generator=g).tolist()
+    for n in sizes:
+        x = torch.randn(n, net.obs_dim, generator=g)
+        with torch.no_grad():
+            z = net._logits(x)  # one pass over all rows
+        assert torch.equal(net.log_probs(x), z - torch.logsumexp(z, -1, keepdim=True)), n
+        if n >= 4:  # (a matrix of 1 to 3 rows has its own bits, in one pass too)
+            assert torch.equal(net.log_probs(x.expand(2, n, -1))[1], net.log_probs(x)), n
+    # not vacuous: blocks of 1 to 3 rows do give other bits here (why the blocks are even)
+    x = torch.randn(4096, net.obs_dim, generator=g)
+    with torch.no_grad():
+        whole = net._logits(x)
+        single = torch.cat([net._logits(x[i:i + 1]) for i in range(64)])
+    assert not torch.equal(single, whole[:64])
+
+
 @pytest.mark.parametrize("name", ["pi_meta", "pi_a", "pi_p"])
 def test_shipped_checkpoints_give_normalised_deterministic_log_probs(name):
     net = load_checkpoint(shipped_checkpoint(name))
