@@ -79,18 +79,24 @@ class PolicyNet(nn.Module):
         x = x.to(self.action_net.weight.dtype)
         with torch.no_grad():
             rows = x.reshape(-1, x.shape[-1])
-            z = torch.empty((rows.shape[0], N_ACTIONS), dtype=x.dtype, device=x.device)
-            # in blocks of rows that fit in the cache: 1.3 to 1.6x faster on 10^5 rows. The blocks
-            # are of equal size (at least half a block), never a few rows: a row's values then come
-            # from the same kernel as in one pass over all rows, the same bits (a matrix of 1 to 3
-            # rows takes another path in the BLAS; tests/policies check the bits)
-            n = rows.shape[0]
-            size = -(-n // max(1, -(-n // _BLOCK_ROWS)))  # ceil(n / number of blocks)
-            for i in range(0, n, max(size, 1)):
-                z[i:i + size] = self._logits(rows[i:i + size])
-            z = z.reshape(x.shape[:-1] + (N_ACTIONS,))
+            if rows.shape[0] <= _BLOCK_ROWS:  # one block: the network as it is (no copies)
+                z = self._logits(x)
+            else:
+                z = self._blocks(rows).reshape(x.shape[:-1] + (N_ACTIONS,))
         z = z * rationality
         return z - torch.logsumexp(z, -1, keepdim=True)  # log_softmax, 3x faster on CPU for 5 actions
+
+    def _blocks(self, rows: torch.Tensor) -> torch.Tensor:
+        """:meth:`_logits` of ``rows`` (n, obs_dim) in blocks that fit in the cache (1.3 to 1.6x
+        faster on 10^5 rows). The blocks are of equal size (at least half of ``_BLOCK_ROWS``), never
+        a few rows: a row's values then come from the same kernel as in one pass over all rows, the
+        same bits (a matrix of 1 to 3 rows takes another path in the BLAS; tests/policies check it)."""
+        n = rows.shape[0]
+        size = -(-n // -(-n // _BLOCK_ROWS))  # ceil(n / the number of blocks)
+        z = torch.empty((n, N_ACTIONS), dtype=rows.dtype, device=rows.device)
+        for i in range(0, n, size):
+            z[i:i + size] = self._logits(rows[i:i + size])
+        return z
 
 
 def policy_net_from_sb3(policy, meta: dict[str, Any] | None = None, *, source: str | None = None) -> PolicyNet:
