@@ -2,7 +2,7 @@
 runs that hold most of its flagged cells and, for contrast, on runs that the effort resolves.
 
     python benchmarks/effort_scaling.py [--particles 2000 8000 16000 32000 64000] [--seed 0]
-        [--runs sweep_misleading_pi_a_100049:publicself ...]
+        [--runs sweep_misleading_pi_a_100049:publicself ...] [--engine KEY=VALUE ...]
 
 Each run is one pass of :class:`~ppl_publicself.inference.SIS` at a fixed particle count
 (``target_error=None``: no growth), with the exact prefix that the adaptive effort gives a pass of
@@ -12,7 +12,10 @@ it prints the median reported error over the steps, how many steps stay above th
 ``target_error`` (0.02), and the wall time. Where the error falls as ``1 / sqrt(particles)``
 (every quadrupling halves it), the adaptive effort (up to ``max_particles``) resolves the steps;
 where it does not, more particles are not the way to an answer, and the steps stay flagged.
-The runs are named ``EPISODE:PERSPECTIVE`` with the episodes of the sweep's seed rule
+``--engine`` overrides SIS settings (Python literals, e.g. ``site_values=64``: every state expands a
+large notice site into up to 64 of its values instead of 4); such a run writes its table to
+``effort_scaling_probe.md``, never over the defaults' record. The runs are named
+``EPISODE:PERSPECTIVE`` with the episodes of the sweep's seed rule
 (:func:`~ppl_publicself.paper.episodes.sweep_episodes`); the default ones are the three that held
 95 of the 131 flagged cells of ``benchmarks/results/sweep.md`` and two that the effort resolves.
 """
@@ -39,7 +42,14 @@ def main() -> None:
     ap.add_argument("--particles", type=int, nargs="+", default=[2000, 8000, 16000, 32000, 64000])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--runs", nargs="+", default=list(DEFAULT_RUNS), help="EPISODE:PERSPECTIVE of the sweep's episodes")
+    ap.add_argument("--engine", nargs="*", default=[], help="SIS settings, KEY=VALUE (Python literals)")
     args = ap.parse_args()
+    import ast
+
+    try:
+        over = {k: ast.literal_eval(v) for k, v in (kv.split("=", 1) for kv in args.engine)}
+    except (ValueError, SyntaxError) as e:
+        sys.exit(f"--engine: expected KEY=VALUE with a Python literal value, e.g. site_values=64 ({e})")
 
     import numpy as np
     import torch
@@ -62,8 +72,8 @@ def main() -> None:
         for n in args.particles:
             xs = default.exact_states if n <= default.particles else max(default.exact_states, default.exact_growth * n)
             t = time.perf_counter()
-            post = inference.infer(by_name[name], spec, inference.SIS(particles=n, seed=args.seed, draws=0,
-                                                                      target_error=None, exact_states=xs))
+            post = inference.infer(by_name[name], spec, inference.SIS(**{**dict(
+                particles=n, seed=args.seed, draws=0, target_error=None, exact_states=xs), **over}))
             wall = time.perf_counter() - t
             se = np.asarray(post.se)
             med = float(statistics.median(se.tolist()))
@@ -74,10 +84,12 @@ def main() -> None:
             rows.append([name, persp, f"{n:,}", f"{xs:,}", f"{med:.3f}", f"{pred:.3f}", f"{above} of {len(se)}",
                          f"{wall:.1f}", f"{1000 * wall / len(se):.0f}"])
             print(*rows[-1], flush=True)
+    settings = f"settings {over}" if over else "settings default"
     report(__file__, f"SIS's reported error against particles, one pass each (no growth), seed {args.seed}, "
-                     f"probabilistic beliefs, rationality 1; {machine()}; {time.perf_counter() - t_all:.0f} s",
+                     f"probabilistic beliefs, rationality 1, {settings}; {machine()}; {time.perf_counter() - t_all:.0f} s",
            table(rows, ["episode", "perspective", "particles", "exact prefix (states)", "median se",
-                        "1/sqrt(particles) from the first", f"steps with se > {target}", "wall s", "ms/step"]))
+                        "1/sqrt(particles) from the first", f"steps with se > {target}", "wall s", "ms/step"]),
+           suffix="_probe" if over else "")
 
 
 if __name__ == "__main__":
