@@ -38,6 +38,25 @@ def export_package(rev: str, dest: Path) -> Path:
     return dest
 
 
+def engine_settings(pairs: list[str], option: str = "--engine") -> dict:
+    """``KEY=VALUE`` arguments (values Python literals, e.g. ``site_values=64``) as a dict of engine
+    settings; a malformed one exits with a message naming the option, the argument and the fix."""
+    import ast
+    import sys
+
+    out = {}
+    for kv in pairs:
+        key, eq, value = kv.partition("=")
+        try:
+            if not eq or not key:
+                raise ValueError("no KEY=")
+            out[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            sys.exit(f"{option}: {kv!r} is not KEY=VALUE with a Python literal value; write e.g. site_values=64 "
+                     "or target_error=0.05")
+    return out
+
+
 def machine() -> str:
     import torch
 

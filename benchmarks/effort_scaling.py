@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, report, table  # noqa: E402
+from _common import engine_settings, machine, report, table  # noqa: E402
 
 #: the sweep's three most flagged runs, then two whose steps the adaptive effort resolves
 DEFAULT_RUNS = ("sweep_misleading_pi_a_100049:publicself", "sweep_misleading_pi_a_100021:btom",
@@ -44,12 +44,7 @@ def main() -> None:
     ap.add_argument("--runs", nargs="+", default=list(DEFAULT_RUNS), help="EPISODE:PERSPECTIVE of the sweep's episodes")
     ap.add_argument("--engine", nargs="*", default=[], help="SIS settings, KEY=VALUE (Python literals)")
     args = ap.parse_args()
-    import ast
-
-    try:
-        over = {k: ast.literal_eval(v) for k, v in (kv.split("=", 1) for kv in args.engine)}
-    except (ValueError, SyntaxError) as e:
-        sys.exit(f"--engine: expected KEY=VALUE with a Python literal value, e.g. site_values=64 ({e})")
+    over = engine_settings(args.engine)
 
     import numpy as np
     import torch
@@ -59,7 +54,7 @@ def main() -> None:
 
     torch.set_num_threads(1)
     by_name = {e.meta["name"]: e for e in sweep_episodes(5, start=SWEEP_START)}
-    default = inference.SIS()
+    default = inference.SIS(**over)  # the settings the passes share (an --engine exact_growth counts too)
     target = default.target_error
     rows, t_all = [], time.perf_counter()
     for run in args.runs:
@@ -72,8 +67,9 @@ def main() -> None:
         for n in args.particles:
             xs = default.exact_states if n <= default.particles else max(default.exact_states, default.exact_growth * n)
             t = time.perf_counter()
-            post = inference.infer(by_name[name], spec, inference.SIS(**{**dict(
-                particles=n, seed=args.seed, draws=0, target_error=None, exact_states=xs), **over}))
+            # the scan's own settings win over --engine's (one pass at n particles, no growth)
+            post = inference.infer(by_name[name], spec, inference.SIS(**{**over, **dict(
+                particles=n, seed=args.seed, draws=0, target_error=None, exact_states=xs)}))
             wall = time.perf_counter() - t
             se = np.asarray(post.se)
             med = float(statistics.median(se.tolist()))

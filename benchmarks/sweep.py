@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, median_time, report, table  # noqa: E402
+from _common import engine_settings, machine, median_time, report, table  # noqa: E402
 
 _EPISODES = None
 
@@ -209,8 +209,6 @@ def main() -> None:
     ap.add_argument("--start", type=int, default=None, help="the scenario seed the episode rule starts from "
                     "(default 100,000, the sweep's own; another start gives fresh episodes)")
     args = ap.parse_args()
-    import ast
-
     import torch
 
     from ppl_publicself.parallel import map_tasks
@@ -225,7 +223,7 @@ def main() -> None:
                table(cost_table(saved["results"], _bare_ms), _COST_HEADER),
                suffix=_suffix(a.get("per_cell", 5), a.get("rationality", 1.0), a.get("start"), bool(a.get("engine"))))
         return
-    engine_kw = {k: ast.literal_eval(v) for k, v in (a.split("=", 1) for a in args.engine)}
+    engine_kw = engine_settings(args.engine)
     if args.start is not None and args.start < 0:
         ap.error(f"--start: {args.start} is not a scenario seed; give a whole number >= 0 (the sweep's own is 100000)")
     if args.start is not None and args.per_cell == 0:

@@ -19,6 +19,7 @@ Loading needs torch only; stable-baselines3 is used for training, and by
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -78,11 +79,10 @@ class PolicyNet(nn.Module):
             raise InputError("features", tuple(x.shape), f"expected a last dimension of {self.obs_dim}")
         x = x.to(self.action_net.weight.dtype)
         with torch.no_grad():
-            rows = x.reshape(-1, x.shape[-1])
-            if rows.shape[0] <= _BLOCK_ROWS:  # one block: the network as it is (no copies)
+            if math.prod(x.shape[:-1]) <= _BLOCK_ROWS:  # one block: the network as it is (no copies)
                 z = self._logits(x)
             else:
-                z = self._blocks(rows).reshape(x.shape[:-1] + (N_ACTIONS,))
+                z = self._blocks(x.reshape(-1, x.shape[-1])).reshape(x.shape[:-1] + (N_ACTIONS,))
         z = z * rationality
         return z - torch.logsumexp(z, -1, keepdim=True)  # log_softmax, 3x faster on CPU for 5 actions
 
