@@ -21,6 +21,13 @@ that gives its answer). At every step asked, for each hypothesis (apple, pear) i
 * **held states, exact weights**: P(apple) from exact's weights on the states held (an oracle
   answer: what SIS would say if every state it holds were weighed by all its histories, the notice
   times that lead to it, instead of the sampled ones);
+* **recomputed**: the same weights computed from the held states alone, without exact
+  enumeration. In this model a belief only grows (a fruit goes from unknown to its cell), so every
+  history of a state passes through its sub-states (some of its known fruits unknown), and a
+  forward pass over the union of the held states' sub-states from step 0 gives each held state's
+  exact weight (:func:`substate_weights`). The columns give that union's size, the pass's time and
+  the largest difference of its log-weights from exact's: the building block of a sampler that
+  weighs the states it holds exactly (not built; see the findings);
 * **top**: the state exact weighs most, its exact share, and its share in SIS's pooled
   populations of that hypothesis (0 if not held). A held state whose SIS share is far below its
   exact one is underweighted: SIS's weight of a state sums the histories (notice times) that
@@ -68,6 +75,81 @@ def _strata(cell, bucket):
     return ((cell != bucket).long() * (2 ** torch.arange(cell.shape[1]))).sum(1)
 
 
+def _keys(cell, radix: int):
+    """One int64 key per row of cells (radix ``radix``)."""
+    import torch
+
+    key = torch.zeros(cell.shape[0], dtype=torch.long)
+    for j in range(cell.shape[1]):
+        key = key * radix + cell[:, j]
+    return key
+
+
+def _canon(cell, groups):
+    """The cells with every exchangeable group sorted (the engines' lumped form)."""
+    import torch
+
+    cell = cell.clone()
+    for g in groups:
+        cell[:, list(g)] = torch.sort(cell[:, list(g)], -1).values
+    return cell
+
+
+def substate_weights(model, targets, t_end: int):
+    """``(log_w (S, K), sub-states)``: the exact log joint weight of each target state (S, F) at the
+    end of step ``t_end`` under every hypothesis, from a forward pass over the union of the targets'
+    sub-states only (the states with some of a target's known fruits unknown, in the lumped form of
+    each step). Exact because the fruit field's beliefs only grow: a state's histories never leave
+    its sub-states."""
+    import itertools
+    import math
+
+    import torch
+
+    from ppl_publicself.inference._expand import _flatten, _site_logs, _trace
+    from ppl_publicself.inference._forward import _groups
+    from ppl_publicself.inference._particles import _Particles
+
+    S, F = targets.shape
+    radix, B = model.state_radix, model.bucket
+    subs = torch.unique(torch.cat([torch.where(torch.tensor(m, dtype=torch.bool)[None], targets,
+                                               torch.full_like(targets, B))
+                                   for m in itertools.product((False, True), repeat=F)]), dim=0)
+    state: dict = {}
+    tr = _trace(lambda: model.init(state, 1), -2)
+    site = tr.nodes[model.hypothesis_site]
+    prior = site["fn"].log_prob(site["value"]).reshape(-1).double()
+    state, inc, _ = _flatten(model, state, _site_logs(tr, skip=model.hypothesis_site), 1)
+    pts = _Particles(model, state, (prior[None, :] + inc).clone(), torch.zeros(1, dtype=torch.long))
+    prev, keys = None, None
+
+    def within(p, groups):
+        ok = torch.isin(_keys(_canon(p.state["cell"], groups), radix), keys)
+        return p if bool(ok.all()) else p.take(torch.nonzero(ok).flatten())
+
+    for t in range(t_end + 1):
+        groups = _groups(model, t)
+        if groups != prev:
+            keys = torch.unique(_keys(_canon(subs, groups), radix))
+            if prev is not None:
+                pts = within(pts.unlump(prev, groups), groups)
+        for sub in model.substeps(t):
+            pts = pts.apply(sub)
+            if sub.branching > 1:
+                pts = within(pts, groups).merge()
+        if groups:
+            pts = pts.sort_groups(groups)
+        prev = groups
+    k = _keys(pts.state["cell"], radix)
+    order = torch.argsort(k)
+    kt = _keys(_canon(targets, prev), radix)
+    pos = torch.searchsorted(k[order], kt).clamp(max=len(k) - 1)
+    hit = k[order][pos] == kt
+    out = torch.full((S, pts.W.shape[1]), -math.inf, dtype=torch.float64)
+    out[hit] = pts.W[order[pos[hit]]]
+    return out, len(pts)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=list(DEFAULT_CASES))
@@ -96,7 +178,7 @@ def main() -> None:
     def capture(model, pts, t, rec, *a, **k):
         lz = summarise(model, pts, t, rec, *a, **k)
         seen[(tag[0], t)] = (pts.state["cell"], pts.W, pts.island)
-        seen["bucket"] = model.bucket  # the cell value of a fruit not held
+        seen["bucket"], seen["model"] = model.bucket, model  # the cell value of a fruit not held
         return lz
 
     def run_pass(eng, model, progress, n, *a, **k):  # which effort level is running
@@ -133,6 +215,15 @@ def main() -> None:
                 mask = torch.tensor([tuple(r) in held for r in cx.tolist()])
                 held_w.append(torch.logsumexp(wx[mask, h], 0) if bool(mask.any()) else torch.tensor(-float("inf")))
             oracle = float(torch.softmax(torch.stack(held_w), 0)[0])
+            # the same from the held states alone
+            t1 = time.perf_counter()
+            uniq = torch.unique(cs, dim=0)
+            lw, n_sub = substate_weights(seen["model"], uniq, t)
+            dt = time.perf_counter() - t1
+            lut = {tuple(r): i for i, r in enumerate(cx.tolist())}
+            at = torch.tensor([lut[tuple(r)] for r in uniq.tolist()])
+            both = torch.isfinite(lw) & torch.isfinite(wx[at])
+            diff = float((lw - wx[at])[both].abs().max())
             for h, label in ((0, "apple"), (1, "pear")):
                 px = torch.softmax(wx[:, h], 0)
                 mine = (isl // R == h) if split else torch.ones(len(isl), dtype=torch.bool)
@@ -150,7 +241,7 @@ def main() -> None:
                 sis_k = float(ps[ks[mine] == k].sum())
                 rows.append([name, persp, f"{beta:g}", str(seed), f"{int(post.particles[t]):,}", str(t),
                              f"{float(post.p_apple[t]):.3f} +/- {float(post.mc_se[t]):.3f}",
-                             f"{float(ex.p_apple[t]):.3f}", f"{oracle:.3f}",
+                             f"{float(ex.p_apple[t]):.3f}", f"{oracle:.3f}", f"{n_sub:,}", f"{dt:.1f}", f"{diff:.0e}",
                              label, f"{len(held):,} of {int(ex.n_states[t]):,}", f"{float(px[mask].sum()):.4f}",
                              f"{k:04b}"[::-1] + f" ({int(in_k.sum()):,} states)", f"{float(kmass[k]):.3f}", f"{sis_k:.3f}",
                              f"{float(px[in_k & mask].sum() / kmass[k]):.3f}",
@@ -162,7 +253,8 @@ def main() -> None:
                      f"particles is shown as grown, else one pass; probabilistic beliefs; episodes of the sweep "
                      f"rule from {starts}); {machine()}; {time.perf_counter() - t_all:.0f} s",
            table(rows, ["episode", "perspective", "rationality", "seed", "particles", "step", "SIS P(apple)",
-                        "exact", "held states, exact weights", "hypothesis", "states held (of exact's)", "exact mass held",
+                        "exact", "held states, exact weights", "recomputed: sub-states", "s", "max |log w - exact|",
+                        "hypothesis", "states held (of exact's)", "exact mass held",
                         "heaviest stratum (fruits 0-3 known)", "its exact mass", "its SIS mass", "its mass held",
                         "exact's top state (cells)", "its exact share", "its SIS share"]))
 
