@@ -37,7 +37,7 @@ The episodes follow the sweep's seed rule (:func:`~ppl_publicself.paper.episodes
 one per type and policy from ``--start``). The default cases are the fresh episode whose sampled seeds
 contradict an exact larger pass (``benchmarks/results/sweep_start400000_rationality2.md``) and the
 benchmark sweep's one seed outside the band around exact with a small error at a step every other
-seed flags (``benchmarks/results/sweep_exact.md``). The
+seed flags, and one seed of its run whose seeds share a bias (both in ``benchmarks/results/sweep_exact.md``). The
 engine's particles are read through its per-step summary (a private hook of
 ``ppl_publicself.inference._forward``, patched for this probe only).
 """
@@ -52,7 +52,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from _common import machine, report, table  # noqa: E402
 
-DEFAULT_CASES = ("sweep_blind_pi_a_400003:btom:2:1:0:12,13,14,15,16", "sweep_simple_pi_p_100067:publicself:1:9:0:11,12,13")
+DEFAULT_CASES = ("sweep_blind_pi_a_400003:btom:2:1:0:12,13,14,15,16", "sweep_simple_pi_p_100067:publicself:1:9:0:11,12,13",
+                 "sweep_blind_pi_a_100019:btom:1:0:0:18,19,20")
 
 
 def _case(text: str):
