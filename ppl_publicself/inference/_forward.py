@@ -271,7 +271,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
                   disable=not progress, leave=False, initial=start, total=model.n_steps):
         if checkpoint is not None and not run.split and run.key is not None:
             run.snapshot(checkpoint, t, prev_groups)
-        run.resampled = False
+        run.resampled, run.t = False, t
         groups = _groups(model, t)
         if groups != prev_groups:
             run.pts = run.pts.unlump(prev_groups, groups)
@@ -285,6 +285,8 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
             break
     if exact:
         run.rec["ess"] = [float("nan")] * len(run.rec["ess"])
+    if checkpoint is not None:
+        checkpoint["split_at"] = run.split_at  # this pass's (step, states) where it split, or None
     return run.rec, run.draws
 
 
@@ -315,6 +317,7 @@ class _Pass:
         self.rec = {k: [] for k in RECORD_KEYS}
         self.draws: dict = {"intention": []}
         self.lost = self.resampled = False
+        self.t, self.split_at = 0, None
         self.K = K = _n_hyp(model)
         state: dict = {}
         tr = _trace(lambda: model.init(state, 1), -2)
@@ -355,6 +358,7 @@ class _Pass:
 
     def split_now(self, pts):
         """Split the one exact population into the per-hypothesis replicates (and resample them)."""
+        self.split_at = (self.t, len(pts))  # where the exact phase ended, and its states then
         self.split, self.n_islands, self.resampled = True, self.K * self.replicates, True
         return _split(pts, self.model, self.K, self.replicates, self.per_island, self.gen, self.strata_share)
 

@@ -207,6 +207,7 @@ class SIS:
     strata_share: float | None = None
     exact_states: int = 20000
     exact_growth: int = 12
+    exact_reach: bool = False
 
     name = "sis"
 
@@ -242,6 +243,16 @@ class SIS:
             if tgt is None:
                 break
             T = len(out["se"])
+            if eng.exact_reach and level > 0:
+                # a grown pass whose exact phase ended at or before its first step of interest: when
+                # a larger level's exact prefix (exact_growth x particles) would hold the states it
+                # had then, run that level from the same step, so the steps from t0 on are exact
+                # there instead of sampled
+                at = ckpt.get("split_at")
+                cover = self._cover(eng, n, at[1]) if at is not None and at[0] <= t0 else None
+                if cover is not None:
+                    n, level = cover, level + 1
+                    continue
             bad = [t for t in range(t0, T) if not out["se"][t] <= tgt]
             if not bad or n >= eng.max_particles:
                 break
@@ -252,6 +263,15 @@ class SIS:
             t0, n, level = bad[0], min(n * grow, eng.max_particles), level + 1
         out["unresolved"] = [tgt is not None and not se <= tgt for se in out["se"]]
         return _result(model, eng, out, draws)
+
+    @staticmethod
+    def _cover(eng, n: int, states: int) -> int | None:
+        """The smallest power-of-two multiple of ``n`` (within ``max_particles``) whose grown exact
+        prefix holds ``states`` states, or None when none does (or ``n`` already does)."""
+        m = n
+        while max(eng.exact_states, eng.exact_growth * m) < states and 2 * m <= eng.max_particles:
+            m *= 2
+        return m if m > n and max(eng.exact_states, eng.exact_growth * m) >= states else None
 
     @staticmethod
     def _pass(eng, model, progress, n, level, checkpoint=None, stop=None, exact_states=None):
@@ -313,6 +333,10 @@ class SIS:
         maxp = max(n, 16000) if self.max_particles is None else \
             whole("max_particles", self.max_particles, f"a whole number >= particles ({n}) of particles that "
                   "the effort may grow to, or None (16000, or `particles` if more)", lo=n)
+        if not isinstance(self.exact_reach, bool):
+            raise InputError("exact_reach", self.exact_reach, "True (a grown pass that turned sampled before its "
+                             "first unresolved step runs again at the level whose exact prefix holds the states it "
+                             "had then) or False (the default)")
         share = self.strata_share
         if share is None:
             share = 0.5 if self.populations == "hypothesis" else 0.0

@@ -423,3 +423,16 @@ def test_merging_states_of_one_hypothesis_each_is_the_general_sum_to_the_bit():
     ref = torch.log(torch.zeros((U, K), dtype=W.dtype).index_add(0, inv, torch.exp(W - safe[inv]))) + safe
     assert torch.equal(out.W, ref)
     assert torch.equal(torch.cat([out.island[:, None], out.state["cell"]], 1), uniq)
+
+
+def test_exact_reach_is_checked_and_covers_by_powers_of_two():
+    """``SIS(exact_reach=...)`` takes a bool only; the level it reaches for is the smallest
+    power-of-two multiple of the particles whose grown exact prefix holds the states, within
+    ``max_particles``, and none when no level does or the current one already does."""
+    with pytest.raises(inference.InputError, match="exact_reach"):
+        inference.SIS(exact_reach=1).checked()
+    eng = inference.SIS(exact_reach=True).checked()  # 2,000 particles, growth 12, budget 16,000
+    assert inference.SIS._cover(eng, 2000, 100_000) == 16000  # 12 x 8,000 = 96,000 is short
+    assert inference.SIS._cover(eng, 2000, 96_000) == 8000
+    assert inference.SIS._cover(eng, 4000, 30_000) is None  # 4,000 already holds it (48,000)
+    assert inference.SIS._cover(eng, 2000, 200_000) is None  # beyond 12 x 16,000
