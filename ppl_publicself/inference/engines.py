@@ -154,6 +154,13 @@ class SIS:
     with the same bits as its own pass from step 0 (the exact phase merges equal states after
     every site, whatever its bounds). ``exact_growth=0`` keeps ``exact_states`` at every level.
 
+    **Exact reach** (``exact_reach``, default False). A grown pass whose exact phase ended at or
+    before its first step of interest runs again from that step at the smallest larger level whose
+    exact prefix holds the states it had then (within ``max_particles``), so that the seeds whose
+    efforts grow to different levels are all exact where the states fit. Probed on the benchmark
+    sweep and fresh episodes and not adopted (``docs/inference.md``): it removes the disagreements
+    between seeds that grew differently, and leaves the first pass's sampled answers as they are.
+
     **Defaults** (``particles=2000``, ``exact_states=20000``). Chosen over the benchmark sweep's 30
     seeded full-world episodes and fresh ones of the same rule (``benchmarks/sweep.py``; the records
     are in ``docs/inference.md``): against the earlier 1,000 particles split at once, the gaps to exact
