@@ -207,29 +207,31 @@ def main() -> None:
             cs, ws, isl = seen[(("sis", int(post.particles[t])), t)]
             split = int(isl.max()) > 0
             kx, ks = _strata(cx, B), _strata(cs, B)
-            # exact's weights on the states each hypothesis's populations hold (an oracle: what SIS
-            # would answer with every held state weighed by all its histories, not the sampled ones)
-            held_w = []
+            # each hypothesis's held states, and which of exact's states they are (once per step)
+            lut = {r: i for i, r in enumerate(map(tuple, cx.tolist()))}
+            mines, helds, masks = [], [], []
             for h in (0, 1):
                 mine = (isl // R == h) if split else torch.ones(len(isl), dtype=torch.bool)
                 held = {tuple(r) for r in cs[mine].tolist()}
-                mask = torch.tensor([tuple(r) in held for r in cx.tolist()])
-                held_w.append(torch.logsumexp(wx[mask, h], 0) if bool(mask.any()) else torch.tensor(-float("inf")))
+                mask = torch.zeros(len(cx), dtype=torch.bool)
+                mask[[lut[r] for r in held if r in lut]] = True
+                mines.append(mine), helds.append(held), masks.append(mask)
+            # exact's weights on the states each hypothesis's populations hold (an oracle: what SIS
+            # would answer with every held state weighed by all its histories, not the sampled ones)
+            held_w = [torch.logsumexp(wx[m, h], 0) if bool(m.any()) else torch.tensor(-float("inf"))
+                      for h, m in enumerate(masks)]
             oracle = float(torch.softmax(torch.stack(held_w), 0)[0])
             # the same from the held states alone
             t1 = time.perf_counter()
             uniq = torch.unique(cs, dim=0)
             lw, n_sub = substate_weights(seen["model"], uniq, t)
             dt = time.perf_counter() - t1
-            lut = {tuple(r): i for i, r in enumerate(cx.tolist())}
-            at = torch.tensor([lut[tuple(r)] for r in uniq.tolist()])
+            at = torch.tensor([lut[r] for r in map(tuple, uniq.tolist())])
             both = torch.isfinite(lw) & torch.isfinite(wx[at])
             diff = float((lw - wx[at])[both].abs().max())
             for h, label in ((0, "apple"), (1, "pear")):
                 px = torch.softmax(wx[:, h], 0)
-                mine = (isl // R == h) if split else torch.ones(len(isl), dtype=torch.bool)
-                held = {tuple(r) for r in cs[mine].tolist()}
-                mask = torch.tensor([tuple(r) in held for r in cx.tolist()])
+                mine, held, mask = mines[h], helds[h], masks[h]
                 j = int(torch.argmax(px))
                 top = tuple(cx[j].tolist())
                 wsh = ws[mine, h]
