@@ -2,7 +2,7 @@
 exact posterior, per hypothesis and step.
 
     python benchmarks/support_probe.py [--cases EPISODE:PERSPECTIVE:RATIONALITY:SEED:PARTICLES:STEPS ...]
-        [--start 400000 100000] [--per-cell 1] [--max-states 5000000]
+        [--start 400000 100000] [--per-cell 1] [--max-states 5000000] [--engine KEY=VALUE ...] [--suffix _NAME]
 
 For each case, :class:`~ppl_publicself.inference.SIS` at its defaults (``PARTICLES`` 0) or one pass
 of ``PARTICLES`` particles (no growth, the default exact prefix), and exact enumeration, run on
@@ -50,7 +50,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _common import machine, report, table  # noqa: E402
+from _common import engine_settings, machine, report, table  # noqa: E402
 
 DEFAULT_CASES = ("sweep_blind_pi_a_400003:btom:2:1:0:12,13,14,15,16", "sweep_simple_pi_p_100067:publicself:1:9:0:11,12,13",
                  "sweep_blind_pi_a_100019:btom:1:0:0:18,19,20")
@@ -160,7 +160,11 @@ def main() -> None:
     ap.add_argument("--per-cell", type=int, default=1, help="episodes per type and policy from a --start "
                     "other than the benchmark sweep's")
     ap.add_argument("--max-states", type=int, default=5_000_000)
+    ap.add_argument("--engine", nargs="*", default=[], help="SIS settings, KEY=VALUE (Python literals, e.g. adapt=0.5)")
+    ap.add_argument("--suffix", default="", help="write the table to support_probe<SUFFIX>.md (e.g. _700011), "
+                    "never over the default cases' record")
     args = ap.parse_args()
+    engine_kw = engine_settings(args.engine)
     cases = [_case(c) for c in args.cases]
 
     import torch
@@ -198,8 +202,8 @@ def main() -> None:
         seen.clear()
         tag[0] = "exact"
         ex = inference.infer(ep, spec, inference.Enumeration(draws=0, max_states=args.max_states))
-        eng = inference.SIS(seed=seed, draws=0) if n == 0 else \
-            inference.SIS(seed=seed, particles=n, draws=0, target_error=None)
+        eng = inference.SIS(seed=seed, draws=0, **engine_kw) if n == 0 else \
+            inference.SIS(seed=seed, particles=n, draws=0, target_error=None, **engine_kw)
         post = inference.infer(ep, spec, eng)
         R, B = eng.replicates, seen["bucket"]
         for t in steps:
@@ -259,7 +263,8 @@ def main() -> None:
                         "exact", "held states, exact weights", "recomputed: sub-states", "s", "max |log w - exact|",
                         "hypothesis", "states held (of exact's)", "exact mass held",
                         "heaviest stratum (fruits 0-3 known)", "its exact mass", "its SIS mass", "its mass held",
-                        "exact's top state (cells)", "its exact share", "its SIS share"]))
+                        "exact's top state (cells)", "its exact share", "its SIS share"]),
+           suffix=args.suffix)
 
 
 if __name__ == "__main__":

@@ -173,6 +173,86 @@ def test_partial_expansion_keeps_heavy_values_and_is_unbiased():
     assert torch.allclose(est[:, 1, 0], q[1, 0].expand(R))  # the heavy value, with its own weight
 
 
+def test_a_partial_expansion_by_a_proposal_stays_unbiased():
+    """``SIS(adapt=...)`` chooses a partially expanded site's values by a proposal row per particle
+    mixed with the site's own distribution ``q``. Over 6,000 particles in three groups, each with a
+    proposal of its own (one of them zero on values that ``q`` allows, one heavy where ``q`` is
+    light): a value of ``q`` zero never gets weight, no value is kept twice, and the weighted
+    indicator of every value has mean ``q`` (within 5 Monte Carlo standard errors)."""
+    import pyro
+    import pyro.distributions as dist
+
+    from ppl_publicself.inference._expand import _PartialExpand
+
+    gen = torch.Generator().manual_seed(11)
+    K, N, M = 9, 6000, 4
+    q = torch.rand(K, generator=gen, dtype=torch.float64) ** 2
+    q[2] = 0.0
+    q = q / q.sum()
+    props = torch.rand(3, K, generator=gen, dtype=torch.float64)
+    props[0, :5] = 0.0  # values q allows and the proposal does not: the share of q keeps them
+    props[1] = 0.01
+    props[1, int(torch.argmin(torch.where(q > 0, q, torch.ones_like(q))))] = 1.0
+    props = props / props.sum(-1, keepdim=True)
+    group = torch.arange(N) % 3
+    pe = _PartialExpand(M, -2, gen)
+    pe.proposal = ("x", props.index_select(0, group), 0.3)
+
+    def site():
+        with pyro.plate("p", N, dim=-1):
+            pyro.sample("x", dist.Categorical(probs=q))
+
+    tr = pyro.poutine.trace(pe(site)).get_trace()
+    vals = tr.nodes["x"]["value"].reshape(M, N)
+    w = torch.exp(torch.log(q)[vals] + pe.corrections["x"].reshape(M, N)).nan_to_num(0.0)  # (M, N)
+    assert not bool((w[vals == 2] > 0).any())
+    for i in range(0, N, 499):
+        kept = vals[:, i][w[:, i] > 0]
+        assert len(set(kept.tolist())) == len(kept)
+    est = torch.zeros(N, K, dtype=torch.float64).scatter_add_(-1, vals.T, w.T)
+    for g in range(3):
+        e = est[group == g]
+        mean, sd = e.mean(0), e.std(0)
+        sd = torch.where(sd > 0, sd, q.sqrt())
+        assert bool(((mean - q).abs() <= 5 * sd / math.sqrt(len(e)) + 1e-12).all()), (g, mean, q)
+
+
+def test_adapted_notice_values_are_checked_causal_and_within_their_error_of_exact():
+    """``SIS(adapt=0.5)`` with every site only partly expanded (``expand_factor=1``,
+    ``max_candidates=100``): the proposal is used, the answers stay within 3 reported standard
+    errors + 0.02 of exact enumeration at every step of a seeded medium-world episode for 4 seeds,
+    a prefix of the episode gets the same bits (causal), ``adapt=0`` is the default's bits (an
+    identity of the two spellings), and a share outside [0, 1) is refused by name."""
+    from _episodes import seeded_episodes
+
+    from ppl_publicself.inference import _forward
+    from ppl_publicself.policies import HeuristicLikelihood
+
+    ep = seeded_episodes("medium", 1, start=0)[0]
+    spec = models.make("btom", belief="probabilistic", likelihood=HeuristicLikelihood(4.0))
+    exact = inference.infer(ep, spec, inference.Enumeration(draws=0)).p_apple
+    kw = dict(exact_states=0, particles=100, target_error=None, expand_factor=1, max_candidates=100, draws=0)
+    calls = []
+    orig = _forward._Pass._adapted
+    _forward._Pass._adapted = lambda self, *a: calls.append(1) or orig(self, *a)
+    try:
+        runs = [inference.infer(ep, spec, inference.SIS(seed=s, adapt=0.5, **kw)) for s in range(4)]
+    finally:
+        _forward._Pass._adapted = orig
+    assert calls, "no partial expansion used the proposal"
+    for r in runs:
+        assert bool((np.abs(r.p_apple - exact) <= 3 * r.mc_se + 0.02).all()), np.abs(r.p_apple - exact).max()
+    T = len(exact) // 2
+    head = inference.infer(ep.prefix(T), spec, inference.SIS(seed=0, adapt=0.5, **kw))
+    np.testing.assert_array_equal(head.p_apple, runs[0].p_apple[:T])
+    a = inference.infer(ep, spec, inference.SIS(seed=0, **kw))
+    b = inference.infer(ep, spec, inference.SIS(seed=0, adapt=0.0, **kw))
+    np.testing.assert_array_equal(a.p_apple, b.p_apple)
+    for bad in (1.0, -0.1, "half", True):
+        with pytest.raises(InputError, match="adapt"):
+            inference.SIS(adapt=bad).checked()
+
+
 def test_candidate_factor_is_the_successor_budget_per_particle():
     """``candidate_factor=f`` is ``max_candidates = f * particles`` (the same bits, an identity of the
     two spellings), the default is 2 with per-hypothesis populations, and a larger budget weighs
