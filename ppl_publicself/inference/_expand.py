@@ -29,19 +29,12 @@ class _PartialExpand(Messenger):
     ``corrections[name]`` holds what to add to the site's log-probability for the importance
     weight (``log kappa - log q_v`` for a value kept by chance, 0 for one kept for sure, and
     ``-inf`` for a filler slot of a particle with fewer positive values than ``values``).
-
-    ``proposal``, when set to ``(name, rows, share)``, changes what the values of site ``name``
-    are chosen by: ``(1 - share) * rows + share * q`` (``rows`` (N, K), one per particle, e.g. the
-    values' posterior given the step's action on representative states), restricted to the
-    values of positive ``q``; the corrections are then ``log kappa - log r_v`` of that mixture
-    ``r``, so the expansion stays an unbiased importance sample of ``q``.
     """
 
     def __init__(self, values: int, dim: int, generator: torch.Generator):
         super().__init__()
         self.values, self.dim, self.gen = values, dim, generator
         self.corrections: dict[str, torch.Tensor] = {}
-        self.proposal: tuple | None = None
 
     def _pyro_sample(self, msg):
         fn = msg["fn"]
@@ -54,13 +47,7 @@ class _PartialExpand(Messenger):
             vals = torch.arange(K).reshape((K,) + shape + (1,) * len(fn.batch_shape))
             corr = torch.zeros(())
         else:
-            q = fn.probs.double().reshape(-1, K)
-            prop = self.proposal
-            if prop is not None and prop[0] == msg["name"] and prop[1].shape[0] == q.shape[0]:
-                q = q / q.sum(-1, keepdim=True)
-                r = torch.where(q > 0, (1.0 - prop[2]) * prop[1] + prop[2] * q, torch.zeros_like(q))
-                q = r / r.sum(-1, keepdim=True)
-            vals, corr = _fc_values(q, self.values, self.gen)
+            vals, corr = _fc_values(fn.probs.double().reshape(-1, K), self.values, self.gen)
             vals = vals.reshape((self.values,) + shape + tuple(fn.batch_shape))
             corr = corr.reshape((self.values,) + shape + tuple(fn.batch_shape))
         self.corrections[msg["name"]] = corr

@@ -239,8 +239,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
              max_candidates: int, max_expand: int, gen: torch.Generator, site_values: int | None = None,
              expand_budget: int | None = None, defensive: bool = False, replicates: int | None = None,
              draw_gen: torch.Generator | None = None, desc: str = "", strata_share: float = 0.0,
-             exact_states: int = 0, checkpoint: dict | None = None, stop=None, adapt: float | None = None,
-             adapt_reps: int = 8):
+             exact_states: int = 0, checkpoint: dict | None = None, stop=None):
     """One pass of the forward algorithm; returns its per-step records and draws.
 
     ``stop(t, rec)``, if given, is asked after every step ``t`` (with the records so far) whether
@@ -263,8 +262,7 @@ def _forward(engine, model, progress: bool, *, exact: bool, n_islands: int, per_
     run = _Pass(engine, model, exact=exact, n_islands=n_islands, per_island=per_island,
                 max_candidates=max_candidates, max_expand=max_expand, gen=gen, site_values=site_values,
                 expand_budget=expand_budget, defensive=defensive, replicates=replicates,
-                draw_gen=gen if draw_gen is None else draw_gen, strata_share=strata_share, exact_states=exact_states,
-                adapt=adapt, adapt_reps=adapt_reps)
+                draw_gen=gen if draw_gen is None else draw_gen, strata_share=strata_share, exact_states=exact_states)
     prev_groups: list = []  # groups of exchangeable fruits whose cells the states keep sorted
     start = 0
     if checkpoint is not None and run.key is not None and _within(checkpoint.get("key"), run.key):
@@ -310,10 +308,8 @@ class _Pass:
     records so far."""
 
     def __init__(self, engine, model, *, exact, n_islands, per_island, max_candidates, max_expand, gen,
-                 site_values, expand_budget, defensive, replicates, draw_gen, strata_share, exact_states=0,
-                 adapt=None, adapt_reps=8):
+                 site_values, expand_budget, defensive, replicates, draw_gen, strata_share, exact_states=0):
         self.engine, self.model, self.exact, self.per_island = engine, model, exact, per_island
-        self.adapt, self.adapt_reps = adapt, adapt_reps
         self.max_candidates, self.max_expand, self.gen, self.draw_gen = max_candidates, max_expand, gen, draw_gen
         self.site_values, self.expand_budget, self.defensive = site_values, expand_budget, defensive
         self.replicates, self.strata_share = replicates, strata_share
@@ -400,10 +396,6 @@ class _Pass:
             part.values = max(self.site_values, self.expand_budget // max(n_act, 1))
         part_used = part_used or (part is not None and part.values < sub.branching)
         self.lost = self.lost or part_used
-        if part is not None:
-            part.proposal = None
-            if self.adapt and self.replicates is not None and part.values < sub.branching:
-                part.proposal = self._adapted(subs, i, pts)
         width = sub.branching if part is None else min(sub.branching, part.values)
         n_new = len(pts) + n_act * (width - 1)
         if not self.split and n_new > self.ex_expand:
@@ -438,72 +430,6 @@ class _Pass:
             self._too_many(t, len(pts), f"states (after {sub.name})")
         self.pts = pts
         return part_used
-
-    def _adapted(self, subs: list, i: int, pts):
-        """The proposal for a partially expanded ``subs[i]`` (``SIS(adapt=...)``): ``(site name,
-        rows, share of the site's own distribution)`` for :class:`_PartialExpand`, one row per
-        active particle, or ``None`` when nothing is active. A row is the site's values weighted
-        by the rest of the step (its later pieces that do not branch: the action), averaged over
-        ``adapt_reps`` representatives of the particle's hypothesis: of its ``16 * adapt_reps``
-        heaviest active states, those the action weighs most, each expanded fully by the site.
-        Later sites that branch are left out (a proposal need not be exact: the corrections keep
-        the expansion unbiased). The step's own action only: the answer stays causal."""
-        sub, model, R = subs[i], self.model, self.replicates
-        active = sub.active(pts.state)
-        act = torch.arange(len(pts)) if active is None else torch.nonzero(active).flatten()
-        if len(act) == 0:
-            return None
-        hyp = pts.island.index_select(0, act) // R
-        later = [s for s in subs[i + 1:] if s.branching == 1]
-
-        def rest(state, n):  # log-weight of the step's later pieces that do not branch, (n, K)
-            lw = torch.zeros(n, self.K, dtype=torch.float64)
-            for piece in later:
-                st = dict(state)
-                tr = _trace(lambda: piece.fn(st), -3)
-                state, inc, _ = _flatten(model, st, _site_logs(tr, None, model.hypothesis_site), n)
-                lw = lw + inc
-            return state, lw
-
-        # the representatives: of the heaviest active states of each hypothesis (16 per
-        # representative), those the step's action weighs most
-        pool, pool_h = [], []
-        for h in range(self.K):
-            rows = torch.nonzero(hyp == h).flatten()
-            if len(rows):
-                top = torch.topk(pts.W.index_select(0, act.index_select(0, rows))[:, h],
-                                 min(16 * self.adapt_reps, len(rows))).indices
-                pool.append(act.index_select(0, rows.index_select(0, top)))
-                pool_h.append(torch.full((len(top),), h, dtype=torch.long))
-        pool, pool_h = torch.cat(pool), torch.cat(pool_h)
-        pa = pts.take(pool)
-        _, lw_a = rest(pa.state, len(pa))
-        score = (pa.W + lw_a).gather(1, pool_h[:, None])[:, 0]
-        reps, rep_h = [], []
-        for h in range(self.K):
-            rows = torch.nonzero(pool_h == h).flatten()
-            if len(rows):
-                top = torch.topk(score.index_select(0, rows), min(self.adapt_reps, len(rows))).indices
-                reps.append(pool.index_select(0, rows.index_select(0, top)))
-                rep_h.append(torch.full((len(top),), h, dtype=torch.long))
-        rp, rep_h = pts.take(torch.cat(reps)), torch.cat(rep_h)
-        m = len(rp)
-        st = dict(rp.state)
-        tr = _trace(lambda: sub.fn(st), -3)
-        new, lw, parent = _flatten(model, st, _site_logs(tr, None, model.hypothesis_site), m)
-        V = len(parent) // m
-        _, inc = rest(new, len(parent))
-        lw = lw + inc
-        lw = lw.reshape(V, m, -1)[:, torch.arange(m), rep_h]  # (V, m): each representative's own hypothesis
-        ok = torch.isfinite(lw).any(0)
-        post = torch.where(ok[None, :], torch.softmax(torch.where(ok[None, :], lw, torch.zeros_like(lw)), 0),
-                           torch.zeros_like(lw))
-        rows_h = torch.zeros(self.K, V, dtype=torch.float64).index_add(0, rep_h, post.T)
-        n_ok = torch.zeros(self.K, dtype=torch.float64).index_add(0, rep_h, ok.double())
-        rows_h = rows_h / n_ok.clamp(min=1.0)[:, None]
-        name = next(n for n, site in tr.nodes.items() if site["type"] == "sample" and not site["is_observed"]
-                    and n != model.hypothesis_site and type(site["fn"]).__name__ != "_Subsample")
-        return name, rows_h.index_select(0, hyp), float(1.0 - self.adapt)
 
     def end_step(self, t: int, groups: list) -> None:
         """Record step ``t``'s answer, then resample for the next step where the budget says so."""

@@ -21,7 +21,7 @@ dropped. The two engines differ in what they do when the states outgrow a budget
   selection mass spread over the model's strata (kinds of explanation), see :class:`SIS`. Because
   the successors are weighted by the current action *before* resampling, the proposal is fully
   adapted to it where a site's values are all expanded (a site too large for that is expanded
-  into some of its values, chosen before the action: see ``SIS(adapt=...)``). The error comes from the replicate populations' jackknife; with the earlier
+  into some of its values, chosen by its own distribution before the action weighs them). The error comes from the replicate populations' jackknife; with the earlier
   shared population, every state remembers the random choices it survived, which gives each
   step's Monte Carlo standard error from the one run (:class:`_Lineage`).
 
@@ -162,16 +162,6 @@ class SIS:
     sweep and fresh episodes and not adopted (``docs/inference.md``): it removes the disagreements
     between seeds that grew differently, and leaves the first pass's sampled answers as they are.
 
-    **Adapted notice values** (``adapt``, default 0). Where a site is expanded into some of its
-    values (below), they are chosen by its own distribution, before the step's action weighs
-    them: the action's news on where a newly noticed fruit is comes too late for the choice.
-    With ``adapt=a`` in (0, 1), a share ``a`` of the choice follows the values' posterior given
-    the rest of the step (its later pieces that do not branch: the action), computed on the 8
-    representatives of each hypothesis that the action weighs most (each expanded fully by the
-    site), the rest the site's own distribution; the corrections keep the expansion unbiased.
-    Probed and not adopted (``docs/inference.md``): it repairs the losses made at the notice, and
-    the larger ones come from cells chosen earlier, when the actions did not yet tell them apart.
-
     **Defaults** (``particles=2000``, ``exact_states=20000``). Chosen over the benchmark sweep's 30
     seeded full-world episodes and fresh ones of the same rule (``benchmarks/sweep.py``; the records
     are in ``docs/inference.md``): against the earlier 1,000 particles split at once, the gaps to exact
@@ -226,7 +216,6 @@ class SIS:
     exact_states: int = 20000
     exact_growth: int = 12
     exact_reach: bool = False
-    adapt: float = 0.0
 
     name = "sis"
 
@@ -311,7 +300,7 @@ class SIS:
                         desc=f", {n:,} particles" if level else "", strata_share=eng.strata_share,
                         exact_states=(eng.exact_states if exact_states is None else exact_states) if split else 0,
                         checkpoint=checkpoint if split else None,
-                        stop=stop, adapt=eng.adapt if split and eng.adapt > 0 else None)
+                        stop=stop)
 
     def checked(self) -> "SIS":
         """This engine with its settings checked, as plain ints (numpy integers are accepted)."""
@@ -356,11 +345,6 @@ class SIS:
             raise InputError("exact_reach", self.exact_reach, "True (a grown pass that turned sampled before its "
                              "first unresolved step runs again at the level whose exact prefix holds the states it "
                              "had then) or False (the default)")
-        adapt = self.adapt
-        if not (isinstance(adapt, (int, float)) and not isinstance(adapt, bool) and 0.0 <= float(adapt) < 1.0):
-            raise InputError("adapt", adapt, "a share in [0, 1) of a partially expanded site's choice that follows "
-                             "the step's action (0: the site's own distribution, the default; below 1, so that "
-                             "every value keeps a chance)")
         share = self.strata_share
         if share is None:
             share = 0.5 if self.populations == "hypothesis" else 0.0
@@ -373,7 +357,7 @@ class SIS:
             share = float(share)
         return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
                        max_candidates=cap, candidate_factor=factor, site_values=site_values, expand_factor=expand, replicates=reps,
-                       target_error=tgt, max_particles=maxp, strata_share=share, adapt=float(adapt),
+                       target_error=tgt, max_particles=maxp, strata_share=share,
                        exact_states=whole("exact_states", self.exact_states, "a whole number >= 0 of states the "
                                           "populations may hold exactly before they split (0: `particles`)", lo=0),
                        exact_growth=whole("exact_growth", self.exact_growth, "a whole number >= 0: a grown effort's "
