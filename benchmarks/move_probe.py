@@ -3,7 +3,7 @@ step, SIS, the answer recomputed from exact weights on the states SIS holds, the
 Metropolis moves of the held states, and exact enumeration.
 
     python benchmarks/move_probe.py [--cases EPISODE:PERSPECTIVE:RATIONALITY:SEED:PARTICLES:LAST ...]
-        [--start 700000 400000] [--sweeps 4] [--before] [--max-states 5000000]
+        [--start 700000 400000] [--sweeps 4] [--before] [--proposal uniform|action] [--max-states 5000000]
 
 For each case, :class:`~ppl_publicself.inference.SIS` (at its defaults where ``PARTICLES`` is 0, else one
 pass of ``PARTICLES`` particles) runs on the episode's prefix up to step ``LAST`` three ways:
@@ -17,8 +17,10 @@ pass of ``PARTICLES`` particles) runs on the episode's prefix up to step ``LAST`
   missing from it;
 * **moved**: the same, and after every step (``--before``: after the step's action weighs the
   states and before its answer) ``--sweeps`` Metropolis moves of every particle: one of its known
-  fruits, chosen uniformly, proposed at a cell chosen uniformly among those the fruit may be in,
-  accepted by the ratio of the two states' exact weights under the particle's hypothesis. The
+  fruits, chosen uniformly, proposed at a cell chosen uniformly among those the fruit may be in
+  (``--proposal action``: weighted by the step's evidence, the subject's view and the action, with
+  the rest of the belief as it is, an independence proposal), accepted by the ratio of the two
+  states' exact weights under the particle's hypothesis (times the proposal's ratio). The
   kernel leaves the exact posterior invariant, and a weighted population stays properly weighted
   under it, so the particles keep their importance weights. Equal states are merged afterwards.
 
@@ -81,7 +83,29 @@ def _held_answer(model, pts, t: int, substate_weights) -> float:
     return float(p[hg == 0].sum())
 
 
-def _move(run, t: int, groups, sweeps: int, substate_weights, canon, stats) -> None:
+def _step_evidence(model, cells, t: int):
+    """(N, K) log-weight of step ``t``'s pieces that do not branch (the subject's view, the action)
+    for the states ``cells`` (N, F), under every hypothesis."""
+    import torch
+
+    from ppl_publicself.inference._expand import _flatten, _site_logs, _trace
+
+    n = cells.shape[0]
+    state: dict = {}
+    tr = _trace(lambda: model.init(state, n), -2)
+    state = {**{k: v for k, v in state.items()}, "cell": cells}
+    lw = torch.zeros(n, model.n_hypotheses if hasattr(model, "n_hypotheses") else 2, dtype=torch.float64)
+    for piece in model.substeps(t):
+        if piece.branching > 1:
+            continue
+        st = dict(state)
+        tr = _trace(lambda: piece.fn(st), -3)
+        _, inc, _ = _flatten(model, st, _site_logs(tr, None, model.hypothesis_site), n)
+        lw = lw + inc
+    return lw
+
+
+def _move(run, t: int, groups, sweeps: int, substate_weights, canon, stats, proposal: str = "uniform") -> None:
     """``sweeps`` Metropolis moves of every particle of ``run`` (see the module doc)."""
     import torch
 
@@ -105,17 +129,46 @@ def _move(run, t: int, groups, sweeps: int, substate_weights, canon, stats) -> N
         kth = (torch.rand(N, generator=gen) * nk.clamp(min=1)).floor().long()
         f = ((known.long().cumsum(1) == (kth + 1)[:, None]) & known).float().argmax(1)
         poss = possible.index_select(0, f)
-        kk = (torch.rand(N, generator=gen) * poss.sum(1)).floor().long()
-        newc = ((poss.long().cumsum(1) == (kk + 1)[:, None]) & poss).float().argmax(1)
         rows = torch.arange(N)
+        h = pts.island // R
+        log_q = torch.zeros(N, dtype=torch.float64)  # log q(old) - log q(new): 0 for the uniform proposal
+        if proposal == "action":
+            # an independence proposal per particle: the fruit's possible cells weighted by step t's
+            # evidence with the rest of the particle's belief as it is
+            cnt = poss.sum(1)
+            owner = torch.repeat_interleave(rows, cnt)
+            cand = torch.nonzero(poss)[:, 1]  # the possible cells, particle by particle
+            alt = cell.index_select(0, owner).clone()
+            alt[torch.arange(len(owner)), f.index_select(0, owner)] = cand
+            ev = _step_evidence(model, alt, t).gather(1, h.index_select(0, owner)[:, None])[:, 0]
+            ev = torch.where(torch.isfinite(ev), ev, torch.full_like(ev, -1e30))
+            start = torch.cumsum(cnt, 0) - cnt
+            mx = torch.full((N,), -math.inf, dtype=torch.float64).scatter_reduce(0, owner, ev, "amax")
+            e = torch.exp(ev - mx.index_select(0, owner))
+            z = torch.zeros(N, dtype=torch.float64).index_add(0, owner, e)
+            lq = torch.log(e) - torch.log(z.index_select(0, owner))  # log q(cell | the rest), per segment
+            # inverse CDF within each particle's segment: segment i spans (i, i + 1] of the running sum
+            cum = torch.cumsum(torch.exp(lq), 0)
+            u = torch.rand(N, generator=gen, dtype=torch.float64)
+            pick = torch.searchsorted(cum, rows.double() + u)
+            pick = torch.minimum(torch.maximum(pick, start), start + cnt - 1)
+            newc = cand.index_select(0, pick)
+            cur_c = cell[rows, f]
+            ok = poss[rows, cur_c.clamp(max=poss.shape[1] - 1)] & (cur_c < poss.shape[1])
+            old_pos = start + poss.long().cumsum(1).gather(1, cur_c.clamp(max=poss.shape[1] - 1)[:, None])[:, 0] - 1
+            log_q = torch.where(ok, lq.index_select(0, old_pos.clamp(min=0, max=len(lq) - 1)) - lq.index_select(0, pick),
+                                torch.full((N,), -math.inf, dtype=torch.float64))
+        else:
+            kk = (torch.rand(N, generator=gen) * poss.sum(1)).floor().long()
+            newc = ((poss.long().cumsum(1) == (kk + 1)[:, None]) & poss).float().argmax(1)
         prop = cell.clone()
         prop[rows, f] = torch.where(movable, newc, cell[rows, f])
         prop = canon(prop, groups) if groups else prop
         uniq, inv = torch.unique(torch.cat([cell, prop]), dim=0, return_inverse=True)
         lw, _ = substate_weights(model, uniq, t)
-        h = pts.island // R
         cur, new = lw[inv[:N], h], lw[inv[N:], h]
-        acc = (torch.log(torch.rand(N, generator=gen, dtype=torch.float64)) < new - cur) & movable & torch.isfinite(new)
+        acc = (torch.log(torch.rand(N, generator=gen, dtype=torch.float64)) < new - cur + log_q) & movable \
+            & torch.isfinite(new)
         stats["proposed"] += int(movable.sum())
         stats["accepted"] += int(acc.sum())
         pts = _Particles(model, {**pts.state, "cell": torch.where(acc[:, None], prop, cell)}, pts.W, pts.island,
@@ -125,7 +178,7 @@ def _move(run, t: int, groups, sweeps: int, substate_weights, canon, stats) -> N
     stats["s"] += time.perf_counter() - t0
 
 
-def _run(ep, spec, eng, mode: str, sweeps: int, before: bool, substate_weights, canon):
+def _run(ep, spec, eng, mode: str, sweeps: int, before: bool, substate_weights, canon, proposal="uniform"):
     """One SIS run: ``mode`` ``"sis"``, ``"rescored"`` or ``"moved"``; the posterior, the rescored
     answer per step (from the pass that gives the step's answer) and the moves' statistics."""
     from ppl_publicself import inference
@@ -146,10 +199,10 @@ def _run(ep, spec, eng, mode: str, sweeps: int, before: bool, substate_weights, 
     def step_end(self, t, groups):
         moving = mode == "moved" and self.split and self.replicates is not None
         if moving and before:
-            _move(self, t, groups, sweeps, substate_weights, canon, stats)
+            _move(self, t, groups, sweeps, substate_weights, canon, stats, proposal)
         end_step(self, t, groups)
         if moving and not before and self.split:
-            _move(self, t, groups, sweeps, substate_weights, canon, stats)
+            _move(self, t, groups, sweeps, substate_weights, canon, stats, proposal)
 
     _forward._summarise, _forward._Pass.end_step = summ, step_end
     try:
@@ -167,6 +220,9 @@ def main() -> None:
     ap.add_argument("--sweeps", type=int, default=4, help="Metropolis sweeps of every particle per step")
     ap.add_argument("--before", action="store_true", help="move after the step's action weighs the states, before "
                     "its answer (default: after the answer and the resampling)")
+    ap.add_argument("--proposal", choices=["uniform", "action"], default="uniform",
+                    help="a moved fruit's new cell: uniform among its possible cells, or weighted by the step's "
+                         "evidence (the subject's view and the action) with the rest of the belief as it is")
     ap.add_argument("--max-states", type=int, default=5_000_000)
     args = ap.parse_args()
     cases = [_case(c) for c in args.cases]
@@ -190,7 +246,8 @@ def main() -> None:
         eng = inference.SIS(seed=seed, draws=0) if n == 0 else \
             inference.SIS(seed=seed, particles=n, draws=0, target_error=None)
         plain, held, _ = _run(ep, spec, eng, "rescored", 0, args.before, substate_weights, _canon)
-        moved, mheld, st = _run(ep, spec, eng, "moved", args.sweeps, args.before, substate_weights, _canon)
+        moved, mheld, st = _run(ep, spec, eng, "moved", args.sweeps, args.before, substate_weights, _canon,
+                                args.proposal)
         acc = st["accepted"] / max(st["proposed"], 1)
         for t in range(len(ex)):
             rows.append([name, persp, f"{beta:g}", str(seed), str(t), f"{ex[t]:.4f}",
@@ -200,12 +257,12 @@ def main() -> None:
             print(*rows[-1], flush=True)
     when = "before each step's answer" if args.before else "after each step's answer and resampling"
     report(__file__, f"SIS, its answer from exact weights on the states it holds, and the same with {args.sweeps} "
-                     f"Metropolis sweeps per step {when}, against exact enumeration (probabilistic beliefs; episodes "
+                     f"Metropolis sweeps per step ({args.proposal} proposals) {when}, against exact enumeration (probabilistic beliefs; episodes "
                      f"of the sweep rule from {', '.join(map(str, args.start))}); {machine()}; "
                      f"{time.perf_counter() - t_all:.0f} s",
            table(rows, ["episode", "perspective", "rationality", "seed", "step", "exact", "SIS", "rescored",
                         "SIS, moved", "rescored, moved", "moves accepted", "moves s"]),
-           suffix="_before" if args.before else "")
+           suffix=("_before" if args.before else "") + ("" if args.proposal == "uniform" else f"_{args.proposal}"))
 
 
 if __name__ == "__main__":
