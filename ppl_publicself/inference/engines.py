@@ -21,9 +21,10 @@ dropped. The two engines differ in what they do when the states outgrow a budget
   selection mass spread over the model's strata (kinds of explanation), see :class:`SIS`. Because
   the successors are weighted by the current action *before* resampling, the proposal is fully
   adapted to it where a site's values are all expanded (a site too large for that is expanded
-  into some of its values, chosen by its own distribution before the action weighs them). The error comes from the replicate populations' jackknife; with the earlier
-  shared population, every state remembers the random choices it survived, which gives each
-  step's Monte Carlo standard error from the one run (:class:`_Lineage`).
+  into some of its values, chosen by its own distribution before the action weighs them). The
+  error comes from the replicate populations' jackknife; with the earlier shared population,
+  every state remembers the random choices it survived, which gives each step's Monte Carlo
+  standard error from the one run (:class:`_Lineage`).
 
 Where the model declares groups of exchangeable fruits (:meth:`TheoryOfMindModel.exchangeable`:
 fruits of one kind that the subject has seen alike so far), both engines keep each group's cells
