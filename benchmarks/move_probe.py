@@ -4,6 +4,7 @@ Metropolis moves of the held states, and exact enumeration.
 
     python benchmarks/move_probe.py [--cases EPISODE:PERSPECTIVE:RATIONALITY:SEED:PARTICLES:LAST ...]
         [--start 700000 400000] [--sweeps 4] [--before] [--proposal uniform|action] [--max-states 5000000]
+        [--suffix _NAME]
 
 For each case, :class:`~ppl_publicself.inference.SIS` (at its defaults where ``PARTICLES`` is 0, else one
 pass of ``PARTICLES`` particles) runs on the episode's prefix up to step ``LAST`` three ways:
@@ -216,7 +217,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=list(DEFAULT_CASES))
     ap.add_argument("--start", type=int, nargs="+", default=[700000, 400000],
-                    help="the sweep rule's first scenario seeds (one episode per type and policy from each)")
+                    help="the sweep rule's first scenario seeds (one episode per type and policy from each; five "
+                         "from the benchmark sweep's own, 100000)")
     ap.add_argument("--sweeps", type=int, default=4, help="Metropolis sweeps of every particle per step")
     ap.add_argument("--before", action="store_true", help="move after the step's action weighs the states, before "
                     "its answer (default: after the answer and the resampling)")
@@ -224,6 +226,8 @@ def main() -> None:
                     help="a moved fruit's new cell: uniform among its possible cells, or weighted by the step's "
                          "evidence (the subject's view and the action) with the rest of the belief as it is")
     ap.add_argument("--max-states", type=int, default=5_000_000)
+    ap.add_argument("--suffix", default="", help="added to the record's name (move_probe<...><SUFFIX>.md), so that "
+                    "other cases never overwrite the default cases' records")
     args = ap.parse_args()
     cases = [_case(c) for c in args.cases]
 
@@ -231,11 +235,13 @@ def main() -> None:
     import torch
 
     from ppl_publicself import inference, models
-    from ppl_publicself.paper.episodes import sweep_episodes
+    from ppl_publicself.paper.episodes import SWEEP_START, sweep_episodes
     from support_probe import _canon, substate_weights
 
     torch.set_num_threads(1)
-    by_name = {e.meta["name"]: e for start in args.start for e in sweep_episodes(1, start=start)}
+    # the benchmark sweep's own start has 5 episodes per type and policy, a fresh one 1
+    by_name = {e.meta["name"]: e for start in args.start
+               for e in sweep_episodes(5 if start == SWEEP_START else 1, start=start)}
     rows, t_all = [], time.perf_counter()
     for name, persp, beta, seed, n, last in cases:
         if name not in by_name:
@@ -262,7 +268,8 @@ def main() -> None:
                      f"{time.perf_counter() - t_all:.0f} s",
            table(rows, ["episode", "perspective", "rationality", "seed", "step", "exact", "SIS", "rescored",
                         "SIS, moved", "rescored, moved", "moves accepted", "moves s"]),
-           suffix=("_before" if args.before else "") + ("" if args.proposal == "uniform" else f"_{args.proposal}"))
+           suffix=("_before" if args.before else "") + ("" if args.proposal == "uniform" else f"_{args.proposal}")
+           + args.suffix)
 
 
 if __name__ == "__main__":
