@@ -64,6 +64,8 @@ def _held_answer(model, pts, t: int, substate_weights) -> float:
     """P(first intention) from exact weights on the distinct states each hypothesis's populations hold."""
     import torch
 
+    from ppl_publicself.inference._hypotheses import _hyp_group
+
     R = 8  # the engine's replicates (the probe runs the defaults)
     h = pts.island // R
     K = pts.W.shape[1]
@@ -76,12 +78,8 @@ def _held_answer(model, pts, t: int, substate_weights) -> float:
         uniq = torch.unique(cells, dim=0)
         lw, _ = substate_weights(model, uniq, t)
         lz.append(torch.logsumexp(lw[:, k], 0))
-    lz = torch.stack(lz)
-    from ppl_publicself.inference._hypotheses import _hyp_group
-
-    hg = _hyp_group(model)
-    p = torch.softmax(lz, 0)
-    return float(p[hg == 0].sum())
+    p = torch.softmax(torch.stack(lz), 0)
+    return float(p[_hyp_group(model) == 0].sum())
 
 
 def _step_evidence(model, cells, t: int):
@@ -93,9 +91,9 @@ def _step_evidence(model, cells, t: int):
 
     n = cells.shape[0]
     state: dict = {}
-    tr = _trace(lambda: model.init(state, n), -2)
-    state = {**{k: v for k, v in state.items()}, "cell": cells}
-    lw = torch.zeros(n, model.n_hypotheses if hasattr(model, "n_hypotheses") else 2, dtype=torch.float64)
+    _trace(lambda: model.init(state, n), -2)  # the enumerated hypothesis, as the engines hold it
+    state["cell"] = cells
+    lw = torch.zeros(n, model.n_hypotheses, dtype=torch.float64)
     for piece in model.substeps(t):
         if piece.branching > 1:
             continue
