@@ -60,24 +60,20 @@ def _case(text: str):
         sys.exit(f"--cases: {text!r}: RATIONALITY is a number, SEED, PARTICLES and LAST whole numbers")
 
 
-def _held_answer(model, pts, t: int, substate_weights) -> float:
-    """P(first intention) from exact weights on the distinct states each hypothesis's populations hold."""
+def _held_answer(model, pts, t: int, replicates: int, substate_weights) -> float:
+    """P(first intention) from exact weights on the distinct states each hypothesis's populations
+    hold (island ``j`` holds hypothesis ``j // replicates``): one sub-state pass for them all."""
     import torch
 
     from ppl_publicself.inference._hypotheses import _hyp_group
 
-    R = 8  # the engine's replicates (the probe runs the defaults)
-    h = pts.island // R
-    K = pts.W.shape[1]
+    h = pts.island // replicates
+    uniq, inv = torch.unique(pts.state["cell"], dim=0, return_inverse=True)
+    lw, _ = substate_weights(model, uniq, t)  # (U, K): every held state under every hypothesis
     lz = []
-    for k in range(K):
-        cells = pts.state["cell"][h == k]
-        if len(cells) == 0:
-            lz.append(torch.tensor(-math.inf, dtype=torch.float64))
-            continue
-        uniq = torch.unique(cells, dim=0)
-        lw, _ = substate_weights(model, uniq, t)
-        lz.append(torch.logsumexp(lw[:, k], 0))
+    for k in range(pts.W.shape[1]):
+        mine = torch.unique(inv[h == k])  # the distinct states hypothesis k's populations hold
+        lz.append(torch.logsumexp(lw[mine, k], 0) if len(mine) else torch.tensor(-math.inf, dtype=torch.float64))
     p = torch.softmax(torch.stack(lz), 0)
     return float(p[_hyp_group(model) == 0].sum())
 
@@ -178,8 +174,8 @@ def _move(run, t: int, groups, sweeps: int, substate_weights, canon, stats, prop
 
 
 def _run(ep, spec, eng, mode: str, sweeps: int, before: bool, substate_weights, canon, proposal="uniform"):
-    """One SIS run: ``mode`` ``"sis"``, ``"rescored"`` or ``"moved"``; the posterior, the rescored
-    answer per step (from the pass that gives the step's answer) and the moves' statistics."""
+    """One SIS run, ``mode`` ``"rescored"`` or ``"moved"``: the posterior, the rescored answer per
+    step (from the pass that gives the step's answer) and the moves' statistics."""
     from ppl_publicself import inference
     from ppl_publicself.inference import _forward
 
@@ -189,9 +185,9 @@ def _run(ep, spec, eng, mode: str, sweeps: int, before: bool, substate_weights, 
 
     def summ(model, pts, t, rec, *a, **k):
         lz = summarise(model, pts, t, rec, *a, **k)
-        if mode != "sis" and int(pts.island.max()) > 0:
-            held[t] = _held_answer(model, pts, t, substate_weights)  # a later (larger) pass overrides
-        elif mode != "sis":
+        if int(pts.island.max()) > 0:  # a later (larger) pass overrides
+            held[t] = _held_answer(model, pts, t, eng.replicates, substate_weights)
+        else:
             held[t] = float(rec["p_intention"][-1][0])  # one exact population: the answer is exact
         return lz
 
