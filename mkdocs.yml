@@ -60,6 +60,7 @@ nav:
   - Models and inference:
       - Models: models.md
       - Inference: inference.md
+      - Sampler research: sampler-research.md
       - Intentionality: intentionality.md
   - The paper:
       - Reproducing the paper: reproduction.md
