@@ -38,6 +38,9 @@ def add_infer(sub) -> None:
     s.add_argument("--exact-growth", type=whole_number(0, 10**4, "a number of states per particle"), default=None,
                    help="SIS: when the effort grows, the exact population may hold up to this many states per particle "
                         "(at least --exact-states) before it splits (default: the engine's; 0: --exact-states)")
+    s.add_argument("--flag-after", type=whole_number(0, 10**4, "a number of steps"), default=None,
+                   help="SIS: the steps after an unresolved step that are reported unresolved too (default: the "
+                        "engine's, 2; 0: only the steps whose standard error stays above --target-error)")
     s.add_argument("--candidate-factor", type=whole_number(1, 1024, "a number of successors per particle"), default=None,
                    help="SIS: the successors per particle that the action weighs within a step before they are "
                         "resampled (default 2 with per-intention populations, 16 with a shared one); more costs time "
@@ -90,7 +93,8 @@ def _engine(args):
     return inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed,
                          populations=args.populations, target_error=args.target_error, max_particles=args.max_particles,
                          exact_states=args.exact_states, candidate_factor=args.candidate_factor,
-                         exact_growth=inference.SIS.exact_growth if args.exact_growth is None else args.exact_growth)
+                         exact_growth=inference.SIS.exact_growth if args.exact_growth is None else args.exact_growth,
+                         flag_after=inference.SIS.flag_after if args.flag_after is None else args.flag_after)
 
 
 def _cmd_infer(args) -> int:
@@ -111,7 +115,8 @@ def _cmd_infer(args) -> int:
     if post.unresolved is not None and post.unresolved.any():
         bad = np.flatnonzero(post.unresolved)
         print(f"unresolved: {len(bad)} of {len(post)} steps (t = {_ranges(bad)}) have a standard error above "
-              f"{args.target_error} at {int(post.particles.max()):,} particles; do not read them as decided (raise "
+              f"{args.target_error} at {int(post.particles.max()):,} particles, or follow such a step within "
+              f"{post.meta.get('settings', {}).get('flag_after', 0)}; do not read them as decided (raise "
               "--max-particles, or use --engine enumerate where the state space is small)", file=sys.stderr)
     elif args.engine != "enumerate":
         bad = np.flatnonzero(~(se <= args.warn_se))

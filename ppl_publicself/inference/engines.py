@@ -137,6 +137,16 @@ class SIS:
     stay causal (a prefix of the episode gets the same bits). Steps still above the target are
     marked ``unresolved`` (:attr:`Posterior.unresolved`); ``target_error=None`` runs once.
 
+    **After an unresolved step** (``flag_after``, default 2). The ``flag_after`` steps that follow
+    a step above the target are marked unresolved too, whatever their ``se``. At an unresolved
+    step the replicates disagree: some hold explanations of the actions that others lack. The
+    next actions remove what told them apart, and the replicates can then agree while the
+    states that explain those actions are missing from every one of them, so that their
+    agreement is no evidence. A heuristic with a measured basis, not an error estimate: on the
+    benchmark sweep every sampled answer outside three errors + 0.01 of exact enumeration that no
+    flag marked came within two steps after an unresolved step (``docs/inference.md``). The flags
+    of step ``t`` read steps up to ``t`` only; ``flag_after=0`` marks the steps above the target alone.
+
     **Exact prefix** (``exact_states``, default 20,000). Until the states outgrow ``max(exact_states,
     particles)`` at the end of a step (twice that within a step, eight times that successors of
     one site), the populations are one exact population, computed once; they split into the
@@ -217,6 +227,7 @@ class SIS:
     exact_states: int = 20000
     exact_growth: int = 12
     exact_reach: bool = False
+    flag_after: int = 2
 
     name = "sis"
 
@@ -270,7 +281,7 @@ class SIS:
             ratio = (min(out["se"][bad[0]], 0.5) / eng.target_error) ** 2
             grow = 2 ** max(1, math.ceil(math.log2(ratio))) if math.isfinite(ratio) else 2
             t0, n, level = bad[0], min(n * grow, eng.max_particles), level + 1
-        out["unresolved"] = [tgt is not None and not se <= tgt for se in out["se"]]
+        out["unresolved"] = _flag(out["se"], tgt, eng.flag_after)
         return _result(model, eng, out, draws)
 
     @staticmethod
@@ -356,7 +367,10 @@ class SIS:
                                  "model's strata (kinds of explanation), or None (0.5 with per-hypothesis "
                                  "populations, 0 with a shared one)")
             share = float(share)
+        after = whole("flag_after", self.flag_after, "a whole number >= 0 of steps after an unresolved step that are "
+                      "marked unresolved too (0: only the steps whose error is above the target)", lo=0)
         return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
+                       flag_after=after,
                        max_candidates=cap, candidate_factor=factor, site_values=site_values, expand_factor=expand, replicates=reps,
                        target_error=tgt, max_particles=maxp, strata_share=share,
                        exact_states=whole("exact_states", self.exact_states, "a whole number >= 0 of states the "
@@ -364,6 +378,14 @@ class SIS:
                        exact_growth=whole("exact_growth", self.exact_growth, "a whole number >= 0: a grown effort's "
                                           "exact prefix holds up to exact_growth x particles states (0: exact_states)",
                                           lo=0))
+
+
+def _flag(se: list, target: float | None, after: int) -> list[bool]:
+    """The unresolved steps: those whose ``se`` is above ``target`` (or not a number), and the
+    ``after`` steps that follow each (none without a target). Step ``t``'s flag reads steps up to
+    ``t`` only."""
+    above = [target is not None and not e <= target for e in se]
+    return [any(above[max(0, t - after):t + 1]) for t in range(len(above))]
 
 
 def _result(model, engine, rec: dict, draws: dict):

@@ -22,7 +22,7 @@ class Posterior:
     ``se[t]`` is the Monte Carlo standard error of ``p_intention[t]`` (0 for exact enumeration;
     for SIS the jackknife over independent replicate populations, the largest over P(apple) and,
     with a rationality grid, each P(rationality); with a shared population its genealogy's); ``unresolved[t]`` marks the steps whose ``se`` stayed above the engine's
-    ``target_error``, ``particles[t]`` the SIS particles of the run that step's answer comes from and
+    ``target_error`` and the ``flag_after`` steps after each (see :class:`~ppl_publicself.inference.SIS`), ``particles[t]`` the SIS particles of the run that step's answer comes from and
     ``islands_eff[t]`` the effective number of replicates behind it and ``states[t]`` the number of
     distinct weighted states held at ``t`` (a state of exchangeable fruits stands for all its orderings). ``p_known[t, f]`` is the probability that the actor knows fruit ``f`` (scenario order) in the
     belief the model attributes. ``p_kind_side[t, k, s]`` is the probability that some fruit of
@@ -123,7 +123,8 @@ class Posterior:
     @property
     def unresolved_steps(self) -> np.ndarray:
         """Boolean per step: the engine could not bring the standard error under its ``target_error``
-        within its budget (SIS; never for exact enumeration). Do not read such a step as decided."""
+        within its budget, or the step is one of the ``flag_after`` steps after such a step (SIS;
+        never for exact enumeration). Do not read such a step as decided."""
         u = self.unresolved
         return np.zeros(len(self), bool) if u is None or len(u) != len(self) else np.asarray(u, bool)
 
@@ -292,7 +293,7 @@ class Posterior:
         bad = np.flatnonzero(self.unresolved_steps)
         if len(bad):
             ax.scatter(self.t[bad], self.p_apple[bad], marker="x", color="k", s=20, zorder=5,
-                       label="unresolved (s.e. above the target)")
+                       label="unresolved (s.e. above the target, or just after such a step)")
         for t in np.flatnonzero(~self.action_observed.astype(bool)):
             ax.axvspan(t - 0.5, t + 0.5, color="0.9", lw=0)
         ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from ppl_publicself import inference, models
+from ppl_publicself.errors import InputError
 from ppl_publicself.inference._forward import _jackknife, _t_factor
 
 from _episodes import LIK, observed_episodes, seeded_episodes
@@ -85,7 +86,7 @@ def test_effort_grows_until_the_target_and_flags_what_it_cannot_reach():
     assert tgt > 0.001
     stuck = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=32, seed=1, draws=0, target_error=tgt, max_particles=32))
     np.testing.assert_array_equal(stuck.p_intention, once.p_intention)  # no budget to grow: the same run
-    np.testing.assert_array_equal(stuck.unresolved_steps, stuck.mc_se > tgt)
+    np.testing.assert_array_equal(stuck.unresolved_steps, _after(stuck.mc_se > tgt, 2))
     assert stuck.unresolved_steps.any()
     grown = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=32, seed=1, draws=0, target_error=tgt,
                                                     max_particles=32 * 64))
@@ -94,7 +95,34 @@ def test_effort_grows_until_the_target_and_flags_what_it_cannot_reach():
     np.testing.assert_array_equal(grown.p_intention[:first], once.p_intention[:first])
     assert grown.particles[first] > 32 and (grown.particles[:first] == 32).all()
     assert grown.unresolved_steps.sum() < stuck.unresolved_steps.sum()
-    np.testing.assert_array_equal(grown.unresolved_steps, ~(grown.mc_se <= tgt))
+    np.testing.assert_array_equal(grown.unresolved_steps, _after(~(grown.mc_se <= tgt), 2))
+
+
+def _after(above: np.ndarray, k: int) -> np.ndarray:
+    """``above`` and the ``k`` steps after each of its steps (written here, not taken from the engine)."""
+    out = above.copy()
+    for t in np.flatnonzero(above):
+        out[t:t + k + 1] = True
+    return out
+
+
+def test_the_steps_after_an_unresolved_step_are_unresolved_too_and_nothing_else_changes():
+    ep = seeded_episodes("medium", 1, start=5)[0]
+    spec = models.make("publicself", belief="probabilistic", likelihood=LIK)
+    once = inference.infer(ep, spec, inference.SIS(exact_states=0, particles=32, seed=1, draws=0, target_error=None))
+    tgt = float(np.quantile(once.mc_se, 0.8))  # a few steps above it, most below
+    runs = {k: inference.infer(ep, spec, inference.SIS(exact_states=0, particles=32, seed=1, draws=0, target_error=tgt,
+                                                       max_particles=32, flag_after=k)) for k in (0, 1, 3)}
+    above = runs[0].mc_se > tgt
+    assert 0 < above.sum() < len(above) - 3
+    np.testing.assert_array_equal(runs[0].unresolved_steps, above)
+    for k, post in runs.items():
+        np.testing.assert_array_equal(post.unresolved_steps, _after(above, k))
+        np.testing.assert_array_equal(post.p_intention, runs[0].p_intention)  # the flags only
+        np.testing.assert_array_equal(post.mc_se, runs[0].mc_se)
+    assert runs[3].unresolved_steps.sum() > runs[1].unresolved_steps.sum() > above.sum()
+    with pytest.raises(InputError, match="flag_after"):
+        inference.SIS(flag_after=-1).run(spec.condition(ep))
 
 
 def test_a_pass_that_a_larger_one_follows_ends_early_with_the_same_answers(monkeypatch):
