@@ -107,11 +107,14 @@ def test_infer_candidate_factor_is_the_engines(tmp_path):
     out = tmp_path / "post.csv"
     assert main(["infer", ep, "--model", "btom", "--belief", "probabilistic", "--particles", "64",
                  "--max-particles", "256", "--exact-states", "0", "--exact-growth", "3", "--candidate-factor", "4",
-                 "--seed", "2", "--out", str(out)]) == 0
+                 "--flag-after", "1", "--seed", "2", "--out", str(out)]) == 0
     post = inference.infer(Episode.load(ep), models.make("btom", belief="probabilistic"),
                            inference.SIS(exact_states=0, particles=64, max_particles=256, exact_growth=3,
-                                         candidate_factor=4, seed=2))
-    assert pd.read_csv(out).p_apple.tolist() == pytest.approx(post.p_apple.tolist(), abs=1e-9)
+                                         candidate_factor=4, flag_after=1, seed=2))
+    got = pd.read_csv(out)
+    assert got.p_apple.tolist() == pytest.approx(post.p_apple.tolist(), abs=1e-9)
+    assert got.unresolved.tolist() == post.unresolved_steps.astype(int).tolist()
+    assert main(["infer", ep, "--belief", "probabilistic", "--flag-after", "-1", "--out", str(tmp_path / "x.csv")]) == 2
     assert main(["infer", ep, "--belief", "probabilistic", "--candidate-factor", "0", "--out", str(tmp_path / "x.csv")]) == 2
     assert main(["infer", ep, "--belief", "probabilistic", "--exact-growth", "-1", "--out", str(tmp_path / "x.csv")]) == 2
     assert not (tmp_path / "x.csv").exists()
