@@ -106,7 +106,8 @@ def _cmd_infer(args) -> int:
     check_writable(args.out, "--out")
     ep = Episode.load(args.episode)
     spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
-    post = inference.infer(ep, spec, _engine(args), progress=True)
+    eng = _engine(args)
+    post = inference.infer(ep, spec, eng, progress=True)
     post.to_csv(args.out)
     se = post.mc_se
     extra = "" if args.engine == "enumerate" else f", Monte Carlo s.e. at most {np.nanmax(se):.3f}"
@@ -114,9 +115,10 @@ def _cmd_infer(args) -> int:
           f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine}{extra})")
     if post.unresolved is not None and post.unresolved.any():
         bad = np.flatnonzero(post.unresolved)
+        after = getattr(eng, "flag_after", 0)
         print(f"unresolved: {len(bad)} of {len(post)} steps (t = {_ranges(bad)}) have a standard error above "
-              f"{args.target_error} at {int(post.particles.max()):,} particles, or follow such a step within "
-              f"{post.meta.get('settings', {}).get('flag_after', 0)}; do not read them as decided (raise "
+              f"{args.target_error} at {int(post.particles.max()):,} particles"
+              + (f", or follow such a step by at most {after}" if after else "") + "; do not read them as decided (raise "
               "--max-particles, or use --engine enumerate where the state space is small)", file=sys.stderr)
     elif args.engine != "enumerate":
         bad = np.flatnonzero(~(se <= args.warn_se))

@@ -369,8 +369,7 @@ class SIS:
             share = float(share)
         after = whole("flag_after", self.flag_after, "a whole number >= 0 of steps after an unresolved step that are "
                       "marked unresolved too (0: only the steps whose error is above the target)", lo=0)
-        return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws),
-                       flag_after=after,
+        return replace(self, particles=n, islands=islands, seed=_seed(self.seed), draws=_draws(self.draws), flag_after=after,
                        max_candidates=cap, candidate_factor=factor, site_values=site_values, expand_factor=expand, replicates=reps,
                        target_error=tgt, max_particles=maxp, strata_share=share,
                        exact_states=whole("exact_states", self.exact_states, "a whole number >= 0 of states the "
