@@ -9,7 +9,9 @@ answers are saved to ``--exact`` as they come (an existing file is read back and
 runs are computed, so an interrupted run goes on where it stopped). It prints, per run that exact
 reached, the steps where some SIS seed lies outside ``3 se + 0.01`` of exact, split by whether that
 seed flagged the step unresolved, and the largest gaps; the table goes to
-``benchmarks/results/sweep_exact.md``.
+``benchmarks/results/sweep_exact.md``, or, for a sweep of other episodes or settings, to the name
+with that sweep's own suffix (``sweep_exact_shipped.md`` for the six shipped episodes, as
+``benchmarks/sweep.py`` names its tables), never over the main sweep's.
 """
 
 from __future__ import annotations
@@ -94,9 +96,12 @@ def main() -> None:
              f"{a.get('rationality', 1.0):g}) against exact enumeration on the runs whose exact answer "
              f"did not fit in {a.get('max_states'):,} states ({len(_todo(results))} runs, {len(saved)} tried here): {fit} fit "
              f"in {args.max_states:,}; {unflagged} seed-steps outside 3 se + 0.01 that no flag marks; {machine()}")
+    from sweep import _suffix
+
     report(__file__, title, table(rows, ["episode", "perspective", "exact states", "exact s", "seeds", "seed-steps",
                                          "outside, unflagged", "outside, flagged", "largest gap, unflagged",
-                                         "largest gap"]))
+                                         "largest gap"]),
+           suffix=_suffix(args.per_cell, a.get("rationality", 1.0), args.start, bool(a.get("engine"))))
 
 
 if __name__ == "__main__":
