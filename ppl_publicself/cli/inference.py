@@ -90,11 +90,10 @@ def _engine(args):
     if args.max_particles is not None and args.max_particles < args.particles:
         raise InputError("--max-particles", args.max_particles, f"at least --particles ({args.particles}): the "
                          "effort grows from --particles up to --max-particles")
+    given = {k: getattr(args, k) for k in ("exact_growth", "flag_after") if getattr(args, k) is not None}  # else the engine's
     return inference.SIS(particles=args.particles, islands=min(args.islands, args.particles), seed=args.seed,
                          populations=args.populations, target_error=args.target_error, max_particles=args.max_particles,
-                         exact_states=args.exact_states, candidate_factor=args.candidate_factor,
-                         exact_growth=inference.SIS.exact_growth if args.exact_growth is None else args.exact_growth,
-                         flag_after=inference.SIS.flag_after if args.flag_after is None else args.flag_after)
+                         exact_states=args.exact_states, candidate_factor=args.candidate_factor, **given)
 
 
 def _cmd_infer(args) -> int:
