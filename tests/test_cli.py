@@ -120,6 +120,42 @@ def test_infer_candidate_factor_is_the_engines(tmp_path):
     assert not (tmp_path / "x.csv").exists()
 
 
+def test_infer_chains_writes_the_pooled_posterior_and_names_where_the_runs_disagree(tmp_path, capsys):
+    """``--chains N`` is ``inference.pool(inference.infer_chains(...))``: the CSV is the API's pooled
+    posterior, the stderr line names the steps where the runs disagree, and exact enumeration,
+    which gives one answer every run, refuses more than one chain."""
+    import pandas as pd
+
+    from ppl_publicself import Episode, inference, models
+    from ppl_publicself.cli import main
+    from ppl_publicself.paper.episodes import episodes_dir
+
+    ep = str(episodes_dir() / "misleading_pi_p.json")
+    out = tmp_path / "post.csv"
+    args = ["infer", ep, "--model", "btom", "--belief", "probabilistic", "--rationality", "2", "--particles", "300",
+            "--max-particles", "300", "--seed", "0", "--chains", "3", "--out", str(out)]
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    posts = inference.infer_chains(Episode.load(ep), models.make("btom", belief="probabilistic", rationality=2.0),
+                                   inference.SIS(particles=300, max_particles=300, seed=0), chains=3)
+    pooled = inference.pool(posts)
+    csv = pd.read_csv(out)
+    assert csv.p_apple.tolist() == pytest.approx(pooled.p_apple.tolist(), abs=1e-9)
+    assert csv.se.tolist() == pytest.approx(pooled.mc_se.tolist(), abs=1e-9)
+    assert csv.unresolved.tolist() == pooled.unresolved_steps.astype(int).tolist()
+    assert csv.particles.tolist() == (3 * posts[0].particles).tolist()
+    apart = pooled.meta["pooled"]["disagree_steps"]
+    assert apart, "these runs disagree somewhere (else the line below is not tested)"
+    assert "pooled over 3 runs" in captured.out
+    assert "the 3 runs disagree there beyond their errors" in captured.err
+    first = out.read_bytes()
+    assert main(args) == 0 and out.read_bytes() == first  # the same bytes again
+    assert main(["infer", ep, "--model", "btom", "--chains", "2", "--out", str(tmp_path / "x.csv")]) == 2
+    assert "--chains" in capsys.readouterr().err
+    assert main(["infer", ep, "--belief", "probabilistic", "--chains", "0", "--out", str(tmp_path / "x.csv")]) == 2
+    assert not (tmp_path / "x.csv").exists()
+
+
 def test_infer_defaults_are_the_engines(tmp_path):
     """``publicself infer`` with probabilistic beliefs and no engine flags runs ``inference.SIS()`` at
     its defaults (from 2,000 particles, one exact population up to 20,000 states): the CSV's P(apple)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..output import check_writable
-from ._args import (MAX_PARTICLES, MAX_RATIONALITY, PARTICLES, SEED, add_cluster_flags, add_model_flags, finite_number,
+from ._args import (MAX_PARTICLES, MAX_RATIONALITY, PARTICLES, SEED, SEED_MAX, add_cluster_flags, add_model_flags, finite_number,
                     whole_number)
 
 
@@ -57,6 +57,10 @@ def add_infer(sub) -> None:
                    help="SIS with --populations shared: warn when the Monte Carlo standard error of P(apple) exceeds this "
                         "at some step (default 0.02)")
     s.add_argument("--seed", type=SEED, default=0, help="seed of the inference engine (SIS draws its particles from it)")
+    s.add_argument("--chains", type=whole_number(1, 64, "a number of independent runs"), default=1,
+                   help="SIS: run this many independent seeds (--seed, --seed + 1, ...) and write their pooled "
+                        "posterior (inference.pool): its error covers their spread, and the steps where two runs "
+                        "disagree beyond their errors are unresolved (default 1)")
     s.add_argument("--out", required=True, help="posterior CSV to write")
     s.set_defaults(func=_cmd_infer)
 
@@ -106,19 +110,32 @@ def _cmd_infer(args) -> int:
     ep = Episode.load(args.episode)
     spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
     eng = _engine(args)
-    post = inference.infer(ep, spec, eng, progress=True)
+    if args.chains > 1 and args.engine == "enumerate":
+        raise InputError("--chains", args.chains, "1 with --engine enumerate (exact enumeration gives the same answer "
+                         "every run), or --engine sis for independent sampled runs")
+    if args.chains > 1 and args.seed + args.chains - 1 > SEED_MAX:
+        raise InputError("--chains", args.chains, f"at most {SEED_MAX - args.seed + 1} from --seed {args.seed} "
+                         f"(the runs take seeds --seed .. --seed + chains - 1, at most {SEED_MAX})")
+    posts = inference.infer_chains(ep, spec, eng, chains=args.chains, progress=True) if args.chains > 1 else \
+        [inference.infer(ep, spec, eng, progress=True)]
+    post = inference.pool(posts) if len(posts) > 1 else posts[0]
     post.to_csv(args.out)
     se = post.mc_se
     extra = "" if args.engine == "enumerate" else f", Monte Carlo s.e. at most {np.nanmax(se):.3f}"
+    runs = f", pooled over {args.chains} runs" if args.chains > 1 else ""
     print(f"wrote {args.out}: {len(post)} steps, final P(apple) = {post.p_apple[-1]:.3f}, "
-          f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine}{extra})")
+          f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine}{extra}{runs})")
     if post.unresolved is not None and post.unresolved.any():
         bad = np.flatnonzero(post.unresolved)
         after = getattr(eng, "flag_after", 0)
+        top = max(int(p.particles.max()) for p in posts)
+        apart = post.meta.get("pooled", {}).get("disagree_steps", [])
         print(f"unresolved: {len(bad)} of {len(post)} steps (t = {_ranges(bad)}) have a standard error above "
-              f"{args.target_error} at {int(post.particles.max()):,} particles"
-              + (f", or follow such a step by at most {after}" if after else "") + "; do not read them as decided (raise "
-              "--max-particles, or use --engine enumerate where the state space is small)", file=sys.stderr)
+              f"{args.target_error} at {top:,} particles"
+              + (f", or follow such a step by at most {after}" if after else "")
+              + (f", or the {args.chains} runs disagree there beyond their errors (t = {_ranges(apart)})" if apart else "")
+              + "; do not read them as decided (raise --max-particles, or use --engine enumerate where the state "
+              "space is small)", file=sys.stderr)
     elif args.engine != "enumerate":
         bad = np.flatnonzero(~(se <= args.warn_se))
         if len(bad):

@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 
 from ..errors import InputError
+from .pooling import pool
 from .posterior_csv import read_posterior_csv
 from .results import Posterior
 
@@ -26,7 +27,7 @@ def __getattr__(name: str):
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-__all__ = ["infer", "infer_many", "infer_chains", "Enumeration", "SIS", "Posterior", "InferenceError", "read_posterior_csv",
+__all__ = ["infer", "infer_many", "infer_chains", "pool", "Enumeration", "SIS", "Posterior", "InferenceError", "read_posterior_csv",
            "chains_to_inference_data"]
 
 
