@@ -132,12 +132,12 @@ def test_infer_chains_writes_the_pooled_posterior_and_names_where_the_runs_disag
 
     ep = str(episodes_dir() / "misleading_pi_p.json")
     out = tmp_path / "post.csv"
-    args = ["infer", ep, "--model", "btom", "--belief", "probabilistic", "--rationality", "2", "--particles", "300",
-            "--max-particles", "300", "--seed", "0", "--chains", "3", "--out", str(out)]
+    args = ["infer", ep, "--model", "btom", "--belief", "probabilistic", "--rationality", "2", "--particles", "100",
+            "--max-particles", "100", "--seed", "0", "--chains", "3", "--out", str(out)]
     assert main(args) == 0
     captured = capsys.readouterr()
     posts = inference.infer_chains(Episode.load(ep), models.make("btom", belief="probabilistic", rationality=2.0),
-                                   inference.SIS(particles=300, max_particles=300, seed=0), chains=3)
+                                   inference.SIS(particles=100, max_particles=100, seed=0), chains=3)
     pooled = inference.pool(posts)
     csv = pd.read_csv(out)
     assert csv.p_apple.tolist() == pytest.approx(pooled.p_apple.tolist(), abs=1e-9)
