@@ -292,8 +292,9 @@ class Posterior:
         ax.plot(self.t, self.p_pear, color="tab:olive", ls="--", label=f"{lab}: P(pear)")
         bad = np.flatnonzero(self.unresolved_steps)
         if len(bad):
-            ax.scatter(self.t[bad], self.p_apple[bad], marker="x", color="k", s=20, zorder=5,
-                       label="unresolved (s.e. above the target, or just after such a step)")
+            why = "s.e. above the target, or just after such a step" + (
+                ", or the pooled runs disagree" if "pooled" in self.meta else "")
+            ax.scatter(self.t[bad], self.p_apple[bad], marker="x", color="k", s=20, zorder=5, label=f"unresolved ({why})")
         for t in np.flatnonzero(~self.action_observed.astype(bool)):
             ax.axvspan(t - 0.5, t + 0.5, color="0.9", lw=0)
         ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))
