@@ -148,12 +148,21 @@ def test_infer_chains_writes_the_pooled_posterior_and_names_where_the_runs_disag
     assert apart, "these runs disagree somewhere (else the line below is not tested)"
     assert "pooled over 3 runs" in captured.out
     assert "the 3 runs disagree there beyond their errors" in captured.err
-    first = out.read_bytes()
+    record = json.loads((tmp_path / "post.csv.json").read_text())  # how the CSV was made
+    assert record["csv"] == "post.csv" and record["arguments"]["chains"] == 3
+    import hashlib
+    from pathlib import Path
+    assert record["episode_file"]["sha256"] == hashlib.sha256(Path(ep).read_bytes()).hexdigest()
+    assert record["model_and_engine"]["pooled_seeds"] == [0, 1, 2]
+    assert record["model_and_engine"]["pooled_disagree_steps"] == apart
+    assert json.loads(record["model_and_engine"]["engine_settings"])["particles"] == 100
+    first, first_record = out.read_bytes(), (tmp_path / "post.csv.json").read_bytes()
     assert main(args) == 0 and out.read_bytes() == first  # the same bytes again
+    assert (tmp_path / "post.csv.json").read_bytes() == first_record
     assert main(["infer", ep, "--model", "btom", "--chains", "2", "--out", str(tmp_path / "x.csv")]) == 2
     assert "--chains" in capsys.readouterr().err
     assert main(["infer", ep, "--belief", "probabilistic", "--chains", "0", "--out", str(tmp_path / "x.csv")]) == 2
-    assert not (tmp_path / "x.csv").exists()
+    assert not (tmp_path / "x.csv").exists() and not (tmp_path / "x.csv.json").exists()
 
 
 def test_infer_defaults_are_the_engines(tmp_path):

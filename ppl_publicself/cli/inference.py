@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InputError
-from ..output import check_writable
+from ..output import check_writable, write_json
 from ._args import (MAX_PARTICLES, MAX_RATIONALITY, PARTICLES, SEED, SEED_MAX, add_cluster_flags, add_model_flags, finite_number,
                     whole_number)
 
@@ -61,7 +61,8 @@ def add_infer(sub) -> None:
                    help="SIS: run this many independent seeds (--seed, --seed + 1, ...) and write their pooled "
                         "posterior (inference.pool): its error covers their spread, and the steps where two runs "
                         "disagree beyond their errors are unresolved (default 1)")
-    s.add_argument("--out", required=True, help="posterior CSV to write")
+    s.add_argument("--out", required=True, help="posterior CSV to write (and beside it OUT.json: the versions, the "
+                   "arguments, the episode file's SHA-256 and the settings that made it)")
     s.set_defaults(func=_cmd_infer)
 
 
@@ -100,6 +101,36 @@ def _engine(args):
                          exact_states=args.exact_states, candidate_factor=args.candidate_factor, **given)
 
 
+def _provenance_path(out) -> str:
+    """Where ``infer`` records how its CSV was made: ``post.csv`` -> ``post.csv.json``."""
+    return f"{out}.json"
+
+
+def _provenance(post, args) -> dict:
+    """What made a posterior CSV, for a reader who has only the file: the package and library
+    versions, the command's arguments, the episode file's SHA-256, and the model's and engine's
+    settings as the ArviZ export records them (``idata_attrs``). No time stamp: the same run
+    writes the same bytes."""
+    import hashlib
+    import platform
+
+    import numpy as np
+    import pyro
+    import torch
+
+    from .._version import __version__
+    from ..inference.arviz import idata_attrs
+
+    given = {k: v for k, v in sorted(vars(args).items()) if k != "func" and isinstance(v, (str, int, float, bool))}
+    return {"format": "ppl-publicself-posterior-provenance", "version": 1, "csv": Path(args.out).name,
+            "command": "infer", "arguments": given,
+            "episode_file": {"name": Path(args.episode).name,
+                             "sha256": hashlib.sha256(Path(args.episode).read_bytes()).hexdigest()},
+            "model_and_engine": idata_attrs(post),
+            "versions": {"ppl_publicself": __version__, "python": platform.python_version(),
+                         "torch": torch.__version__, "pyro": pyro.__version__, "numpy": np.__version__}}
+
+
 def _cmd_infer(args) -> int:
     import numpy as np
 
@@ -107,6 +138,7 @@ def _cmd_infer(args) -> int:
     from ..world import Episode
 
     check_writable(args.out, "--out")
+    check_writable(_provenance_path(args.out), "--out (its provenance file)")
     ep = Episode.load(args.episode)
     spec = models.make(args.model, belief=args.belief, likelihood=args.likelihood, rationality=args.rationality)
     eng = _engine(args)
@@ -119,12 +151,14 @@ def _cmd_infer(args) -> int:
     posts = inference.infer_chains(ep, spec, eng, chains=args.chains, progress=True) if args.chains > 1 else \
         [inference.infer(ep, spec, eng, progress=True)]
     post = inference.pool(posts) if len(posts) > 1 else posts[0]
+    write_json(_provenance_path(args.out), _provenance(post, args))  # first: a CSV never lacks its record
     post.to_csv(args.out)
     se = post.mc_se
     extra = "" if args.engine == "enumerate" else f", Monte Carlo s.e. at most {np.nanmax(se):.3f}"
     runs = f", pooled over {args.chains} runs" if args.chains > 1 else ""
     print(f"wrote {args.out}: {len(post)} steps, final P(apple) = {post.p_apple[-1]:.3f}, "
-          f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine}{extra}{runs})")
+          f"P(pear) = {post.p_pear[-1]:.3f} ({args.model}, {args.belief}, {args.engine}{extra}{runs}); "
+          f"how it was made: {_provenance_path(args.out)}")
     if post.unresolved is not None and post.unresolved.any():
         bad = np.flatnonzero(post.unresolved)
         after = getattr(eng, "flag_after", 0)

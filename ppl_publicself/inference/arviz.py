@@ -235,6 +235,11 @@ def idata_attrs(post) -> dict:
     for k, v in (m.get("episode") or {}).items():
         if v is not None:
             out[f"episode_{k}"] = v if isinstance(v, (int, float, str)) and not isinstance(v, bool) else repr(v)
+    pooled = m.get("pooled")
+    if pooled:  # independent runs pooled (inference.pool): how many, their seeds, where they disagree
+        out["pooled_runs"] = int(pooled["runs"])
+        out["pooled_seeds"] = [int(s) for s in pooled["seeds"] if s is not None]
+        out["pooled_disagree_steps"] = [int(t) for t in pooled["disagree_steps"]]
     return out
 
 

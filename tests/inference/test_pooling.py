@@ -106,6 +106,8 @@ def test_real_runs_pool_the_effort_and_the_evidence_and_the_same_bits_twice(runs
     assert (pooled.se >= np.sqrt((np.stack([r.se for r in runs]) ** 2).sum(0)) / 3 - 1e-15).all()
     df = pooled.to_dataframe()
     assert df["particles"].tolist() == pooled.particles.tolist()
+    attrs = pooled.to_inference_data(draws=False).attrs  # the ArviZ export says it is a pool, of which seeds
+    assert (attrs["pooled_runs"], list(attrs["pooled_seeds"])) == (3, [0, 1, 2])
 
 
 def test_runs_of_different_episodes_or_models_are_refused(runs):
