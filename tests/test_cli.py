@@ -159,6 +159,11 @@ def test_infer_chains_writes_the_pooled_posterior_and_names_where_the_runs_disag
     first, first_record = out.read_bytes(), (tmp_path / "post.csv.json").read_bytes()
     assert main(args) == 0 and out.read_bytes() == first  # the same bytes again
     assert (tmp_path / "post.csv.json").read_bytes() == first_record
+    from ppl_publicself.cli.inference import _made_by
+    assert _made_by(out) == " (btom, probabilistic, sis, pooled over 3 runs)"  # plot's label, from the record
+    assert main(["plot", str(out), "--out", str(tmp_path / "p.png")]) == 0  # with its unresolved steps marked
+    (tmp_path / "post.csv.json").write_text("{not json")  # the record is optional: a broken one is not used
+    assert _made_by(out) == "" and main(["plot", str(out), "--out", str(tmp_path / "p.png")]) == 0
     assert main(["infer", ep, "--model", "btom", "--chains", "2", "--out", str(tmp_path / "x.csv")]) == 2
     assert "--chains" in capsys.readouterr().err
     assert main(["infer", ep, "--belief", "probabilistic", "--chains", "0", "--out", str(tmp_path / "x.csv")]) == 2

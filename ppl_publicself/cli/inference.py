@@ -264,6 +264,22 @@ def add_plot(sub) -> None:
     s.set_defaults(func=_cmd_plot)
 
 
+def _made_by(csv_path) -> str:
+    """`` (model, belief, engine[, pooled over N runs])`` from the record ``infer`` wrote beside the
+    CSV (:func:`_provenance`), or nothing where there is none or it cannot be read (it is optional)."""
+    import json
+
+    try:
+        rec = json.loads(Path(_provenance_path(csv_path)).read_text(encoding="utf-8"))
+        m = rec["model_and_engine"]
+        words = [str(m["perspective"]), str(m["belief"]), str(m["engine"])]
+        if m.get("pooled_runs"):
+            words.append(f"pooled over {int(m['pooled_runs'])} runs")
+    except (OSError, ValueError, KeyError, TypeError):
+        return ""
+    return f" ({', '.join(words)})"
+
+
 def _cmd_plot(args) -> int:
     import matplotlib
 
@@ -280,13 +296,17 @@ def _cmd_plot(args) -> int:
     frames = [read_posterior_columns(path) for path in args.posterior]  # every file checked before drawing
     fig, ax = plt.subplots(figsize=(6.5, 3.2))
     for path, df in zip(args.posterior, frames):
-        name = Path(path).stem
+        name = Path(path).stem + _made_by(path)
         line, = ax.plot(df["t"], df["p_apple"], label=f"{name}: P(apple)")
         se = np.nan_to_num(df["se"], nan=0.0) if "se" in df else None
         if se is not None and (se > 0).any():
             ax.fill_between(df["t"], np.clip(df["p_apple"] - 3 * se, 0, 1), np.clip(df["p_apple"] + 3 * se, 0, 1),
                             color=line.get_color(), alpha=0.25, lw=0, label=f"{name}: +/- 3 MC s.e.")
         ax.plot(df["t"], df["p_pear"], ls="--", label=f"{name}: P(pear)")
+        bad = np.flatnonzero(df["unresolved"] > 0) if "unresolved" in df else []
+        if len(bad):  # the steps not decided, as Posterior.plot marks them
+            ax.scatter(df["t"][bad], df["p_apple"][bad], marker="x", color="k", s=20, zorder=5,
+                       label=f"{name}: unresolved")
     ax.set(xlabel="step t", ylabel="probability", ylim=(-0.02, 1.02))
     ax.legend(fontsize=7)
     fig.tight_layout()
