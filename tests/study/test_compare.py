@@ -526,3 +526,23 @@ def test_every_exclusion_rule_is_applied_and_reported_per_rule(cache, tmp_path, 
     assert main(["compare", str(csv_path), "--models", "btom/deterministic", "--bootstrap", "20", "--sessions",
                  str(tmp_path / "missing.csv"), "--out", str(tmp_path / "c")]) == 2
     assert "--sessions" in capsys.readouterr().err
+
+
+def test_judged_steps_whose_model_answer_is_unresolved_get_a_note(cache):
+    """Where a probabilistic variant's posterior is unresolved at a judged step (the sampler could
+    not bring its error under the target), the comparison says so, naming the variant, the episode
+    and the steps; exact (deterministic) variants never are."""
+    v, det = C.Variant("publicself", "probabilistic"), C.Variant("btom", "deterministic")
+    post = cache.get(v, C.Settings(), "blind_pi_p")
+    bad = np.flatnonzero(post.unresolved_steps).tolist()
+    assert bad, "unresolved steps at these particles (else the note is not tested)"
+    curves = {"blind_pi_p": cache.get(det, C.Settings(), "blind_pi_p").p_apple}
+    table = S.judgments_from_curves(curves, participants=4, noise=0.1, seed=5)
+    res = _run(table, cache, variants=[v, det], exclude=False)
+    notes = [n for n in res["notes"] if "unresolved at" in n]
+    judged = sorted(set(table["step"]))
+    shown = [t for t in judged if t in bad]
+    assert notes == [f"{v.label} on blind_pi_p: the model's answer is unresolved at {len(shown)} of {len(judged)} "
+                     f"judged steps (t = {', '.join(map(str, shown))}): its Monte Carlo error stays above the "
+                     "sampler's target there (or follows such a step), so it is not decided; rerun with more "
+                     "--particles before reading this variant on those steps"]

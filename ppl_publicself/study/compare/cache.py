@@ -12,11 +12,12 @@ from .variants import Settings, Variant
 
 __all__ = ["PosteriorCache", "predictions", "COMPARE_PARTICLES"]
 
-#: SIS particles of the comparison's probabilistic variants (about 40 s for the six shipped episodes
-#: on one core; the largest s.e. is reported). Too few for misleading_pi_p: there SIS runs with
-#: seeds 0 and 1 differ by up to 1.0 in P(apple) (rationality 2), far beyond their genealogy s.e.
-#: (the sampler's known failure mode); rerun with another --seed and more --particles before
-#: reading a probabilistic variant's figures on that episode
+#: SIS particles of the comparison's probabilistic variants (a fixed population: the effort does not
+#: grow; the largest s.e. is reported). Too few for misleading_pi_p at rationality 2: there SIS runs
+#: with seeds 0 and 1 differ by up to 0.5 to 0.6 in P(apple) (step 16, BToM and PublicSelf), within
+#: their combined s.e. (0.44 to 0.54), and 8 to 16 of its steps are unresolved; the comparison notes
+#: every judged step whose model answer is unresolved. Rerun with more --particles before reading a
+#: probabilistic variant's figures on such steps
 COMPARE_PARTICLES = 2000
 
 

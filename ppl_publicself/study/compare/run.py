@@ -107,6 +107,7 @@ def _compare_into(judgments, out, *, episodes, variants, settings, likelihood, p
                [("seed+1", v, settings, n) for v in variants for n in used], client=client, progress=progress)
     for v in variants:
         preds[v], ses[v] = predictions(cache, v, settings, df)
+    notes += _unresolved_notes(cache, variants, settings, df)
     seed_checks = _seed_checks(cache, variants, settings, used)
     summary = []
     for v in variants:
@@ -131,6 +132,25 @@ def _compare_into(judgments, out, *, episodes, variants, settings, likelihood, p
         write_comparison(Path(out), res, df, eps, cache, variants, settings, figures)
     res["wall_time_s"] = time.perf_counter() - t0
     return res
+
+
+def _unresolved_notes(cache: PosteriorCache, variants, settings: Settings, df) -> list[str]:
+    """A note for every variant and episode whose posterior is unresolved at some judged step
+    (:attr:`~ppl_publicself.inference.Posterior.unresolved_steps`: the sampler's error stayed above
+    its target there, or the step follows such a step): the model's number there is not decided,
+    and its agreement with people there is not evidence either way."""
+    out = []
+    for v in variants:
+        for name, idx in sorted(df.groupby("episode").indices.items()):
+            post = cache.get(v, settings, name)
+            judged = sorted(set(int(t) for t in df["step"].to_numpy()[idx]))
+            bad = [t for t in judged if post.unresolved_steps[t]]
+            if bad:
+                out.append(f"{v.label} on {name}: the model's answer is unresolved at {len(bad)} of {len(judged)} "
+                           f"judged steps (t = {', '.join(map(str, bad))}): its Monte Carlo error stays above the "
+                           "sampler's target there (or follows such a step), so it is not decided; rerun with more "
+                           "--particles before reading this variant on those steps")
+    return out
 
 
 def _seed_checks(cache: PosteriorCache, variants, settings: Settings, used) -> dict[str, dict]:
