@@ -170,6 +170,27 @@ def test_infer_chains_writes_the_pooled_posterior_and_names_where_the_runs_disag
     assert not (tmp_path / "x.csv").exists() and not (tmp_path / "x.csv.json").exists()
 
 
+def test_infer_chains_on_local_workers_write_the_same_bytes(tmp_path, capsys):
+    """``--chains 3 --workers 2`` spreads the runs over a local cluster: the CSV and its record are
+    the bytes of the runs made here; ``--workers`` without chains to spread is refused."""
+    from ppl_publicself.cli import main
+    from ppl_publicself.paper.episodes import episodes_dir
+
+    ep = str(episodes_dir() / "blind_pi_p.json")
+    base = ["infer", ep, "--model", "publicself", "--belief", "probabilistic", "--particles", "100",
+            "--max-particles", "200", "--chains", "3"]
+    assert main(base + ["--out", str(tmp_path / "here.csv")]) == 0
+    assert main(base + ["--workers", "2", "--out", str(tmp_path / "there.csv")]) == 0
+    assert (tmp_path / "here.csv").read_bytes() == (tmp_path / "there.csv").read_bytes()
+    here = json.loads((tmp_path / "here.csv.json").read_text())
+    there = json.loads((tmp_path / "there.csv.json").read_text())
+    assert {k: v for k, v in here.items() if k not in ("csv", "arguments")} == \
+        {k: v for k, v in there.items() if k not in ("csv", "arguments")}
+    capsys.readouterr()
+    assert main(["infer", ep, "--belief", "probabilistic", "--workers", "2", "--out", str(tmp_path / "x.csv")]) == 2
+    assert "--chains 2 or more" in capsys.readouterr().err and not (tmp_path / "x.csv").exists()
+
+
 def test_infer_defaults_are_the_engines(tmp_path):
     """``publicself infer`` with probabilistic beliefs and no engine flags runs ``inference.SIS()`` at
     its defaults (from 2,000 particles, one exact population up to 20,000 states): the CSV's P(apple)

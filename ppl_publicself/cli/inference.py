@@ -63,6 +63,7 @@ def add_infer(sub) -> None:
                         "disagree beyond their errors are unresolved (default 1)")
     s.add_argument("--out", required=True, help="posterior CSV to write (and beside it OUT.json: the versions, the "
                    "arguments, the episode file's SHA-256 and the settings that made it)")
+    add_cluster_flags(s)  # --chains: the runs spread over the workers
     s.set_defaults(func=_cmd_infer)
 
 
@@ -121,7 +122,9 @@ def _provenance(post, args) -> dict:
     from .._version import __version__
     from ..inference.arviz import idata_attrs
 
-    given = {k: v for k, v in sorted(vars(args).items()) if k != "func" and isinstance(v, (str, int, float, bool))}
+    # the arguments that shape the result (where the runs ran does not: --workers, --scheduler)
+    given = {k: v for k, v in sorted(vars(args).items())
+             if k not in ("func", "workers", "scheduler") and isinstance(v, (str, int, float, bool))}
     return {"format": "ppl-publicself-posterior-provenance", "version": 1, "csv": Path(args.out).name,
             "command": "infer", "arguments": given,
             "episode_file": {"name": Path(args.episode).name,
@@ -148,7 +151,11 @@ def _cmd_infer(args) -> int:
     if args.chains > 1 and args.seed + args.chains - 1 > SEED_MAX:
         raise InputError("--chains", args.chains, f"at most {SEED_MAX - args.seed + 1} from --seed {args.seed} "
                          f"(the runs take seeds --seed .. --seed + chains - 1, at most {SEED_MAX})")
-    posts = inference.infer_chains(ep, spec, eng, chains=args.chains, progress=True) if args.chains > 1 else \
+    if args.chains == 1 and (args.workers or args.scheduler):
+        raise InputError("--workers" if args.workers else "--scheduler", args.workers or args.scheduler,
+                         "only with --chains 2 or more (the independent runs are what it spreads; one run is one task)")
+    posts = inference.infer_chains(ep, spec, eng, chains=args.chains, progress=True, workers=args.workers,
+                                   scheduler=args.scheduler) if args.chains > 1 else \
         [inference.infer(ep, spec, eng, progress=True)]
     post = inference.pool(posts) if len(posts) > 1 else posts[0]
     write_json(_provenance_path(args.out), _provenance(post, args))  # first: a CSV never lacks its record

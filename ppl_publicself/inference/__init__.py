@@ -70,7 +70,8 @@ def infer_many(episodes, model, engine=None, *, workers: int | None = None, sche
                      scheduler=scheduler, client=client, desc="infer", progress=progress)
 
 
-def infer_chains(episode, model, engine=None, *, chains: int = 4, progress: bool = False) -> list[Posterior]:
+def infer_chains(episode, model, engine=None, *, chains: int = 4, progress: bool = False, workers: int | None = None,
+                 scheduler: str | None = None, client=None) -> list[Posterior]:
     """Run ``engine`` (default ``Enumeration()``) ``chains`` times on ``model`` for ``episode``,
     with seeds ``engine.seed``, ``engine.seed + 1``, ...: a list of posteriors for
     :func:`chains_to_inference_data` (ArviZ's ``chain``). SIS runs from different seeds are
@@ -78,8 +79,12 @@ def infer_chains(episode, model, engine=None, *, chains: int = 4, progress: bool
     enumeration gives the same probabilities every time (only its draws differ), so one chain is
     the honest export there.
 
+    ``workers`` / ``scheduler`` / ``client`` run the chains on a Dask cluster, as
+    :func:`infer_many` does: each carries its seed, so the posteriors are the same bits wherever they run.
+
     >>> posts = inference.infer_chains(episode, spec, inference.SIS(particles=500), chains=4)
     >>> idata = inference.chains_to_inference_data(posts)
+    >>> pooled = inference.pool(inference.infer_chains(episode, spec, inference.SIS(seed=0), chains=3, workers=2))
     """
     from dataclasses import is_dataclass, replace
 
@@ -93,7 +98,13 @@ def infer_chains(episode, model, engine=None, *, chains: int = 4, progress: bool
         raise InputError("engine", engine, "an engine instance with a seed: inference.SIS(particles=...) or "
                          "inference.Enumeration()")
     seed = whole("seed", seed, "a whole number >= 0", lo=0)
-    return [infer(episode, model, replace(engine, seed=seed + i), progress=progress) for i in range(n)]
+    engines = [replace(engine, seed=seed + i) for i in range(n)]
+    if workers is None and scheduler is None and client is None:  # here, one after another, each with its bar
+        return [infer(episode, model, eng, progress=progress) for eng in engines]
+    from ..parallel import map_tasks
+
+    return map_tasks(infer, [(episode, model, eng) for eng in engines], star=True, workers=workers,
+                     scheduler=scheduler, client=client, desc="chains", progress=progress)
 
 
 def _episode_meta(episode) -> dict:
