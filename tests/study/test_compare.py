@@ -426,8 +426,9 @@ def test_full_default_compare_ranks_probabilistic_publicself_first(tmp_path):
 
     Not asserted, because it does not hold: the held-out fit of probabilistic PublicSelf does not
     recover rationality 2 here. On misleading_pi_p, SIS with 2000 particles is not reproducible
-    across seeds (seeds 0 and 1 differ by up to 1.0 in P(apple) at rationality 2, while the
-    genealogy s.e. says 0.03 and 0.18), so the curve the participants were drawn from is not the
+    across seeds (seeds 0 and 1 differ by up to 0.5 to 0.6 in P(apple) at rationality 2, within
+    their combined s.e. of 0.44 to 0.54, with 8 to 16 steps unresolved; once up to 1.0 under a
+    genealogy s.e. of 0.03 and 0.18), so the curve the participants were drawn from is not the
     one the comparison computes; the deterministic variants, computed exactly, recover it (the
     fast tests)."""
     eps = C.default_episodes()
@@ -464,6 +465,9 @@ def test_probabilistic_posteriors_are_checked_against_a_second_seed(eps):
     d = np.abs(a.get(v, C.Settings(), "simple_pi_a").p_apple - b.get(v, C.Settings(), "simple_pi_a").p_apple)
     assert chk["max_diff"] == pytest.approx(float(d.max()), abs=0) and chk["step"] == int(np.argmax(d))
     assert chk["z"] >= 0 and np.isfinite(chk["max_diff"])
+    pa, pb = a.get(v, C.Settings(), "simple_pi_a"), b.get(v, C.Settings(), "simple_pi_a")
+    width = 3 * np.sqrt(pa.mc_se ** 2 + pb.mc_se ** 2) + 0.01  # the package's one rule for seeds apart
+    assert chk["disagree_steps"] == np.flatnonzero(np.abs(pa.p_apple - pb.p_apple) > width).tolist()
     assert a.seed == 0  # the cache's own seed is left as it was
     assert a.seed_check(C.Variant("btom", "deterministic"), C.Settings(), "simple_pi_a") is None
 

@@ -25,8 +25,8 @@ probabilistic ones by SIS with ``particles`` particles (seeded), whose Monte Car
 is carried into the tables (the largest s.e. of every variant) and the curves (bands of +/- 3
 s.e.). That s.e. can understate the error where SIS loses every hypothesis that explains a later
 step (see :data:`COMPARE_PARTICLES`), so every probabilistic posterior is also run with a second
-seed (``seed + 1``, :meth:`PosteriorCache.seed_check`), and a note names each episode where the two
-differ by more than 3 combined s.e. (and 0.05). Posteriors are computed once per (variant, settings, episode) in a run
+seed (``seed + 1``, :meth:`PosteriorCache.seed_check`), and a note names each episode and the steps where the two
+differ by more than 3 combined s.e. + 0.01 (the package's one rule, :func:`ppl_publicself.inference.pooling.pool_answers`). Posteriors are computed once per (variant, settings, episode) in a run
 (:class:`PosteriorCache`). With the observer's assumed cone equal to the true one, deterministic
 PublicSelf and deterministic BToM give the same curve by construction (an identity): they tie,
 and the ranking says so.

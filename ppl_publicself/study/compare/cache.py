@@ -8,6 +8,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ... import inference, models
+from ...inference.pooling import pool_answers
 from .variants import Settings, Variant
 
 __all__ = ["PosteriorCache", "predictions", "COMPARE_PARTICLES"]
@@ -83,8 +84,10 @@ class PosteriorCache:
     def seed_check(self, variant: Variant, settings: Settings, name: str) -> dict | None:
         """For a probabilistic variant: the same posterior from a second SIS seed (``seed + 1``),
         its largest difference in P(apple) from the first and that difference in units of their
-        combined reported s.e. (``None`` for deterministic variants, computed exactly). A seed
-        spread far beyond the s.e. means the sampler's error is understated on that episode."""
+        combined reported s.e., and the steps where the two disagree beyond their errors by the
+        package's one rule (``disagree_steps``, :func:`~ppl_publicself.inference.pooling.pool_answers`:
+        further apart than 3 combined s.e. + 0.01); ``None`` for deterministic variants, computed
+        exactly. Seeds apart beyond their s.e. mean the sampler's error is understated there."""
         if variant.belief == "deterministic":
             return None
         key = ("seed+1", variant, settings.key(variant.belief), name)
@@ -96,7 +99,10 @@ class PosteriorCache:
             se = np.sqrt(sum(np.nan_to_num(np.asarray(x.mc_se, dtype=float), nan=0.0) ** 2 for x in (first, other)))
             z = np.where(se > 0, d / np.maximum(se, 1e-300), np.where(d > 0, np.inf, 0.0))
             k = int(np.argmax(d))
-            self._checks[key] = {"max_diff": float(d[k]), "step": k, "z": float(np.max(z))}
+            apart = pool_answers(np.stack([first.p_apple, other.p_apple]), np.stack([first.mc_se, other.mc_se]),
+                                 np.zeros((2, len(d)), bool))[3]
+            self._checks[key] = {"max_diff": float(d[k]), "step": k, "z": float(np.max(z)),
+                                 "disagree_steps": [int(t) for t in np.flatnonzero(apart)]}
         return self._checks[key]
 
 

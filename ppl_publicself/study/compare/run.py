@@ -163,11 +163,12 @@ def _seed_checks(cache: PosteriorCache, variants, settings: Settings, used) -> d
             if chk is None:
                 continue
             checks[f"{v.key}:{n}"] = chk
-            if chk["z"] > 3 and chk["max_diff"] > 0.05:
-                cache.notes.append(f"{v.label} on {n}: SIS seeds {cache.seed} and {cache.seed + 1} differ by "
-                                   f"{chk['max_diff']:.3f} in P(apple) at step {chk['step']}, {chk['z']:.1f} times "
-                                   "their reported s.e.; the s.e. understates the error there: rerun with more "
-                                   "--particles before reading this variant on this episode")
+            if chk["disagree_steps"]:
+                cache.notes.append(f"{v.label} on {n}: SIS seeds {cache.seed} and {cache.seed + 1} disagree beyond "
+                                   f"3 times their combined reported s.e. + 0.01 at t = "
+                                   f"{', '.join(map(str, chk['disagree_steps']))} (the most, {chk['max_diff']:.3f} "
+                                   f"in P(apple), at step {chk['step']}); the s.e. understates the error there: rerun "
+                                   "with more --particles before reading this variant on this episode")
     return checks
 
 
